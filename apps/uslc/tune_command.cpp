@@ -7,11 +7,10 @@
 #include <memory>
 
 #include "commands.hpp"
-#include "uslc/policy/policy.hpp"
 #include "uslc/report/json.hpp"
 #include "uslc/report/tuning_report.hpp"
 #include "uslc/tuning/case_file.hpp"
-#include "uslc/tuning/tuner.hpp"
+#include "uslc/tuning/case_runner.hpp"
 
 #ifndef USLC_SOURCE_DIR
 #define USLC_SOURCE_DIR "."
@@ -56,72 +55,35 @@ void print_cycle(const CycleRecord& c) {
       c.diverged ? "diverged" : (c.accepted ? "accepted" : "rejected"));
 }
 
-TunerSettings tuner_settings(const TuningCase& tc) {
-  TunerSettings t;
-  t.max_cycles = tc.learning.cycles;
-  t.threshold = tc.learning.threshold;
-  t.alpha = tc.learning.alpha;
-  t.indicators = tc.target.indicators;
-  t.cost = make_cost_options(tc);
-  if (!tc.morphing.empty()) {
-    // Operation with plant changes: keep running the learned gains and learn again when the
-    // cost degrades, until the last change has been learned.
-    t.monitor_experiments = tc.morphing.back().at_experiment + tc.learning.cycles;
-  }
-  return t;
-}
-
 int run_tune(const TuneOptions& o) {
-  TuningCase tc = load_case(o.case_file);
-  if (o.seed) {
-    tc.plant.seed = *o.seed;
-    tc.experiment.noise_seed = *o.seed;
-  }
+  const TuningCase tc = load_case(o.case_file);
+  RunCaseOptions ro_case;
+  ro_case.seed = o.seed;
   if (!o.method.empty()) {
     bool known = false;
     for (auto m : {LearningMethod::uslc, LearningMethod::nelder_mead, LearningMethod::bobyqa,
                    LearningMethod::random, LearningMethod::ziegler_nichols, LearningMethod::simc,
                    LearningMethod::amigo, LearningMethod::mrac})
-      if (to_string(m) == o.method) tc.learning.method = m, known = true;
+      if (to_string(m) == o.method) ro_case.method = m, known = true;
     if (!known) throw UsageError("--method: unknown method '" + o.method + "'");
   }
-  if (tc.learning.method != LearningMethod::uslc)
-    throw UsageError("--method " + std::string(to_string(tc.learning.method)) +
-                     ": this baseline is not implemented yet; only 'uslc' is available");
-
-  const Plant plant = make_plant(tc);
-  const PidSettings controller = make_controller(tc);
-  const ExperimentSettings experiment = make_experiment(tc);
-  SimulatedEnvironment env(plant, controller, experiment);
-  const auto schedule = make_morphing_schedule(tc);
-
-  const std::filesystem::path policy_path =
-      find_data_file(o.policy.empty() ? tc.learning.policy : std::filesystem::path(o.policy));
-  const Policy policy = Policy::load(policy_path);
-  const Predictor predictor = [&policy](std::span<const double, kFeatureCount> f, std::span<double, 3> d) {
-    policy.predict(f, d);
-  };
-
-  std::size_t next_change = 0;
-  const TuningResult result = tune(env, predictor, policy.label_space(), controller.gains,
-                                   tuner_settings(tc), [&](const CycleRecord& c) {
-                                     if (!o.quiet) print_cycle(c);
-                                     while (next_change < schedule.size() &&
-                                            env.experiments() >= schedule[next_change].first) {
-                                       env.set_plant(schedule[next_change].second);
-                                       if (!o.quiet)
-                                         std::cerr << "plant changed: " << schedule[next_change].second.describe() << "\n";
-                                       ++next_change;
-                                     }
-                                   });
+  if (ro_case.method.value_or(tc.learning.method) == LearningMethod::uslc)
+    ro_case.policy_path =
+        find_data_file(o.policy.empty() ? tc.learning.policy : std::filesystem::path(o.policy));
+  if (!o.quiet) {
+    ro_case.on_cycle = print_cycle;
+    ro_case.on_plant_change = [](const Plant& p) { std::cerr << "plant changed: " << p.describe() << "\n"; };
+  }
+  const CaseRun run = run_case(tc, ro_case);
+  const TuningResult& result = run.result;
   if (!o.out.empty()) {
     ReportOptions ro;
     ro.title = tc.name;
-    ro.model = plant;
-    ro.controller = controller;
-    ro.experiment = experiment;
-    ro.tuner = tuner_settings(tc);
-    ro.cost_surface = schedule.empty();
+    ro.model = run.plant;
+    ro.controller = run.controller;
+    ro.experiment = run.experiment;
+    ro.tuner = run.tuner;
+    ro.cost_surface = run.morphing.empty();
     write_tuning_report(o.out, result, ro);
   }
   if (o.json) {

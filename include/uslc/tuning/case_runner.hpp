@@ -1,0 +1,51 @@
+#pragma once
+//! Runs a tuning case end to end: builds the plant, controller and experiment of the case, runs
+//! the chosen method (the uslc tuner or a baseline) through a simulated Environment, applies the
+//! case's plant changes, and returns the result with every setting used (for reports).
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <utility>
+#include <vector>
+
+#include "uslc/policy/policy.hpp"
+#include "uslc/tuning/case_file.hpp"
+#include "uslc/tuning/tuner.hpp"
+
+namespace uslc {
+
+struct RunCaseOptions {
+  std::optional<LearningMethod> method;  //!< overrides [learning] method
+  //! Overrides [plant] seed and [experiment] noise_seed (the uncertainty draw and the noise).
+  std::optional<std::uint64_t> seed;
+  //! The policy of method uslc: a loaded one if set (copied per run, so one options object may
+  //! serve several threads), else loaded from policy_path, else from the case's [learning]
+  //! policy as written (relative to the working directory). Unused by the baselines.
+  std::optional<Policy> policy;
+  std::filesystem::path policy_path;
+  CycleCallback on_cycle;                           //!< after every experiment (progress)
+  std::function<void(const Plant&)> on_plant_change;  //!< after a [morphing] change is applied
+};
+
+struct CaseRun {
+  TuningCase tuning_case;       //!< the case with the overrides applied
+  LearningMethod method = LearningMethod::uslc;
+  Plant plant;                  //!< the plant of the first experiment (uncertainty applied)
+  PidSettings controller;       //!< with the initial gains
+  ExperimentSettings experiment;
+  TunerSettings tuner;          //!< cost, threshold, budget (the baselines use the same)
+  std::vector<std::pair<int, Plant>> morphing;  //!< plant changes as (at_experiment, plant)
+  TuningResult result;
+};
+
+//! The tuner settings of a case: cycles, threshold, alpha, indicators and cost; with [morphing],
+//! monitoring until the last change has been learned.
+TunerSettings make_tuner_settings(const TuningCase& tuning_case);
+
+//! Runs the case. Throws std::invalid_argument for an invalid case or option and
+//! std::runtime_error for a policy file that cannot be loaded (naming it).
+CaseRun run_case(const TuningCase& tuning_case, const RunCaseOptions& options = {});
+
+}  // namespace uslc

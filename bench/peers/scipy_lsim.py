@@ -1,8 +1,8 @@
 #!/usr/bin/python3
-"""Peer timing for `uslc bench sim`: scipy.signal.lsim on the closed loop uslc built.
+"""Peer timing for `uslc bench sim`: scipy.signal.lsim on the closed loops uslc built.
 
-Reads {"a", "b", "c", "d", "t", "amplitude", "repeats"} as JSON on stdin; prints
-{"median_us", "y"} on stdout. Only the lsim call is timed.
+Reads {"repeats", "systems": [{"a", "b", "c", "d", "t", "amplitude"}, ...]} as JSON on
+stdin; prints {"systems": [{"median_us", "y"}, ...]} on stdout. Only the lsim call is timed.
 """
 import json
 import sys
@@ -12,8 +12,7 @@ import numpy as np
 import scipy.signal as sg
 
 
-def main():
-    req = json.load(sys.stdin)
+def simulate(req, repeats):
     a = np.array(req["a"], dtype=float)
     b = np.array(req["b"], dtype=float).reshape(-1, 1)
     c = np.array(req["c"], dtype=float).reshape(1, -1)
@@ -23,11 +22,17 @@ def main():
     system = sg.StateSpace(a, b, c, d)
     times = []
     y = None
-    for _ in range(int(req.get("repeats", 5))):
+    for _ in range(repeats):
         start = time.perf_counter()
         _, y, _ = sg.lsim(system, u, t)
         times.append(time.perf_counter() - start)
-    json.dump({"median_us": float(np.median(times)) * 1e6, "y": [float(v) for v in y]}, sys.stdout)
+    return {"median_us": float(np.median(times)) * 1e6, "y": [float(v) for v in y]}
+
+
+def main():
+    req = json.load(sys.stdin)
+    repeats = int(req.get("repeats", 5))
+    json.dump({"systems": [simulate(s, repeats) for s in req["systems"]]}, sys.stdout)
 
 
 if __name__ == "__main__":

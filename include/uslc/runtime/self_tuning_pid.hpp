@@ -1,0 +1,735 @@
+#pragma once
+//! SelfTuningPid: a PID that learns its gains inside a running control loop (the paper's
+//! Section 3.3 real-time reconstruction, Algorithm 1 streamed): while tuning it adds step
+//! excitations to the caller's setpoint, measures each step window with the streaming analyzer,
+//! runs the policy at the end of the window and moves to the next candidate bumplessly, under
+//! autotuner-style safety rules. Header-only, no exceptions, no RTTI, no allocation: the caller
+//! provides the buffers (Workspace). See docs/RUNTIME.md for the rules, defaults and status codes.
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+
+#include "uslc/runtime/learning.hpp"
+#include "uslc/runtime/pid.hpp"
+#include "uslc/runtime/policy_view.hpp"
+#include "uslc/runtime/streaming_step_analyzer.hpp"
+
+namespace uslc::runtime {
+
+//! Where the runtime is; readable every tick.
+enum class Status : std::uint8_t {
+  idle,       //!< plain PID with the committed gains; no excitation
+  waiting,    //!< tuning: letting the loop rest, analysing the last window, waiting for calm
+  exciting,   //!< tuning: a learning window is open (setpoint + amplitude)
+  verifying,  //!< tuning: the verification window of the best gains is open
+  paused,     //!< tuning paused by the caller: best gains so far, no excitation
+  done,       //!< learned and verified: the best gains run; commit() or revert()
+  failed      //!< gave up (failure()): the committed gains run
+};
+
+//! What happened on the last tick.
+enum class Event : std::uint8_t {
+  none,
+  window_started,
+  window_completed,
+  window_aborted,       //!< see last_abort(); the last good gains are back
+  candidate_accepted,   //!< the window's gains became the best so far
+  candidate_rejected,   //!< worse or unsafe: the best gains are back
+  learning_stopped,     //!< a stop rule fired (stop_reason()); verification follows
+  verified,             //!< status is now done
+  verification_failed,  //!< status is now failed
+  committed,
+  reverted
+};
+
+enum class AbortReason : std::uint8_t {
+  none,
+  bad_input,         //!< NaN or infinite setpoint or measurement
+  bad_timing,        //!< dt not finite, <= 0, or above max_dt_factor x sample_time
+  error_limit,       //!< |r - y| above abort_error
+  rate_limit,        //!< |dy/dt| above abort_rate
+  saturation,        //!< output at its limit for longer than saturation_time
+  setpoint_changed,  //!< the caller's setpoint moved during the window (pilot input)
+  paused             //!< pause() or abort() during a window
+};
+inline constexpr int kAbortReasons = 8;
+
+enum class StopReason : std::uint8_t { none, threshold, target, stalled, cycles };
+
+enum class Failure : std::uint8_t {
+  none,
+  initial_unsafe,      //!< the initial gains' first window hit a safety limit
+  too_many_aborts,     //!< more than max_aborts windows aborted in one session
+  verification_failed  //!< the best gains did not reproduce their cost, or hit a limit
+};
+
+enum class SetupError : std::uint8_t {
+  ok,
+  sample_time,   //!< not finite and > 0
+  amplitude,     //!< zero or not finite
+  window,        //!< not finite and > 0, or rest_time < 0
+  pid,           //!< gains not finite, N <= 0, limits inverted or NaN, bad weights/tracking gain
+  cost,          //!< target or weights not finite, a weight < 0, a target time <= 0
+  learning,      //!< a learning parameter outside its range (as uslc::TunerSettings::validate)
+  bounds,        //!< gain bounds invalid (as uslc::GainLimits::validate)
+  safety,        //!< a safety threshold not positive or not finite
+  policy,        //!< the policy view is not a valid 12 -> 3 network
+  workspace      //!< buffers missing or too small for the window / network
+};
+
+//! One line per SetupError, for messages.
+inline const char* to_string(SetupError e) noexcept {
+  switch (e) {
+    case SetupError::ok: return "ok";
+    case SetupError::sample_time: return "sample_time must be finite and > 0";
+    case SetupError::amplitude: return "amplitude must be finite and non-zero";
+    case SetupError::window: return "window must be finite and > 0 and rest_time finite and >= 0";
+    case SetupError::pid: return "pid: gains must be finite, n > 0, u_min <= u_max, weights finite, tracking_gain >= 0";
+    case SetupError::cost: return "cost: targets finite, target times > 0, weights finite and >= 0";
+    case SetupError::learning: return "learning: a parameter is outside its range (see TunerSettings)";
+    case SetupError::bounds: return "bounds: need finite 0 <= min <= max, max_change_factor > 1, min_absolute_step > 0";
+    case SetupError::safety: return "safety: every threshold and time must be finite and > 0";
+    case SetupError::policy: return "policy: not a valid 12 -> 3 network with finite parameters";
+    case SetupError::workspace: return "workspace: buffers missing or smaller than required_capacity() / 2 x widest layer";
+  }
+  return "?";
+}
+
+inline const char* to_string(Status s) noexcept {
+  switch (s) {
+    case Status::idle: return "idle";
+    case Status::waiting: return "waiting";
+    case Status::exciting: return "exciting";
+    case Status::verifying: return "verifying";
+    case Status::paused: return "paused";
+    case Status::done: return "done";
+    case Status::failed: return "failed";
+  }
+  return "?";
+}
+
+inline const char* to_string(AbortReason r) noexcept {
+  switch (r) {
+    case AbortReason::none: return "none";
+    case AbortReason::bad_input: return "bad_input";
+    case AbortReason::bad_timing: return "bad_timing";
+    case AbortReason::error_limit: return "error_limit";
+    case AbortReason::rate_limit: return "rate_limit";
+    case AbortReason::saturation: return "saturation";
+    case AbortReason::setpoint_changed: return "setpoint_changed";
+    case AbortReason::paused: return "paused";
+  }
+  return "?";
+}
+
+//! The safety rules. Levels are relative to |amplitude| (A): error [A], rate [A/s].
+template <class Scalar>
+struct Safety {
+  Scalar calm_error = Scalar(0.01);     //!< calm: |filtered r - y| <= this [A]
+  Scalar calm_rate = Scalar(1);         //!< calm: |filtered dy/dt| <= this [A/s]
+  Scalar calm_time = Scalar(0.2);       //!< calm this long before a window starts [s]
+  Scalar rate_filter_time = Scalar(0.02);  //!< low-pass time constant of error and rate [s]
+  Scalar abort_error = Scalar(2);       //!< abort when |r - y| exceeds this [A]
+  Scalar abort_rate = 0;                //!< abort when |dy/dt| exceeds this [A/s]; 0: 20/target_rise
+  Scalar saturation_time = Scalar(0.1); //!< abort when the output stays at a limit this long [s]
+  Scalar setpoint_tolerance = Scalar(0.01);  //!< the caller's setpoint may move this much [A]
+  Scalar max_dt_factor = 5;             //!< dt above this x sample_time is a timing fault
+  int max_aborts = 10;                  //!< aborted windows per session before giving up
+  bool verify = true;                   //!< run the best gains once more before done
+  //! The verification passes when its cost <= max(best cost x (1 + this), threshold).
+  Scalar verify_tolerance = Scalar(0.25);
+  bool auto_commit = false;             //!< commit after verification without the caller
+};
+
+//! Algorithm 1's parameters (uslc::TunerSettings, the same names and defaults).
+template <class Scalar>
+struct Learning {
+  CostDefinition<Scalar> cost;
+  int max_cycles = 100;
+  Scalar threshold = Scalar(0.01);
+  bool stop_when_target_met = true;
+  Scalar alpha = Scalar(0.1);
+  Scalar initial_step = 1;
+  Scalar step_growth = Scalar(1.5);
+  Scalar step_shrink = Scalar(0.5);
+  Scalar min_step = Scalar(1.0 / 256);
+  bool explore = true;
+  Scalar explore_below = Scalar(1.0 / 8);
+  Scalar explore_scale = Scalar(0.5);
+  Scalar min_explore_scale = Scalar(0.01);
+  GainBounds<Scalar> bounds;
+};
+
+template <class Scalar>
+struct Settings {
+  PidConfig<Scalar> pid;               //!< initial (committed) gains and the PID's other settings
+  Scalar sample_time = Scalar(1e-3);   //!< nominal tick [s]: sizes the buffers, checks dt
+  Scalar amplitude = 1;                //!< excitation step on the setpoint [output units]
+  Scalar window = 1;                   //!< one step window [s] (the offline experiment's duration)
+  Scalar rest_time = 0;                //!< rest after each window before the next [s]; 0: window
+  Learning<Scalar> learning;
+  Safety<Scalar> safety;
+  StandardLevels<Scalar> levels;       //!< standard indicators' band and rise levels
+  int analysis_samples_per_tick = 64;  //!< work bound of the end-of-window pass
+};
+
+//! The caller's storage: capacity samples of t and y, and the policy's workspace.
+template <class Scalar>
+struct Workspace {
+  Scalar* t = nullptr;
+  Scalar* y = nullptr;
+  int capacity = 0;
+  Scalar* policy = nullptr;
+  int policy_size = 0;  //!< >= 2 x the widest layer
+};
+
+//! Storage as members, for static allocation on a microcontroller.
+template <class Scalar, int Capacity, int MaxWidth>
+struct StaticWorkspace {
+  Scalar t[Capacity];
+  Scalar y[Capacity];
+  Scalar policy[2 * MaxWidth];
+  Workspace<Scalar> view() noexcept { return {t, y, Capacity, policy, 2 * MaxWidth}; }
+};
+
+struct Counters {
+  std::uint32_t ticks = 0;
+  std::uint32_t bad_inputs = 0;        //!< ticks with a NaN/inf setpoint or measurement (output held)
+  std::uint32_t bad_timings = 0;       //!< ticks with an invalid dt (output held)
+  std::uint32_t windows_started = 0;
+  std::uint32_t windows_completed = 0;
+  std::uint32_t windows_aborted = 0;
+  std::uint32_t aborts[kAbortReasons] = {};  //!< per AbortReason
+  std::uint32_t cycles = 0;            //!< learning windows evaluated (Algorithm 1's cycles)
+  std::uint32_t accepted = 0;
+  std::uint32_t rejected = 0;
+  std::uint32_t policy_queries = 0;
+  std::uint32_t reverts = 0;           //!< returns to the last good gains
+};
+
+template <class Scalar>
+class SelfTuningPid {
+ public:
+  //! Window buffer size needed for settings (dt jitter margin included).
+  static int required_capacity(const Settings<Scalar>& s) noexcept {
+    if (!(s.window > 0) || !(s.sample_time > 0)) return 0;
+    const double n = double(s.window) / double(s.sample_time);
+    if (!(n < 1e8)) return 0;
+    return static_cast<int>(n * 1.02) + 3;
+  }
+
+  //! Validates everything and prepares the loop (the committed gains from s.pid). O(policy).
+  SetupError setup(const Settings<Scalar>& s, const PolicyView<Scalar>& policy,
+                   const Workspace<Scalar>& w) noexcept {
+    const SetupError e = validate(s, policy, w);
+    if (e != SetupError::ok) return e;
+    s_ = s;
+    policy_ = policy;
+    abort_rate_ = s.safety.abort_rate > 0 ? s.safety.abort_rate
+                                          : Scalar(20) / s.learning.cost.target_rise;
+    rest_time_ = s.rest_time > 0 ? s.rest_time : s.window;
+    analyzer_.attach(w.t, w.y, w.capacity);
+    eval_.attach(&policy_, w.policy);
+    pid_.configure(s.pid);
+    committed_ = best_ = candidate_ = s.pid.gains;
+    status_ = Status::idle;
+    counters_ = Counters{};
+    event_ = Event::none;
+    abort_ = AbortReason::none;
+    failure_ = Failure::none;
+    stop_ = StopReason::none;
+    ready_ = true;
+    y_prev_valid_ = false;
+    ef_ = rate_ = 0;
+    return SetupError::ok;
+  }
+
+  //! One tick: the control output for (setpoint, measurement) after dt seconds. noexcept,
+  //! allocation-free, bounded work (analysis_samples_per_tick samples or one network layer).
+  //! A NaN/inf input or an invalid dt holds the last output.
+  Scalar update(Scalar setpoint, Scalar measurement, Scalar dt) noexcept {
+    ++counters_.ticks;
+    event_ = Event::none;
+    const bool window_open = status_ == Status::exciting || status_ == Status::verifying;
+    if (!std::isfinite(setpoint) || !std::isfinite(measurement)) {
+      ++counters_.bad_inputs;
+      calm_for_ = 0;
+      y_prev_valid_ = false;
+      if (window_open) abort_window(AbortReason::bad_input);
+      return pid_.last_output();
+    }
+    if (!std::isfinite(dt) || !(dt > 0) || dt > s_.safety.max_dt_factor * s_.sample_time) {
+      ++counters_.bad_timings;
+      calm_for_ = 0;
+      if (window_open) abort_window(AbortReason::bad_timing);
+      return pid_.last_output();
+    }
+
+    // Filtered error and rate: the calm test and the rate limit.
+    const Scalar a = dt / (s_.safety.rate_filter_time + dt);
+    const Scalar raw_rate = y_prev_valid_ ? (measurement - y_prev_) / dt : Scalar(0);
+    y_prev_ = measurement;
+    y_prev_valid_ = true;
+    rate_ += a * (raw_rate - rate_);
+
+    const Scalar r = setpoint + offset_;
+    const Scalar u = pid_.update(r, measurement, dt);
+    const Scalar e = r - measurement;
+    ef_ += a * (e - ef_);
+    sat_for_ = pid_.saturated() ? sat_for_ + dt : Scalar(0);
+    const Scalar amp = std::abs(s_.amplitude);
+
+    switch (status_) {
+      case Status::exciting:
+      case Status::verifying: {
+        if (std::abs(setpoint - base_) > s_.safety.setpoint_tolerance * amp) {
+          abort_window(AbortReason::setpoint_changed);
+        } else if (const AbortReason x = excursion(e); x != AbortReason::none) {
+          abort_window(x);
+        } else {
+          analyzer_.add(t_, measurement - base_);
+          t_ += dt;
+          if (t_ - dt + Scalar(0.5) * dt >= s_.window || analyzer_.size() >= analyzer_.capacity())
+            close_window();
+        }
+        break;
+      }
+      case Status::waiting: {
+        if (judging_) {
+          // The last window's candidate still runs: an excursion rejects it at once.
+          if (const AbortReason x = excursion(e); x != AbortReason::none) {
+            candidate_unsafe(x);
+            break;
+          }
+        }
+        if (!ready_) analyse();
+        if (status_ != Status::waiting) break;  // stopped, verified or failed
+        rest_for_ += dt;
+        calm_for_ = calm(e) ? calm_for_ + dt : Scalar(0);
+        if (ready_ && rest_for_ >= rest_time_ && calm_for_ >= s_.safety.calm_time) open_window(setpoint);
+        break;
+      }
+      default:
+        break;
+    }
+    return u;
+  }
+
+  //! Starts a tuning session from the committed gains (from idle, done or failed). False if
+  //! tuning is already running.
+  bool start() noexcept {
+    if (tuning()) return false;
+    pid_.set_gains(committed_);
+    best_ = candidate_ = committed_;
+    best_cost_ = std::numeric_limits<Scalar>::infinity();
+    have_best_ = false;
+    step_ = s_.learning.initial_step;
+    exploring_ = false;
+    scale_ = s_.learning.explore_scale;
+    move_index_ = 0;
+    episode_ = 0;
+    session_aborts_ = 0;
+    prediction_valid_ = false;
+    verifying_ = false;
+    failure_ = Failure::none;
+    stop_ = StopReason::none;
+    abort_ = AbortReason::none;
+    ready_ = true;
+    judging_ = false;
+    enter_waiting();
+    return true;
+  }
+
+  //! Pilot input: discards an open window, runs the best gains so far, no excitation.
+  void pause() noexcept {
+    if (status_ == Status::exciting || status_ == Status::verifying) abort_window(AbortReason::paused);
+    if (status_ == Status::waiting) {
+      if (judging_) candidate_discarded();
+      status_ = Status::paused;
+    }
+  }
+  //! Back to tuning after pause(): waits for calm first.
+  void resume() noexcept {
+    if (status_ == Status::paused) enter_waiting();
+  }
+  //! Stops tuning at once and reverts to the committed gains (status idle).
+  void abort() noexcept {
+    if (status_ == Status::exciting || status_ == Status::verifying) abort_window(AbortReason::paused);
+    revert();
+  }
+  //! In done: the best gains become the committed gains (status idle). False otherwise.
+  bool commit() noexcept {
+    if (status_ != Status::done) return false;
+    committed_ = best_;
+    status_ = Status::idle;
+    event_ = Event::committed;
+    return true;
+  }
+  //! Any time: the committed gains run again, tuning stops (status idle).
+  void revert() noexcept {
+    if (status_ == Status::exciting || status_ == Status::verifying) offset_ = 0;
+    pid_.set_gains(committed_);
+    status_ = Status::idle;
+    offset_ = 0;
+    ready_ = true;
+    judging_ = false;
+    verifying_ = false;
+    event_ = Event::reverted;
+  }
+
+  Status status() const noexcept { return status_; }
+  Event last_event() const noexcept { return event_; }
+  AbortReason last_abort() const noexcept { return abort_; }
+  Failure failure() const noexcept { return failure_; }
+  StopReason stop_reason() const noexcept { return stop_; }
+  const Counters& counters() const noexcept { return counters_; }
+  bool tuning() const noexcept {
+    return status_ == Status::waiting || status_ == Status::exciting ||
+           status_ == Status::verifying || status_ == Status::paused;
+  }
+  //! The gains running now, the best of this session, the committed ones, the current candidate.
+  const Gains<Scalar>& gains() const noexcept { return pid_.gains(); }
+  const Gains<Scalar>& best_gains() const noexcept { return best_; }
+  const Gains<Scalar>& committed_gains() const noexcept { return committed_; }
+  const Gains<Scalar>& candidate_gains() const noexcept { return candidate_; }
+  Scalar best_cost() const noexcept { return best_cost_; }
+  Scalar last_cost() const noexcept { return last_cost_; }
+  Scalar verification_cost() const noexcept { return verify_cost_; }
+  //! The indicators of the last analysed window.
+  const WindowIndicators<Scalar>& last_indicators() const noexcept { return last_; }
+  //! The setpoint offset applied now (the excitation).
+  Scalar excitation() const noexcept { return offset_; }
+  const Settings<Scalar>& settings() const noexcept { return s_; }
+
+ private:
+  enum class Stage : std::uint8_t { finalize, evaluate, policy, propose };
+
+  static SetupError validate(const Settings<Scalar>& s, const PolicyView<Scalar>& p,
+                             const Workspace<Scalar>& w) noexcept {
+    const auto fin = [](Scalar v) { return std::isfinite(v); };
+    const auto pos = [&](Scalar v) { return fin(v) && v > 0; };
+    if (!pos(s.sample_time)) return SetupError::sample_time;
+    if (!fin(s.amplitude) || s.amplitude == 0) return SetupError::amplitude;
+    if (!pos(s.window) || !fin(s.rest_time) || s.rest_time < 0) return SetupError::window;
+    const PidConfig<Scalar>& c = s.pid;
+    if (!c.gains.finite() || !(c.gains.n > 0) || std::isnan(c.u_min) || std::isnan(c.u_max) ||
+        c.u_min > c.u_max || c.u_min == std::numeric_limits<Scalar>::infinity() ||
+        c.u_max == -std::numeric_limits<Scalar>::infinity() || !fin(c.setpoint_weight_p) ||
+        !fin(c.setpoint_weight_d) || !(c.tracking_gain >= 0) || !fin(c.tracking_gain))
+      return SetupError::pid;
+    const Learning<Scalar>& l = s.learning;
+    const CostDefinition<Scalar>& k = l.cost;
+    if (!fin(k.target_overshoot) || !fin(k.target_error) || !pos(k.target_rise) ||
+        !pos(k.target_settle) || !(fin(k.a) && k.a >= 0) || !(fin(k.b) && k.b >= 0) ||
+        !(fin(k.c) && k.c >= 0) || !(fin(k.d) && k.d >= 0))
+      return SetupError::cost;
+    if (l.max_cycles < 1 || !(fin(l.threshold) && l.threshold >= 0) ||
+        !(fin(l.alpha) && l.alpha >= 0 && l.alpha <= 1) ||
+        !(l.initial_step > 0 && l.initial_step <= 1) || !(fin(l.step_growth) && l.step_growth >= 1) ||
+        !(l.step_shrink > 0 && l.step_shrink < 1) || !(l.min_step > 0 && l.min_step < l.initial_step) ||
+        !(l.explore_below > 0 && l.explore_below <= l.initial_step) ||
+        !(l.explore_scale > 0 && l.min_explore_scale > 0 && l.min_explore_scale < l.explore_scale) ||
+        !fin(l.explore_scale))
+      return SetupError::learning;
+    if (!l.bounds.valid()) return SetupError::bounds;
+    const Safety<Scalar>& f = s.safety;
+    if (!pos(f.calm_error) || !pos(f.calm_rate) || !pos(f.calm_time) || !pos(f.rate_filter_time) ||
+        !pos(f.abort_error) || !(fin(f.abort_rate) && f.abort_rate >= 0) ||
+        !pos(f.saturation_time) || !pos(f.setpoint_tolerance) || !(fin(f.max_dt_factor) && f.max_dt_factor >= 1) ||
+        f.max_aborts < 0 || !(fin(f.verify_tolerance) && f.verify_tolerance >= 0))
+      return SetupError::safety;
+    if (s.analysis_samples_per_tick < 1) return SetupError::learning;
+    if (!p.valid()) return SetupError::policy;
+    const int need = required_capacity(s);
+    if (!w.t || !w.y || !w.policy || need == 0 || w.capacity < need ||
+        w.policy_size < 2 * p.widest())
+      return SetupError::workspace;
+    return SetupError::ok;
+  }
+
+  AbortReason excursion(Scalar e) const noexcept {
+    const Scalar amp = std::abs(s_.amplitude);
+    if (std::abs(e) > s_.safety.abort_error * amp) return AbortReason::error_limit;
+    if (std::abs(rate_) > abort_rate_ * amp) return AbortReason::rate_limit;
+    if (sat_for_ > s_.safety.saturation_time) return AbortReason::saturation;
+    return AbortReason::none;
+  }
+
+  bool calm(Scalar) const noexcept {
+    const Scalar amp = std::abs(s_.amplitude);
+    return std::abs(ef_) <= s_.safety.calm_error * amp && std::abs(rate_) <= s_.safety.calm_rate * amp;
+  }
+
+  void enter_waiting() noexcept {
+    status_ = Status::waiting;
+    offset_ = 0;
+    rest_for_ = rest_time_;  // the first window needs calm only
+    calm_for_ = 0;
+  }
+
+  void open_window(Scalar setpoint) noexcept {
+    base_ = setpoint;
+    analyzer_.begin(s_.amplitude, s_.levels);
+    t_ = 0;
+    offset_ = s_.amplitude;
+    // The window's first sample is the next tick, whose setpoint carries the step.
+    status_ = verifying_ ? Status::verifying : Status::exciting;
+    if (!verifying_ && !pid_.set_gains(candidate_)) candidate_ = pid_.gains();
+    ++counters_.windows_started;
+    event_ = Event::window_started;
+  }
+
+  void close_window() noexcept {
+    offset_ = 0;
+    ++counters_.windows_completed;
+    event_ = Event::window_completed;
+    status_ = Status::waiting;
+    rest_for_ = 0;
+    calm_for_ = 0;
+    ready_ = false;
+    judging_ = true;
+    stage_ = Stage::finalize;
+    analyzer_.start_finalize(false);
+  }
+
+  void abort_window(AbortReason why) noexcept {
+    offset_ = 0;
+    ++counters_.windows_aborted;
+    ++counters_.aborts[static_cast<int>(why)];
+    abort_ = why;
+    event_ = Event::window_aborted;
+    const bool unsafe = why == AbortReason::error_limit || why == AbortReason::rate_limit ||
+                        why == AbortReason::saturation;
+    status_ = Status::waiting;
+    rest_for_ = 0;
+    calm_for_ = 0;
+    if (unsafe) {
+      candidate_unsafe(why);
+      return;
+    }
+    revert_to_best();
+    ready_ = true;  // the same candidate runs again after calm
+    if (++session_aborts_ > s_.safety.max_aborts) fail(Failure::too_many_aborts);
+  }
+
+  void revert_to_best() noexcept {
+    if (!(pid_.gains().kp == best_.kp && pid_.gains().ki == best_.ki && pid_.gains().kd == best_.kd)) {
+      pid_.set_gains(best_);
+      ++counters_.reverts;
+    }
+  }
+
+  //! The running candidate hit a safety limit: back to the best gains at once, a failed cycle.
+  void candidate_unsafe(AbortReason why) noexcept {
+    judging_ = false;
+    abort_ = why;
+    event_ = Event::window_aborted;
+    revert_to_best();
+    status_ = Status::waiting;
+    offset_ = 0;
+    ready_ = true;
+    if (verifying_) {
+      fail(Failure::verification_failed);
+      return;
+    }
+    if (!have_best_) {
+      fail(Failure::initial_unsafe);
+      return;
+    }
+    ++session_aborts_;
+    if (session_aborts_ > s_.safety.max_aborts) {
+      fail(Failure::too_many_aborts);
+      return;
+    }
+    ++counters_.cycles;
+    ++episode_;
+    last_cost_ = std::numeric_limits<Scalar>::infinity();
+    judge(false, false);
+  }
+
+  //! A pause during the analysis: the pending window counts as not run.
+  void candidate_discarded() noexcept {
+    judging_ = false;
+    revert_to_best();
+    ready_ = true;
+  }
+
+  void fail(Failure why) noexcept {
+    failure_ = why;
+    judging_ = false;
+    verifying_ = false;
+    pid_.set_gains(committed_);
+    ++counters_.reverts;
+    status_ = Status::failed;
+    offset_ = 0;
+    ready_ = true;
+    event_ = why == Failure::verification_failed ? Event::verification_failed : event_;
+  }
+
+  //! Bounded work per tick: the standard-indicator pass, the evaluation, one network layer.
+  void analyse() noexcept {
+    switch (stage_) {
+      case Stage::finalize:
+        if (analyzer_.finalize_step(s_.analysis_samples_per_tick)) stage_ = Stage::evaluate;
+        return;
+      case Stage::evaluate:
+        evaluate();
+        return;
+      case Stage::policy:
+        if (eval_.step()) stage_ = Stage::propose;
+        return;
+      case Stage::propose:
+        eval_.finish(prediction_);
+        prediction_valid_ = true;
+        propose();
+        return;
+    }
+  }
+
+  void evaluate() noexcept {
+    judging_ = false;
+    analyzer_.result(last_);
+    const Learning<Scalar>& l = s_.learning;
+    const CostIndicators<Scalar> ci = cost_indicators(last_, l.cost.indicators);
+    last_cost_ = cost(ci, l.cost, s_.window, s_.amplitude);
+    if (verifying_) {
+      verify_cost_ = last_cost_;
+      const Scalar limit = best_cost_ * (1 + s_.safety.verify_tolerance);
+      const bool ok = std::isfinite(last_cost_) &&
+                      last_cost_ <= (limit > l.threshold ? limit : l.threshold);
+      ready_ = true;
+      if (!ok) {
+        fail(Failure::verification_failed);
+        return;
+      }
+      finish_verified();
+      return;
+    }
+    ++counters_.cycles;
+    ++episode_;
+    const bool first = !have_best_;
+    const bool accepted = first || last_cost_ < best_cost_;
+    if (accepted) {
+      best_ = candidate_;
+      best_cost_ = last_cost_;
+      best_ind_ = last_;
+      best_ci_ = ci;
+      have_best_ = true;
+      prediction_valid_ = false;
+      features(last_, false, best_, l.cost, s_.window, s_.amplitude, best_features_);
+    }
+    judge(accepted, first);
+  }
+
+  //! Algorithm 1's evaluator and step control after a cycle (uslc::tune's rules).
+  void judge(bool accepted, bool first) noexcept {
+    const Learning<Scalar>& l = s_.learning;
+    if (accepted) {
+      ++counters_.accepted;
+      event_ = Event::candidate_accepted;
+      if (exploring_) {
+        exploring_ = false;
+        step_ = l.initial_step;
+      } else if (!first) {
+        step_ = step_ * l.step_growth < 1 ? step_ * l.step_growth : Scalar(1);
+      }
+    } else {
+      ++counters_.rejected;
+      event_ = Event::candidate_rejected;
+      revert_to_best();
+      if (exploring_) {
+        if (++move_index_ == 6) {
+          move_index_ = 0;
+          scale_ *= Scalar(0.5);
+        }
+      } else {
+        step_ *= l.step_shrink;
+        if (l.explore && step_ < l.explore_below) {
+          exploring_ = true;
+          move_index_ = 0;
+        }
+      }
+    }
+    // Stop tests on the best so far; max_cycles bounds the session.
+    StopReason why = StopReason::none;
+    if (best_cost_ <= l.threshold) why = StopReason::threshold;
+    else if (l.stop_when_target_met && target_met(best_ci_, l.cost, s_.amplitude)) why = StopReason::target;
+    else if (exploring_ ? scale_ < l.min_explore_scale : step_ < l.min_step) why = StopReason::stalled;
+    else if (episode_ >= l.max_cycles) why = StopReason::cycles;
+    if (why != StopReason::none) {
+      stop_ = why;
+      event_ = Event::learning_stopped;
+      candidate_ = best_;
+      pid_.set_gains(best_);
+      ready_ = true;
+      if (s_.safety.verify) verifying_ = true;
+      else finish_verified();
+      return;
+    }
+    if (exploring_) {
+      propose();
+      return;
+    }
+    if (prediction_valid_) {
+      propose();
+      return;
+    }
+    ++counters_.policy_queries;
+    eval_.begin(best_features_);
+    stage_ = Stage::policy;
+    ready_ = false;
+  }
+
+  void propose() noexcept {
+    const Learning<Scalar>& l = s_.learning;
+    Gains<Scalar> proposal = best_;
+    if (exploring_) {
+      Scalar* g[3] = {&proposal.kp, &proposal.ki, &proposal.kd};
+      *g[move_index_ / 2] *= std::exp(move_index_ % 2 ? -scale_ : scale_);
+    } else {
+      proposal = move(best_, prediction_, step_, policy_.labels, l.alpha);
+    }
+    candidate_ = limit_gains(best_, proposal, l.bounds);
+    ready_ = true;
+  }
+
+  void finish_verified() noexcept {
+    verifying_ = false;
+    status_ = Status::done;
+    event_ = Event::verified;
+    pid_.set_gains(best_);
+    if (s_.safety.auto_commit) commit();
+  }
+
+  Settings<Scalar> s_{};
+  PolicyView<Scalar> policy_{};
+  StreamingStepAnalyzer<Scalar> analyzer_{};
+  PolicyEvaluation<Scalar> eval_{};
+  Pid<Scalar> pid_{};
+  Status status_ = Status::idle;
+  Event event_ = Event::none;
+  AbortReason abort_ = AbortReason::none;
+  Failure failure_ = Failure::none;
+  StopReason stop_ = StopReason::none;
+  Stage stage_ = Stage::finalize;
+  Counters counters_{};
+  // loop state
+  Scalar offset_ = 0, base_ = 0, t_ = 0, rest_for_ = 0, calm_for_ = 0, sat_for_ = 0;
+  Scalar y_prev_ = 0, rate_ = 0, ef_ = 0, abort_rate_ = 1, rest_time_ = 1;
+  bool y_prev_valid_ = false;
+  // learning state
+  Gains<Scalar> committed_{}, best_{}, candidate_{};
+  Scalar best_cost_ = 0, last_cost_ = 0, verify_cost_ = 0;
+  WindowIndicators<Scalar> last_{}, best_ind_{};
+  CostIndicators<Scalar> best_ci_{};
+  Scalar best_features_[kFeatures] = {};
+  Scalar prediction_[kOutputs] = {};
+  bool have_best_ = false, prediction_valid_ = false, exploring_ = false, verifying_ = false;
+  bool ready_ = true;   //!< no analysis or policy work pending
+  bool judging_ = false;  //!< a closed window's candidate awaits its verdict
+  Scalar step_ = 1, scale_ = Scalar(0.5);
+  int move_index_ = 0, episode_ = 0, session_aborts_ = 0;
+};
+
+}  // namespace uslc::runtime

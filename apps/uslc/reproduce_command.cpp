@@ -1,0 +1,230 @@
+// uslc reproduce: tunes every paper case and writes docs/REPRODUCTION.md (the paper's Section 5
+// beside uslc's numbers, with the figures, and the targets met or missed).
+
+#include <fmt/format.h>
+#include <sys/utsname.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <mutex>
+
+#include "commands.hpp"
+#include "uslc/experiment/batch.hpp"
+#include "uslc/report/files.hpp"
+#include "uslc/report/reproduction.hpp"
+#include "uslc/report/tuning_report.hpp"
+#include "uslc/tuning/case_file.hpp"
+#include "uslc/tuning/case_runner.hpp"
+
+#ifndef USLC_SOURCE_DIR
+#define USLC_SOURCE_DIR "."
+#endif
+
+namespace uslc::cli {
+namespace {
+
+const std::vector<std::string> kPaperCases = {"g1-paper", "g1-90-10-10", "g1-10-1-1", "g2a",
+                                              "g2b",      "morphing",    "pendulum"};
+//! The cases with the paper's 20 % random model bias, swept over seeds.
+const std::vector<std::string> kBiasedCases = {"g2a", "g2b"};
+
+struct ReproduceOptions {
+  std::string out = std::string(USLC_SOURCE_DIR) + "/docs";
+  std::string cases;
+  int seeds = 20;
+  int threads = 2;
+  std::string policy;
+  bool keep_samples = false;
+  bool quiet = false;
+};
+
+std::string shell_output(const std::string& command) {
+  FILE* pipe = ::popen(command.c_str(), "r");
+  if (!pipe) return {};
+  std::string text;
+  char buffer[4096];
+  for (std::size_t n; (n = std::fread(buffer, 1, sizeof buffer, pipe)) > 0;) text.append(buffer, n);
+  if (::pclose(pipe) != 0) return {};
+  while (!text.empty() && (text.back() == '\n' || text.back() == ' ')) text.pop_back();
+  return text;
+}
+
+std::string machine() {
+  std::string cpu = "unknown CPU";
+  std::ifstream in("/proc/cpuinfo");
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind("model name", 0) == 0) {
+      cpu = line.substr(line.find(':') + 2);
+      break;
+    }
+  utsname u{};
+  ::uname(&u);
+  return fmt::format("{}, {} cores, {} {}", cpu, ::sysconf(_SC_NPROCESSORS_ONLN), u.sysname, u.release);
+}
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+int run_reproduce(const ReproduceOptions& o) {
+  namespace fs = std::filesystem;
+  std::vector<std::string> names = kPaperCases;
+  if (!o.cases.empty()) {
+    names.clear();
+    for (std::size_t start = 0; start <= o.cases.size();) {
+      const std::size_t comma = std::min(o.cases.find(',', start), o.cases.size());
+      const std::string name = o.cases.substr(start, comma - start);
+      if (std::find(kPaperCases.begin(), kPaperCases.end(), name) == kPaperCases.end())
+        throw UsageError("--cases: unknown case '" + name + "' (g1-paper, g1-90-10-10, g1-10-1-1, g2a, g2b, morphing, pendulum)");
+      names.push_back(name);
+      start = comma + 1;
+    }
+  }
+  if (o.seeds < 0) throw UsageError("--seeds must be >= 0");
+  if (o.threads < 1) throw UsageError("--threads must be >= 1");
+  auto progress = [&](const std::string& line) {
+    if (!o.quiet) std::cerr << "reproduce: " << line << "\n";
+  };
+
+  Reproduction rep;
+  rep.command = "uslc reproduce" + (o.cases.empty() ? std::string() : " --cases " + o.cases) +
+                (o.seeds == 20 ? std::string() : fmt::format(" --seeds {}", o.seeds));
+  rep.filtered = names.size() != kPaperCases.size();
+  {
+    std::ifstream load("/proc/loadavg");
+    load >> rep.load_average;
+  }
+  rep.cpus = static_cast<int>(::sysconf(_SC_NPROCESSORS_ONLN));
+  rep.machine = machine();
+  const std::string commit = shell_output(fmt::format("git -C '{}' rev-parse --short HEAD 2>/dev/null", USLC_SOURCE_DIR));
+  rep.commit = commit.empty() ? "unknown" : commit;
+  const std::time_t now = std::time(nullptr);
+  char date[32];
+  std::strftime(date, sizeof date, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
+  rep.date = date;
+
+  const fs::path out(o.out);
+  const fs::path figures = out / "reproduction";
+  fs::create_directories(figures);
+
+  std::vector<TuningCase> cases;
+  for (const auto& name : names) cases.push_back(load_case(find_data_file("cases/" + name + ".toml")));
+  // One policy for every run (copied per run by run_case).
+  std::optional<Policy> policy;
+  auto options_for = [&](const TuningCase& tc) {
+    RunCaseOptions ro;
+    if (!policy)
+      policy = Policy::load(find_data_file(o.policy.empty() ? tc.learning.policy : fs::path(o.policy)));
+    ro.policy = policy;
+    return ro;
+  };
+
+  std::vector<TuningResult> uslc_results;
+  for (const auto& tc : cases) {
+    progress(tc.name);
+    const RunCaseOptions ro = options_for(tc);
+    const auto start = std::chrono::steady_clock::now();
+    CaseRun run = run_case(tc, ro);
+    ReproducedCase rc;
+    rc.wall_seconds = seconds_since(start);
+    rc.name = tc.name;
+    rc.description = tc.description;
+    rc.case_file = "cases/" + tc.name + ".toml";
+    rc.threshold = run.tuner.threshold;
+    rc.report_dir = "reproduction/" + tc.name;
+    ReportOptions report;
+    report.title = tc.name;
+    report.model = run.plant;
+    report.controller = run.controller;
+    report.experiment = run.experiment;
+    report.tuner = run.tuner;
+    report.cost_surface = run.morphing.empty();
+    write_tuning_report(figures / tc.name, run.result, report);
+    if (!o.keep_samples) {
+      // Every sample of every experiment (tens of MB per case): too much for docs/.
+      fs::remove(figures / tc.name / "responses.csv");
+      fs::remove_all(figures / tc.name / "responses");
+    }
+    if (tc.name == "g1-paper") {
+      // The speed figure: median of three runs of the same (deterministic) tune.
+      std::vector<double> walls{rc.wall_seconds};
+      for (int i = 0; i < 2; ++i) {
+        const auto again = std::chrono::steady_clock::now();
+        run_case(tc, ro);
+        walls.push_back(seconds_since(again));
+      }
+      std::sort(walls.begin(), walls.end());
+      rep.g1_tune_seconds = walls[1];
+      rep.g1_tune_cycles = run.result.cycles;
+    }
+    run.result.responses.clear();  // the report has them; the doc needs the numbers only
+    rc.result = run.result;
+    uslc_results.push_back(run.result);
+    rep.cases.push_back(std::move(rc));
+  }
+
+  if (o.seeds > 0) {
+    for (const auto& tc : cases) {
+      if (std::find(kBiasedCases.begin(), kBiasedCases.end(), tc.name) == kBiasedCases.end()) continue;
+      progress(fmt::format("{} over seeds 1..{}", tc.name, o.seeds));
+      const RunCaseOptions base = options_for(tc);
+      std::vector<TuningResult> results(o.seeds);
+      parallel_for(
+          results.size(),
+          [&](std::size_t i) {
+            RunCaseOptions ro = base;
+            ro.seed = i + 1;
+            results[i] = run_case(tc, ro).result;
+            results[i].responses.clear();
+          },
+          o.threads);
+      rep.sweeps.push_back(summarize_seeds(tc.name, results));
+    }
+  }
+
+  // Nelder-Mead through the same Environment and budget (not for the plant-change sequence).
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    if (!cases[i].morphing.empty()) continue;
+    progress(cases[i].name + " with Nelder-Mead");
+    RunCaseOptions ro;
+    ro.method = LearningMethod::nelder_mead;
+    try {
+      const CaseRun nm = run_case(cases[i], ro);
+      rep.nelder_mead.push_back(compare_with_nelder_mead(cases[i].name, uslc_results[i], nm.result));
+    } catch (const std::invalid_argument& e) {
+      rep.nelder_mead_error = e.what();  // the baseline is not there (yet)
+      rep.nelder_mead.clear();
+      break;
+    }
+  }
+
+  write_file_atomically(figures / "reproduction.json", reproduction_json(rep).dump(2) + "\n");
+  write_file_atomically(out / "REPRODUCTION.md", reproduction_markdown(rep));
+  std::cout << "wrote " << (out / "REPRODUCTION.md").string() << " and " << figures.string() << "/\n";
+  return 0;
+}
+
+}  // namespace
+
+Action add_reproduce_command(CLI::App& app) {
+  auto opt = std::make_shared<ReproduceOptions>();
+  CLI::App* cmd = app.add_subcommand("reproduce", "Tune every paper case and write docs/REPRODUCTION.md");
+  cmd->add_option("--out", opt->out, "Write REPRODUCTION.md and reproduction/ (the figures) here")
+      ->capture_default_str();
+  cmd->add_option("--cases", opt->cases, "Only these cases, comma-separated (e.g. g1-paper,g2b)");
+  cmd->add_option("--seeds", opt->seeds, "Seeds of the biased cases' success rate (0: skip)")->capture_default_str();
+  cmd->add_option("--threads", opt->threads, "Worker threads for the seed sweeps")->capture_default_str();
+  cmd->add_option("--policy", opt->policy, "Policy model file (default: the cases', models/uslc-policy.json)");
+  cmd->add_flag("--keep-samples", opt->keep_samples,
+                "Keep each report's responses.csv (every sample; left out by default for its size)");
+  cmd->add_flag("--quiet", opt->quiet, "No progress on stderr");
+  return [opt] { return run_reproduce(*opt); };
+}
+
+}  // namespace uslc::cli

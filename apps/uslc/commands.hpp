@@ -23,6 +23,7 @@ Action add_dataset_command(CLI::App& app);
 Action add_tune_command(CLI::App& app);
 Action add_train_command(CLI::App& app);
 Action add_policy_command(CLI::App& app);
+Action add_reproduce_command(CLI::App& app);
 
 //! A data file of the project (model, cases): as given if it exists, else relative to the
 //! source tree uslc was built from. Throws UsageError naming the places tried.

@@ -47,6 +47,7 @@ int main(int argc, char** argv) {
       {"step", cli::add_step_command(app)},       {"tune", cli::add_tune_command(app)},
       {"dataset", cli::add_dataset_command(app)}, {"train", cli::add_train_command(app)},
       {"policy", cli::add_policy_command(app)},   {"bench", cli::add_bench_command(app)},
+      {"reproduce", cli::add_reproduce_command(app)},
   };
   try {
     app.parse(argc, argv);

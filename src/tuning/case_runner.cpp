@@ -3,6 +3,10 @@
 #include <stdexcept>
 #include <string>
 
+#include "uslc/baselines/black_box.hpp"
+#include "uslc/baselines/mrac.hpp"
+#include "uslc/baselines/tuning_rules.hpp"
+
 namespace uslc {
 
 TunerSettings make_tuner_settings(const TuningCase& tc) {
@@ -55,9 +59,29 @@ CaseRun run_case(const TuningCase& tuning_case, const RunCaseOptions& options) {
       run.result = tune(env, predictor, policy.label_space(), run.controller.gains, run.tuner, on_cycle);
       break;
     }
-    default:
-      throw std::invalid_argument("method " + std::string(to_string(run.method)) +
-                                  ": this baseline is not implemented yet; only 'uslc' is available");
+    case LearningMethod::nelder_mead:
+    case LearningMethod::bobyqa:
+    case LearningMethod::random: {
+      const BlackBoxMethod m = run.method == LearningMethod::nelder_mead ? BlackBoxMethod::nelder_mead
+                               : run.method == LearningMethod::bobyqa    ? BlackBoxMethod::bobyqa
+                                                                         : BlackBoxMethod::random;
+      BlackBoxOptions bo;
+      bo.seed = c.plant.seed + 1;  // the random search follows --seed too
+      run.result = tune_black_box(env, m, run.controller.gains, run.tuner, bo, on_cycle);
+      break;
+    }
+    case LearningMethod::ziegler_nichols:
+    case LearningMethod::simc:
+    case LearningMethod::amigo: {
+      const TuningRule rule = run.method == LearningMethod::ziegler_nichols ? TuningRule::ziegler_nichols
+                              : run.method == LearningMethod::simc          ? TuningRule::simc
+                                                                            : TuningRule::amigo;
+      run.result = tune_by_rule(env, rule, run.controller.gains, run.tuner, on_cycle);
+      break;
+    }
+    case LearningMethod::mrac:
+      run.result = tune_mrac(env, run.controller.gains, run.tuner, {}, on_cycle);
+      break;
   }
   return run;
 }

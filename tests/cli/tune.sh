@@ -32,6 +32,18 @@ h = j["history"][0]
 assert set(h) >= {"cycle", "gains", "cost", "accepted", "predicted", "step", "indicators"}
 PY
 
+# Every baseline through the same case: the same JSON shape, never worse than the initial gains.
+for m in nelder-mead bobyqa random ziegler-nichols simc amigo mrac; do
+  "$uslc" tune cases/g1-paper.toml --method $m --json --quiet > "$work/$m.json" 2> "$work/err"
+  check "tune --method $m exits 0" test $? -eq 0
+  check "tune --method $m shape" $py - "$work/$m.json" <<'PY'
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert j["best"]["cost"] <= j["initial"]["cost"]
+assert len(j["history"]) == j["experiments"] <= 100
+PY
+done
+
 # --out writes the report: data, figures and the page.
 "$uslc" tune cases/g1-paper.toml --out "$work/report" --quiet > /dev/null 2>&1
 check "tune --out exits 0" test $? -eq 0

@@ -68,6 +68,27 @@ std::string machine() {
   return fmt::format("{}, {} cores, {} {}", cpu, ::sysconf(_SC_NPROCESSORS_ONLN), u.sysname, u.release);
 }
 
+//! Keeps at most about max_points samples of each response (a stride, plus each response's
+//! peak and last sample) so the SVG figures stay small enough for docs/; the numbers of the doc
+//! come from the full responses.
+void thin_for_figures(TuningResult& result, std::size_t max_points) {
+  for (StepResponse& r : result.responses) {
+    const std::size_t n = r.y.size();
+    if (n <= max_points) continue;
+    const std::size_t stride = (n + max_points - 1) / max_points;
+    const std::size_t peak = std::max_element(r.y.begin(), r.y.end()) - r.y.begin();
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (i % stride != 0 && i != peak && i != n - 1) continue;
+      for (auto* v : {&r.t, &r.r, &r.y, &r.u, &r.e})
+        if (v->size() == n) (*v)[kept] = (*v)[i];
+      ++kept;
+    }
+    for (auto* v : {&r.t, &r.r, &r.y, &r.u, &r.e})
+      if (v->size() == n) v->resize(kept);
+  }
+}
+
 double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
@@ -104,6 +125,12 @@ int run_reproduce(const ReproduceOptions& o) {
   rep.machine = machine();
   const std::string commit = shell_output(fmt::format("git -C '{}' rev-parse --short HEAD 2>/dev/null", USLC_SOURCE_DIR));
   rep.commit = commit.empty() ? "unknown" : commit;
+  // The binary may hold work not committed yet: say so, the numbers are not the commit's then.
+  if (!commit.empty() &&
+      !shell_output(fmt::format("git -C '{}' status --porcelain -- src include apps models cases 2>/dev/null",
+                                USLC_SOURCE_DIR))
+           .empty())
+    rep.commit += " (with uncommitted changes in src, include, apps, models or cases)";
   const std::time_t now = std::time(nullptr);
   char date[32];
   std::strftime(date, sizeof date, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
@@ -145,9 +172,13 @@ int run_reproduce(const ReproduceOptions& o) {
     report.experiment = run.experiment;
     report.tuner = run.tuner;
     report.cost_surface = run.morphing.empty();
-    write_tuning_report(figures / tc.name, run.result, report);
-    if (!o.keep_samples) {
-      // Every sample of every experiment (tens of MB per case): too much for docs/.
+    if (o.keep_samples) {
+      write_tuning_report(figures / tc.name, run.result, report);
+    } else {
+      // Every sample of every experiment is tens of MB per case: too much for docs/.
+      TuningResult thinned = run.result;
+      thin_for_figures(thinned, 1000);
+      write_tuning_report(figures / tc.name, thinned, report);
       fs::remove(figures / tc.name / "responses.csv");
       fs::remove_all(figures / tc.name / "responses");
     }
@@ -222,7 +253,7 @@ Action add_reproduce_command(CLI::App& app) {
   cmd->add_option("--threads", opt->threads, "Worker threads for the seed sweeps")->capture_default_str();
   cmd->add_option("--policy", opt->policy, "Policy model file (default: the cases', models/uslc-policy.json)");
   cmd->add_flag("--keep-samples", opt->keep_samples,
-                "Keep each report's responses.csv (every sample; left out by default for its size)");
+                "Keep each report's responses.csv and draw every sample (by default the figures use at most 1000 per response)");
   cmd->add_flag("--quiet", opt->quiet, "No progress on stderr");
   return [opt] { return run_reproduce(*opt); };
 }

@@ -142,8 +142,12 @@ NelderMeadComparison compare_with_nelder_mead(std::string name, const TuningResu
   c.name = std::move(name);
   c.nm_experiments = nm.experiments;
   c.nm_best_cost = nm.best_cost;
+  c.nm_stop = nm.stop_reason;
+  c.nm_converged = nm.converged;
   c.uslc_experiments = uslc.experiments;
   c.uslc_best_cost = uslc.best_cost;
+  c.uslc_stop = uslc.stop_reason;
+  c.uslc_converged = uslc.converged;
   for (std::size_t i = 0; i < uslc.history.size(); ++i)
     if (uslc.history[i].best_cost <= nm.best_cost) {
       c.uslc_experiments_to_nm_cost = static_cast<int>(i) + 1;
@@ -177,7 +181,8 @@ std::string reproduction_markdown(const Reproduction& r) {
        "Overshoot, rise time (10-90 %) and settling time (2 % band) are the standard `stepinfo` "
        "indicators of the learned (best) controller; phi_tr and phi_tt are the paper's eq. (2) "
        "indicators (first time y reaches y*, and 0.95 y*). \"Max overshoot while learning\" is the "
-       "worst standard overshoot of all experiments of the run. The paper does not define its rise and "
+       "worst standard overshoot of all experiments of the run, the initial one included (its own overshoot "
+       "in brackets). The paper does not define its rise and "
        "settling times in Section 5; they are compared with the standard ones.\n\n";
 
   o << "## Paper against uslc\n\n"
@@ -197,7 +202,8 @@ std::string reproduction_markdown(const Reproduction& r) {
     o << "| " << c.name << " | **uslc** | " << format("(%.4g, %.4g, %.4g)", res.initial_gains.kp, res.initial_gains.ki,
                                                       res.initial_gains.kd)
       << " | " << num(s.overshoot) << " | " << num(s.rise_time) << " | " << num(s.settling_time) << " | "
-      << num(p.rise_time) << " | " << num(p.settling_time) << " | " << num(res.max_overshoot_during_learning) << " | "
+      << num(p.rise_time) << " | " << num(p.settling_time) << " | " << num(res.max_overshoot_during_learning)
+      << " (initial " << num(res.initial.standard.overshoot) << ") | "
       << res.cycles << (res.experiments != res.cycles ? format(" (%d experiments)", res.experiments) : "")
       << " (stop: " << res.stop_reason << ") | " << num(res.best_cost) << " |\n";
   }
@@ -207,7 +213,8 @@ std::string reproduction_markdown(const Reproduction& r) {
 
   o << "\n## Each case\n\n"
     << "Each case's folder holds the tune report `uslc tune CASE.toml --out DIR` writes, without the "
-       "per-sample `responses.csv` (run `uslc reproduce --keep-samples` or `uslc tune` for it).\n\n";
+       "per-sample `responses.csv`, and its response figure is drawn from at most 1000 samples per response "
+       "(each peak kept; `uslc reproduce --keep-samples` keeps and draws every sample).\n\n";
   for (const auto& c : r.cases) {
     const auto& res = c.result;
     o << "### " << c.name << "\n\n"
@@ -251,15 +258,22 @@ std::string reproduction_markdown(const Reproduction& r) {
   if (!r.nelder_mead_error.empty()) {
     o << "Not measured: " << r.nelder_mead_error << "\n\n";
   } else {
-    o << "Each case tuned by Nelder-Mead (`--method nelder-mead`, the same Environment and budget), then the "
-         "number of experiments after which USLC's best J is at or below the J Nelder-Mead reached.\n\n"
-      << "| case | Nelder-Mead experiments | Nelder-Mead best J | USLC best J | USLC experiments to NM's J | ratio |\n"
-      << "|---|---|---|---|---|---|\n";
+    o << "Each case tuned by Nelder-Mead (`--method nelder-mead`, the same Environment, budget and stop rules), "
+         "then the number of experiments after which USLC's best J is at or below the J Nelder-Mead reached "
+         "(the issue's measure; ratio = that number / Nelder-Mead's experiments). Both methods stop at the "
+         "case's goal (J <= J* or every indicator on target), so the last column gives the experiments each "
+         "took to that goal, where it reached it.\n\n"
+      << "| case | NM experiments (stop) | NM best J | USLC experiments (stop) | USLC best J | USLC experiments to NM's J "
+         "| ratio | experiments to the case's goal: USLC / NM |\n"
+      << "|---|---|---|---|---|---|---|---|\n";
+    auto goal = [](bool converged, int experiments) { return converged ? std::to_string(experiments) : std::string("-"); };
     for (const auto& c : r.nelder_mead) {
       const auto n = c.uslc_experiments_to_nm_cost;
-      o << "| " << c.name << " | " << c.nm_experiments << " | " << num(c.nm_best_cost) << " | " << num(c.uslc_best_cost)
-        << " | " << (n ? std::to_string(*n) : format("not reached in %d", c.uslc_experiments)) << " | "
-        << (n ? num(double(*n) / c.nm_experiments) : "inf") << " |\n";
+      o << "| " << c.name << " | " << c.nm_experiments << " (" << c.nm_stop << ") | " << num(c.nm_best_cost) << " | "
+        << c.uslc_experiments << " (" << c.uslc_stop << ") | " << num(c.uslc_best_cost) << " | "
+        << (n ? std::to_string(*n) : std::string("not reached")) << " | "
+        << (n ? num(double(*n) / c.nm_experiments) : "inf") << " | " << goal(c.uslc_converged, c.uslc_experiments)
+        << " / " << goal(c.nm_converged, c.nm_experiments) << " |\n";
     }
     o << "\n";
   }
@@ -359,6 +373,10 @@ nlohmann::json reproduction_json(const Reproduction& r) {
                   {"nm_best_cost", c.nm_best_cost},
                   {"uslc_experiments", c.uslc_experiments},
                   {"uslc_best_cost", c.uslc_best_cost},
+                  {"nm_stop", c.nm_stop},
+                  {"nm_converged", c.nm_converged},
+                  {"uslc_stop", c.uslc_stop},
+                  {"uslc_converged", c.uslc_converged},
                   {"uslc_experiments_to_nm_cost",
                    c.uslc_experiments_to_nm_cost ? nlohmann::json(*c.uslc_experiments_to_nm_cost) : nullptr}});
   nlohmann::json j = {{"date", r.date}, {"commit", r.commit}, {"cases", cases}, {"seed_sweeps", sweeps},

@@ -50,7 +50,7 @@ row = next(l for l in doc.splitlines() if l.startswith("| g1-paper | **uslc** |"
 cells = [c.strip() for c in row.strip("|").split("|")]
 want = [f"{s['overshoot']:.4g}", f"{s['rise_time']:.4g}", f"{s['settling_time']:.4g}"]
 assert cells[3:6] == want, (cells[3:6], want)
-assert cells[8] == f"{tune['max_overshoot_during_learning']:.4g}", cells[8]
+assert cells[8].startswith(f"{tune['max_overshoot_during_learning']:.4g} (initial "), cells[8]
 assert cells[10] == f"{tune['best']['cost']:.4g}", cells[10]
 # The paper's numbers beside them (Section 5.1.1, Figure 4).
 paper = next(l for l in doc.splitlines() if l.startswith("| g1-paper | paper:"))

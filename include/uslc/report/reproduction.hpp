@@ -58,8 +58,12 @@ struct NelderMeadComparison {
   std::string name;
   int nm_experiments = 0;        //!< Nelder-Mead's experiments (the budget, normally 100)
   double nm_best_cost = 0.0;     //!< the best J Nelder-Mead reached in them
+  std::string nm_stop;           //!< Nelder-Mead's stop reason
+  bool nm_converged = false;     //!< it reached the case's goal (J <= J* or the target met)
   int uslc_experiments = 0;      //!< experiments USLC ran
   double uslc_best_cost = 0.0;
+  std::string uslc_stop;
+  bool uslc_converged = false;
   //! The first experiment (1-based count) after which USLC's best J <= nm_best_cost; nullopt
   //! if it never got there.
   std::optional<int> uslc_experiments_to_nm_cost;

@@ -89,6 +89,7 @@ Outcome compare(const std::string& case_file) {
   o.runtime_cycles = static_cast<int>(loop.counters().cycles);
   o.runtime_own = loop.best_cost();
   o.runtime_stop = static_cast<int>(loop.stop_reason());
+  std::printf("[runtime] unsettled windows %u, aborted %u\n", loop.counters().unsettled, loop.counters().windows_aborted);
   const rt::Gains<double> g = loop.best_gains();
   o.runtime = offline_cost(plant, controller, {g.kp, g.ki, g.kd, g.n}, ex, ts);
   std::printf(

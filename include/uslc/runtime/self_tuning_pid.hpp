@@ -60,6 +60,7 @@ enum class StopReason : std::uint8_t { none, threshold, target, stalled, cycles 
 enum class Failure : std::uint8_t {
   none,
   initial_unsafe,      //!< the initial gains' first window hit a safety limit
+  not_calm,            //!< the loop did not become calm within calm_timeout
   too_many_aborts,     //!< more than max_aborts windows aborted in one session
   verification_failed  //!< the best gains did not reproduce their cost, or hit a limit
 };
@@ -129,6 +130,15 @@ struct Safety {
   Scalar calm_error = Scalar(0.01);     //!< calm: |filtered r - y| <= this [A]
   Scalar calm_rate = Scalar(1);         //!< calm: |filtered dy/dt| <= this [A/s]
   Scalar calm_time = Scalar(0.2);       //!< calm this long before a window starts [s]
+  //! Give up (committed gains) when the loop is not calm this long after a rest [s]; 0: 60 windows.
+  Scalar calm_timeout = 0;
+  //! A window counts only if it has settled or is converging at its end: the deviation from the
+  //! final value over the tail (this fraction of the window) is at most tail_decay times that of
+  //! the stretch before it, or within tail_band. A sustained or growing oscillation (a marginal
+  //! or unstable loop) fails; monotone creep passes (its ratio is at most 0.5).
+  Scalar tail_fraction = Scalar(0.25);
+  Scalar tail_decay = Scalar(0.6);
+  Scalar tail_band = Scalar(0.05);      //!< [A]
   Scalar rate_filter_time = Scalar(0.02);  //!< low-pass time constant of error and rate [s]
   Scalar abort_error = Scalar(2);       //!< abort when |r - y| exceeds this [A]
   Scalar abort_rate = 0;                //!< abort when |dy/dt| exceeds this [A/s]; 0: 20/target_rise
@@ -204,6 +214,7 @@ struct Counters {
   std::uint32_t cycles = 0;            //!< learning windows evaluated (Algorithm 1's cycles)
   std::uint32_t accepted = 0;
   std::uint32_t rejected = 0;
+  std::uint32_t unsettled = 0;         //!< windows rejected: still oscillating at their end
   std::uint32_t policy_queries = 0;
   std::uint32_t reverts = 0;           //!< returns to the last good gains
 };
@@ -229,6 +240,7 @@ class SelfTuningPid {
     abort_rate_ = s.safety.abort_rate > 0 ? s.safety.abort_rate
                                           : Scalar(20) / s.learning.cost.target_rise;
     rest_time_ = s.rest_time > 0 ? s.rest_time : s.window;
+    calm_timeout_ = s.safety.calm_timeout > 0 ? s.safety.calm_timeout : Scalar(60) * s.window;
     analyzer_.attach(w.t, w.y, w.capacity);
     eval_.attach(&policy_, w.policy);
     pid_.configure(s.pid);
@@ -307,6 +319,10 @@ class SelfTuningPid {
         if (status_ != Status::waiting) break;  // stopped, verified or failed
         rest_for_ += dt;
         calm_for_ = calm(e) ? calm_for_ + dt : Scalar(0);
+        if (ready_ && rest_for_ >= rest_time_ + calm_timeout_) {
+          fail(Failure::not_calm);
+          break;
+        }
         if (ready_ && rest_for_ >= rest_time_ && calm_for_ >= s_.safety.calm_time) open_window(setpoint);
         break;
       }
@@ -400,6 +416,9 @@ class SelfTuningPid {
   const WindowIndicators<Scalar>& last_indicators() const noexcept { return last_; }
   //! The setpoint offset applied now (the excitation).
   Scalar excitation() const noexcept { return offset_; }
+  //! The low-pass filtered error r - y and rate dy/dt the calm test and the rate limit see.
+  Scalar filtered_error() const noexcept { return ef_; }
+  Scalar filtered_rate() const noexcept { return rate_; }
   const Settings<Scalar>& settings() const noexcept { return s_; }
 
  private:
@@ -436,6 +455,8 @@ class SelfTuningPid {
     const Safety<Scalar>& f = s.safety;
     if (!pos(f.calm_error) || !pos(f.calm_rate) || !pos(f.calm_time) || !pos(f.rate_filter_time) ||
         !pos(f.abort_error) || !(fin(f.abort_rate) && f.abort_rate >= 0) ||
+        !(fin(f.calm_timeout) && f.calm_timeout >= 0) || !(f.tail_fraction > 0 && f.tail_fraction <= 1) ||
+        !pos(f.tail_band) || !(f.tail_decay > 0 && f.tail_decay <= 1) ||
         !pos(f.saturation_time) || !pos(f.setpoint_tolerance) || !(fin(f.max_dt_factor) && f.max_dt_factor >= 1) ||
         f.max_aborts < 0 || !(fin(f.verify_tolerance) && f.verify_tolerance >= 0))
       return SetupError::safety;
@@ -490,7 +511,7 @@ class SelfTuningPid {
     ready_ = false;
     judging_ = true;
     stage_ = Stage::finalize;
-    analyzer_.start_finalize(false);
+    analyzer_.start_finalize(false, s_.safety.tail_fraction);
   }
 
   void abort_window(AbortReason why) noexcept {
@@ -593,10 +614,14 @@ class SelfTuningPid {
     const Learning<Scalar>& l = s_.learning;
     const CostIndicators<Scalar> ci = cost_indicators(last_, l.cost.indicators);
     last_cost_ = cost(ci, l.cost, s_.window, s_.amplitude);
+    // Settled: the tail of the window within the band (NaN, diverged, is not).
+    const Scalar band = s_.safety.tail_band * std::abs(s_.amplitude);
+    const Scalar decayed = s_.safety.tail_decay * last_.pre_tail_deviation;
+    const bool settled = last_.tail_deviation <= (decayed > band ? decayed : band);
     if (verifying_) {
       verify_cost_ = last_cost_;
       const Scalar limit = best_cost_ * (1 + s_.safety.verify_tolerance);
-      const bool ok = std::isfinite(last_cost_) &&
+      const bool ok = settled && std::isfinite(last_cost_) &&
                       last_cost_ <= (limit > l.threshold ? limit : l.threshold);
       ready_ = true;
       if (!ok) {
@@ -609,7 +634,13 @@ class SelfTuningPid {
     ++counters_.cycles;
     ++episode_;
     const bool first = !have_best_;
-    const bool accepted = first || last_cost_ < best_cost_;
+    if (first && !settled) {  // the running gains do not settle: nothing to learn from safely
+      ready_ = true;
+      fail(Failure::initial_unsafe);
+      return;
+    }
+    const bool accepted = first || (settled && last_cost_ < best_cost_);
+    if (!settled) ++counters_.unsettled;
     if (accepted) {
       best_ = candidate_;
       best_cost_ = last_cost_;
@@ -716,7 +747,7 @@ class SelfTuningPid {
   Counters counters_{};
   // loop state
   Scalar offset_ = 0, base_ = 0, t_ = 0, rest_for_ = 0, calm_for_ = 0, sat_for_ = 0;
-  Scalar y_prev_ = 0, rate_ = 0, ef_ = 0, abort_rate_ = 1, rest_time_ = 1;
+  Scalar y_prev_ = 0, rate_ = 0, ef_ = 0, abort_rate_ = 1, rest_time_ = 1, calm_timeout_ = 1;
   bool y_prev_valid_ = false;
   // learning state
   Gains<Scalar> committed_{}, best_{}, candidate_{};

@@ -33,6 +33,11 @@ struct WindowIndicators {
   Scalar peak_time = 0;        //!< [s]
   Scalar steady_state = 0;
   Scalar iae = 0;              //!< integral of |y* - y| dt [units*s]
+  //! max |y - y_final| over the window's tail (the last tail_fraction of its duration) and over
+  //! the stretch of the same length before it: an oscillation that does not die out (a marginal
+  //! or unstable loop) keeps the two alike; a converging response shrinks it. NaN if diverged.
+  Scalar tail_deviation = 0;
+  Scalar pre_tail_deviation = 0;
   int samples = 0;
   Scalar duration = 0;         //!< time of the last sample [s]
 };
@@ -115,8 +120,11 @@ class StreamingStepAnalyzer {
   }
 
   //! Starts the standard-indicator pass over the buffer (diverged: as a non-finite steady state).
-  void start_finalize(bool diverged = false) noexcept {
+  void start_finalize(bool diverged = false, Scalar tail_fraction = Scalar(0.25)) noexcept {
     finalizing_ = true;
+    tail_from_ = n_ > 0 ? t0_ + (Scalar(1) - tail_fraction) * (t_prev_ - t0_) : Scalar(0);
+    pre_from_ = n_ > 0 ? t0_ + (Scalar(1) - 2 * tail_fraction) * (t_prev_ - t0_) : Scalar(0);
+    tail_dev_ = pre_dev_ = 0;
     done_ = false;
     k_ = 0;
     y_final_ = n_ > 0 && !diverged ? y_[n_ - 1] : nan();
@@ -159,6 +167,12 @@ class StreamingStepAnalyzer {
       if (std::abs(d - y_final_) >= band_) settled_ = k_ + 1;
       if (v > v_max_) v_max_ = v;
       if (v < v_min_) v_min_ = v;
+      const Scalar dev = std::abs(d - y_final_);
+      if (t_[k_] >= tail_from_) {
+        if (dev > tail_dev_) tail_dev_ = dev;
+      } else if (t_[k_] >= pre_from_ && dev > pre_dev_) {
+        pre_dev_ = dev;
+      }
       const Scalar a = std::abs(d);
       if (a > peak_) {
         peak_ = a;
@@ -177,6 +191,8 @@ class StreamingStepAnalyzer {
   //! Everything, once finalize_step returned true.
   void result(WindowIndicators<Scalar>& out) const noexcept {
     paper(out);
+    out.tail_deviation = diverged_ ? nan() : tail_dev_;
+    out.pre_tail_deviation = diverged_ ? nan() : pre_dev_;
     if (diverged_) {
       out.rise_time = out.settling_time = out.settling_min = out.settling_max = nan();
       out.overshoot = out.undershoot = out.steady_state = nan();
@@ -224,7 +240,8 @@ class StreamingStepAnalyzer {
   bool finalizing_ = false, done_ = false, diverged_ = false;
   int k_ = 0, i_low_ = 0, i_high_ = 0, i_peak_ = 0, settled_ = 0;
   Scalar y_final_ = 0, fs_ = 0, size_ = 0, low_ = 0, high_ = 0, band_ = 0;
-  Scalar v_max_ = 0, v_min_ = 0, peak_ = 0, y_min_ = 0, y_max_ = 0;
+  Scalar v_max_ = 0, v_min_ = 0, peak_ = 0, y_min_ = 0, y_max_ = 0, tail_from_ = 0, tail_dev_ = 0;
+  Scalar pre_from_ = 0, pre_dev_ = 0;
 };
 
 }  // namespace uslc::runtime

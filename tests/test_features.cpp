@@ -43,7 +43,12 @@ constexpr std::array<Range, kFeatureCount> kRanges = {{{-1, 5},
                                                        {-kLog, kLog},
                                                        {-kLog, kLog},
                                                        {-kLog, kLog},
-                                                       {0, 1}}};
+                                                       {0, 1},
+                                                       {-kLog, kLog},
+                                                       {-kLog, kLog},
+                                                       {-kLog, kLog},
+                                                       {-kLog, kLog},
+                                                       {0, 2}}};
 
 void expect_finite_in_range(const Features& f) {
   for (int i = 0; i < kFeatureCount; ++i) {
@@ -99,9 +104,9 @@ FeatureContext context(double time_scale, double amplitude, double window) {
   return c;
 }
 
-TEST(Features, TwelveUniqueNames) {
+TEST(Features, UniqueNamesOnePerFeature) {
   const auto& names = uslc::feature_names();
-  EXPECT_EQ(names.size(), 12u);
+  EXPECT_EQ(names.size(), static_cast<std::size_t>(kFeatureCount));
   std::set<std::string_view> unique(names.begin(), names.end());
   EXPECT_EQ(unique.size(), names.size());
   for (const auto n : names) EXPECT_FALSE(n.empty());
@@ -128,6 +133,25 @@ TEST(Features, KnownValuesOfTheGainShape) {
   const Features pi_only = features_of(e, false, {2.0, 0.0, 0.0, 100.0}, c);
   EXPECT_EQ(pi_only[8], kLog);
   EXPECT_EQ(pi_only[9], -kLog);
+}
+
+TEST(Features, KnownValuesOfTheShape) {
+  // zeta = 0.5, omega = 100: first peak at pi / wd, five error sign changes in 0.2 s.
+  const Response r = second_order(0.5, 100.0, 1.0, 0.2, 2001);
+  StepEvaluation e = evaluate(r, 1.0, 0.2);
+  e.shape.u_final = 0.25;  // as if the loop settled with u = 0.25 under Kp = 2: Kp G(0) = 8
+  e.shape.u_variation = 3.0;
+  const FeatureContext c = context(1.0, 1.0, 0.2);
+  const Features f = features_of(e, false, {2.0, 1.0, 0.5, 100.0}, c);
+  EXPECT_NEAR(f[12], std::log(8.0), 1e-12);
+  EXPECT_NEAR(f[13], std::log(e.shape.y_variation), 1e-12);
+  EXPECT_NEAR(f[14], std::log(3.0 / 2.0), 1e-12);
+  const double wd = 100.0 * std::sqrt(0.75);
+  EXPECT_NEAR(f[15], std::log(M_PI / wd / c.target.settling_time), 3e-3);
+  EXPECT_NEAR(f[16], 0.5, 1e-12);
+  // An integrating plant settles with u = 0: an infinite DC loop gain, the upper end.
+  e.shape.u_final = 0.0;
+  EXPECT_EQ(features_of(e, false, {2.0, 1.0, 0.5, 100.0}, c)[12], kLog);
 }
 
 TEST(Features, NotReachedTimesCountAsTheWindow) {

@@ -23,8 +23,8 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 using uslc::PolicyModel;
 
-//! A complete 12 -> 64 -> 64 -> 3 model with full-precision random values.
-PolicyModel make_model(std::uint64_t seed = 1, std::vector<int> sizes = {12, 64, 64, 3}) {
+//! A complete kFeatureCount -> 64 -> 64 -> 3 model with full-precision random values.
+PolicyModel make_model(std::uint64_t seed = 1, std::vector<int> sizes = {uslc::kFeatureCount, 64, 64, 3}) {
   PolicyModel m;
   m.network = uslc::Mlp::glorot_uniform(sizes, seed);
   std::mt19937_64 e(seed);
@@ -103,17 +103,17 @@ TEST_F(ModelFile, DocumentHasTheDocumentedKeys) {
   const json doc = uslc::model_to_json(make_model());
   EXPECT_EQ(doc["format"], "uslc-policy");
   EXPECT_EQ(doc["version"], 1);
-  EXPECT_EQ(doc["architecture"]["layers"], json({12, 64, 64, 3}));
+  EXPECT_EQ(doc["architecture"]["layers"], json({uslc::kFeatureCount, 64, 64, 3}));
   EXPECT_EQ(doc["architecture"]["activation"], "tanh");
-  EXPECT_EQ(doc["features"].size(), 12u);
+  EXPECT_EQ(doc["features"].size(), static_cast<std::size_t>(uslc::kFeatureCount));
   EXPECT_EQ(doc["features"][0], "paper_overshoot");
   EXPECT_EQ(doc["outputs"], json({"y0", "y1", "y2"}));
   EXPECT_EQ(doc["label_space"], "log_gain");
-  EXPECT_EQ(doc["normalisation"]["input_std"].size(), 12u);
+  EXPECT_EQ(doc["normalisation"]["input_std"].size(), static_cast<std::size_t>(uslc::kFeatureCount));
   EXPECT_EQ(doc["limits"]["max_abs"].size(), 3u);
   ASSERT_EQ(doc["weights"].size(), 3u);
   EXPECT_EQ(doc["weights"][1]["w"].size(), 64u);     // rows = outputs of the layer
-  EXPECT_EQ(doc["weights"][0]["w"][0].size(), 12u);  // columns = inputs
+  EXPECT_EQ(doc["weights"][0]["w"][0].size(), static_cast<std::size_t>(uslc::kFeatureCount));  // columns = inputs
   EXPECT_EQ(doc["weights"][2]["b"].size(), 3u);
   EXPECT_EQ(doc["training"]["rows"], 1000);
   const std::string checksum = doc["checksum"];
@@ -177,19 +177,20 @@ TEST_F(ModelFile, PaperDeltaLabelSpaceRoundTrips) {
 }
 
 TEST_F(ModelFile, ShippedArchitectureIsCompact) {
-  // Rounded to 9 digits as the trainer leaves it: measured 68 kB for 12-64-64-3 (5187
-  // parameters, ~13 bytes each), 245 kB for 12-128-128-3; at full precision 108 kB.
+  // Rounded to 9 digits as the trainer leaves it: ~13 bytes per parameter, so about 70 kB for
+  // the shipped 17-64-64-3 (5507 parameters) and 250 kB for 17-128-128-3.
   PolicyModel m = make_model(5);
   const std::size_t full = uslc::model_to_text(m).size();
   uslc::round_model(m, 9);
   const std::size_t rounded = uslc::model_to_text(m).size();
   EXPECT_LT(rounded, full);
   EXPECT_LT(rounded, 128u * 1024u);
-  PolicyModel wide = make_model(5, {12, 128, 128, 3});
+  PolicyModel wide = make_model(5, {uslc::kFeatureCount, 128, 128, 3});
   uslc::round_model(wide, 9);
   EXPECT_LT(uslc::model_to_text(wide).size(), 1024u * 1024u);
-  std::printf("model file: 12-64-64-3 %zu bytes (%zu at full precision), 12-128-128-3 %zu bytes\n",
-              rounded, full, uslc::model_to_text(wide).size());
+  std::printf("model file: %d-64-64-3 %zu bytes (%zu at full precision), %d-128-128-3 %zu bytes\n",
+              uslc::kFeatureCount,
+              rounded, full, uslc::kFeatureCount, uslc::model_to_text(wide).size());
 }
 
 TEST_F(ModelFile, RoundingIsIdempotentAndReloadsExactly) {
@@ -305,7 +306,7 @@ TEST_F(ModelFile, RefusesWeightSizesThatDoNotMatchTheLayers) {
   write_edited(path("rows.json"), [](json& d) { d["weights"][1]["w"].erase(0); });
   EXPECT_REFUSED(path("rows.json"), "weights[1].w must have 64 rows");
   write_edited(path("cols.json"), [](json& d) { d["weights"][0]["w"][3].push_back(0.0); });
-  EXPECT_REFUSED(path("cols.json"), "weights[0].w[3] has 13 values, the layers need 12");
+  EXPECT_REFUSED(path("cols.json"), "weights[0].w[3] has " + std::to_string(uslc::kFeatureCount + 1) + " values, the layers need " + std::to_string(uslc::kFeatureCount));
   write_edited(path("bias.json"), [](json& d) { d["weights"][2]["b"].erase(0); });
   EXPECT_REFUSED(path("bias.json"), "weights[2].b has 2 values");
   write_edited(path("layers.json"), [](json& d) { d["weights"].erase(2); });
@@ -326,7 +327,7 @@ TEST_F(ModelFile, RefusesNonFiniteOrNonNumericWeights) {
 
 TEST_F(ModelFile, RefusesInconsistentNamesNormalisationAndLimits) {
   write_edited(path("features.json"), [](json& d) { d["features"].erase(11); });
-  EXPECT_REFUSED(path("features.json"), "features has 11 names, the layers need 12");
+  EXPECT_REFUSED(path("features.json"), "features has " + std::to_string(uslc::kFeatureCount - 1) + " names, the layers need " + std::to_string(uslc::kFeatureCount));
   write_edited(path("dup.json"), [](json& d) { d["outputs"][2] = "y0"; });
   EXPECT_REFUSED(path("dup.json"), "inconsistent model: PolicyModel: duplicate output names");
   write_edited(path("mean.json"), [](json& d) { d["normalisation"]["input_mean"].erase(0); });
@@ -354,8 +355,8 @@ TEST_F(ModelFile, RefusesFeaturesOtherThanTheCallerExpects) {
   EXPECT_NE(swapped.find(path("m.json").string()), std::string::npos);
   expected.pop_back();  // other count
   const std::string fewer = load_error(path("m.json"), expected);
-  EXPECT_NE(fewer.find("the model has 12"), std::string::npos) << fewer;
-  EXPECT_NE(fewer.find("the caller expects 11"), std::string::npos) << fewer;
+  EXPECT_NE(fewer.find("the model has " + std::to_string(uslc::kFeatureCount)), std::string::npos) << fewer;
+  EXPECT_NE(fewer.find("the caller expects " + std::to_string(uslc::kFeatureCount - 1)), std::string::npos) << fewer;
 }
 
 TEST_F(ModelFile, RefusesAnOversizedFileUnread) {

@@ -31,7 +31,7 @@ using Delta = std::array<double, 3>;
 constexpr double inf = std::numeric_limits<double>::infinity();
 constexpr double nan = std::numeric_limits<double>::quiet_NaN();
 
-PolicyModel make_model(std::uint64_t seed = 1, std::vector<int> sizes = {12, 64, 64, 3}) {
+PolicyModel make_model(std::uint64_t seed = 1, std::vector<int> sizes = {kFeatureCount, 64, 64, 3}) {
   PolicyModel m;
   m.network = uslc::Mlp::glorot_uniform(sizes, seed);
   std::mt19937_64 e(seed);
@@ -139,9 +139,9 @@ TEST(PolicyLimitOutput, RandomPropertyBoundsHold) {
 // ---------------------------------------------------------------------------------------------
 // Policy
 
-TEST(Policy, RequiresTwelveInputsAndThreeOutputs) {
+TEST(Policy, RequiresOneInputPerFeatureAndThreeOutputs) {
   EXPECT_NO_THROW(Policy{make_model()});
-  EXPECT_THROW(Policy{make_model(1, {12, 8, 2})}, std::invalid_argument);
+  EXPECT_THROW(Policy{make_model(1, {kFeatureCount, 8, 2})}, std::invalid_argument);
   EXPECT_THROW(Policy{make_model(1, {11, 8, 3})}, std::invalid_argument);
   PolicyModel bad = make_model();
   bad.normalisation.output_std[0] = 0.0;
@@ -155,8 +155,8 @@ TEST(Policy, PredictIsTheDocumentedChain) {
   for (int trial = 0; trial < 200; ++trial) {
     const Features f = random_features(e);
     // Reference: normalise, network, de-normalise, (wide limits never bind here).
-    std::array<double, 12> z;
-    for (int i = 0; i < 12; ++i) {
+    std::array<double, kFeatureCount> z;
+    for (int i = 0; i < kFeatureCount; ++i) {
       z[static_cast<std::size_t>(i)] =
           (f[static_cast<std::size_t>(i)] - m.normalisation.input_mean[i]) / m.normalisation.input_std[i];
     }
@@ -213,10 +213,10 @@ TEST(Policy, SetLimitsValidatesFirst) {
 
 TEST(Policy, MetadataAccessors) {
   const Policy policy(make_model());
-  EXPECT_EQ(policy.layer_sizes(), (std::vector<int>{12, 64, 64, 3}));
+  EXPECT_EQ(policy.layer_sizes(), (std::vector<int>{kFeatureCount, 64, 64, 3}));
   EXPECT_EQ(policy.activation(), "tanh");
   EXPECT_EQ(policy.label_space(), uslc::LabelSpace::log_gain);
-  EXPECT_EQ(policy.feature_names().size(), 12u);
+  EXPECT_EQ(policy.feature_names().size(), static_cast<std::size_t>(kFeatureCount));
   EXPECT_EQ(policy.output_names()[2], "d2");
   EXPECT_EQ(policy.training_metadata()["seed"], 1);
   ASSERT_TRUE(policy.validation_loss().has_value());
@@ -256,12 +256,12 @@ TEST(Policy, LoadRefusesBadFilesNamingThem) {
   fs::remove(missing);
   EXPECT_NE(error_of(missing).find(missing.string()), std::string::npos);
   // A valid model file of the wrong shape for a policy.
-  PolicyModel two_outputs = make_model(1, {12, 8, 2});
+  PolicyModel two_outputs = make_model(1, {kFeatureCount, 8, 2});
   const fs::path wrong = scratch("two_outputs.json");
   uslc::save_model(two_outputs, wrong);
   const std::string msg = error_of(wrong);
   EXPECT_NE(msg.find(wrong.string()), std::string::npos) << msg;
-  EXPECT_NE(msg.find("a policy needs 12 -> 3"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("a policy needs " + std::to_string(kFeatureCount) + " -> 3"), std::string::npos) << msg;
   // Features renamed: the default expectation is uslc::feature_names().
   PolicyModel renamed = make_model();
   renamed.feature_names[0] = "overshoot_percent";

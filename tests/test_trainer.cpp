@@ -215,10 +215,10 @@ TEST(Trainer, WithoutValidationWatchesTheTrainLoss) {
 }
 
 TEST(Trainer, ModelCarriesNamesLimitsAndMetadata) {
-  // 12 -> 3 like the shipped policy: default names are the features' and the label space's.
+  // kFeatureCount -> 3 like the shipped policy: default names are the features' and the label space's.
   std::mt19937_64 e(3);
   std::normal_distribution<double> n(0.0, 1.0);
-  Eigen::MatrixXd x(400, 12), y(400, 3);
+  Eigen::MatrixXd x(400, uslc::kFeatureCount), y(400, 3);
   for (Eigen::Index i = 0; i < x.size(); ++i) x.data()[i] = n(e);
   for (Eigen::Index i = 0; i < y.rows(); ++i) {
     y(i, 0) = 0.5 * x(i, 0);
@@ -231,7 +231,7 @@ TEST(Trainer, ModelCarriesNamesLimitsAndMetadata) {
   o.metadata = {{"plant_families", {"second_order", "fopdt"}}, {"seed", "overwritten"}};
   const auto r = uslc::train_policy(x, y, o);
   const auto& m = r.model;
-  EXPECT_EQ(m.network.layer_sizes(), (std::vector<int>{12, 16, 3}));
+  EXPECT_EQ(m.network.layer_sizes(), (std::vector<int>{uslc::kFeatureCount, 16, 3}));
   EXPECT_EQ(m.feature_names.front(), "paper_overshoot");
   EXPECT_EQ(m.output_names, (std::vector<std::string>{"d_log_kp", "d_log_ki", "d_log_kd"}));
   EXPECT_EQ(m.training["plant_families"][1], "fopdt");
@@ -249,8 +249,8 @@ TEST(Trainer, ModelCarriesNamesLimitsAndMetadata) {
   const uslc::Policy policy(m);
   const Eigen::MatrixXd rows = uslc::predict_rows(m, x.topRows(50));
   for (int i = 0; i < 50; ++i) {
-    std::array<double, 12> f;
-    for (int j = 0; j < 12; ++j) f[static_cast<std::size_t>(j)] = x(i, j);
+    std::array<double, uslc::kFeatureCount> f;
+    for (int j = 0; j < uslc::kFeatureCount; ++j) f[static_cast<std::size_t>(j)] = x(i, j);
     std::array<double, 3> d;
     policy.predict(f, d);
     for (int k = 0; k < 3; ++k) EXPECT_NEAR(d[static_cast<std::size_t>(k)], rows(i, k), 1e-12);

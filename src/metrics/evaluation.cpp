@@ -21,6 +21,7 @@ StepEvaluation evaluate_response(const SampledResponse& r, const EvaluationOptio
   for (std::size_t i = 0; i < e.size(); ++i) e[i] = (r.t[i] >= r.t0 ? r.amplitude : 0.0) - r.y[i];
   out.integral = r.u.empty() ? integral_criteria(r.t, e, r.t0)
                              : integral_criteria(r.t, e, r.u, r.t0);
+  out.shape = response_shape(r.t, r.y, r.u, r.t0, r.amplitude);
   CostOptions cost = options.cost;
   cost.window = (r.duration > 0.0 ? r.duration : r.t.back()) - r.t0;
   cost.amplitude = r.amplitude;

@@ -26,7 +26,9 @@ const std::array<std::string_view, kFeatureCount>& feature_names() noexcept {
   static const std::array<std::string_view, kFeatureCount> names = {
       "paper_overshoot", "paper_error",     "log_rise_ratio",  "log_settle95_ratio",
       "overshoot",       "log_settling",    "undershoot",      "log_iae",
-      "log_ti",          "log_td",          "log_n",           "diverged"};
+      "log_ti",          "log_td",          "log_n",           "diverged",
+      "log_loop_gain",   "log_y_variation", "log_u_variation", "log_peak_time",
+      "sign_changes"};
   return names;
 }
 
@@ -51,6 +53,20 @@ void compute_features(const StepEvaluation& e, bool diverged, const PidGains& g,
   out[9] = g.kd > 0.0 && g.kp > 0.0 ? log_ratio(g.kd / g.kp, t_star) : -kLogLimit;
   out[10] = log_ratio(g.n * t_star, 1.0);
   out[11] = diverged ? 1.0 : 0.0;
+  // Shape: how hard the controller works at the end and how much everything moves.
+  const ResponseShape& s = e.shape;
+  const bool has_u = s.u_variation > 0.0 || s.u_final != 0.0;
+  const double kp_r = std::abs(g.kp) * amplitude;
+  // u_final = 0 (an integrating plant) is an infinite DC loop gain: the upper end.
+  out[12] = diverged || !has_u ? 0.0
+            : std::abs(s.u_final) > 0.0 ? log_ratio(kp_r, std::abs(s.u_final))
+                                        : kLogLimit;
+  out[13] = diverged ? kLogLimit : log_ratio(s.y_variation, amplitude);
+  out[14] = diverged ? kLogLimit : (has_u ? log_ratio(s.u_variation, kp_r) : 0.0);
+  out[15] = diverged ? log_ratio(window, t_star)
+                     : log_ratio(std::isfinite(e.standard.peak_time) ? e.standard.peak_time : window,
+                                 t_star);
+  out[16] = diverged ? 2.0 : std::min(s.error_sign_changes, 20) / 10.0;
 }
 
 }  // namespace uslc

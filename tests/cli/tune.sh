@@ -67,8 +67,9 @@ check "train exits 0" test $? -eq 0
 check "policy info shape" $py - "$work/info.json" <<'PY'
 import json, sys
 j = json.load(open(sys.argv[1]))
-assert j["architecture"]["layers"][0] == 12 and j["architecture"]["layers"][-1] == 3, j["architecture"]
-assert len(j["features"]) == 12 and j["label_space"] in ("log_gain", "paper_delta")
+assert j["architecture"]["layers"][0] == len(j["features"]) and j["architecture"]["layers"][-1] == 3, j["architecture"]
+assert j["features"][:4] == ["paper_overshoot", "paper_error", "log_rise_ratio", "log_settle95_ratio"], j["features"]
+assert j["label_space"] in ("log_gain", "paper_delta")
 assert j["training"]["rows"] > 0
 PY
 "$uslc" policy evaluate "$work/m.json" --data "$work/d.csv" --json > "$work/eval.json"

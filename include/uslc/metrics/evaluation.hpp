@@ -7,6 +7,7 @@
 #include "uslc/metrics/cost.hpp"
 #include "uslc/metrics/integral_criteria.hpp"
 #include "uslc/metrics/paper_indicators.hpp"
+#include "uslc/metrics/response_shape.hpp"
 #include "uslc/metrics/step_info.hpp"
 
 namespace uslc {
@@ -32,6 +33,7 @@ struct StepEvaluation {
   StandardStepInfo standard;
   PaperIndicators paper;
   IntegralCriteria integral;
+  ResponseShape shape;
   double cost = 0.0;  //!< J of eq. (4)-(5)
 };
 

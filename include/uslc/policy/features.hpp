@@ -11,7 +11,7 @@
 
 namespace uslc {
 
-inline constexpr int kFeatureCount = 12;
+inline constexpr int kFeatureCount = 17;
 
 //! What the features are measured against.
 struct FeatureContext {
@@ -30,6 +30,9 @@ const std::array<std::string_view, kFeatureCount>& feature_names() noexcept;
 //!  6 undershoot / 100                   7 ln(IAE / (|amplitude| T*))
 //!  8 ln(Ti / T*), Ti = Kp/Ki            9 ln(Td / T*), Td = Kd/Kp
 //! 10 ln(N T*)                          11 diverged (0 or 1)
+//! 12 ln(Kp |amplitude| / |u_final|): the loop's DC gain Kp G(0) (0 without u)
+//! 13 ln(output variation / |amplitude|)  14 ln(input variation / (Kp |amplitude|))
+//! 15 ln(peak time / T*)                 16 error sign changes / 10 (at most 2)
 //! Not-reached times count as the window, diverged responses take the ends of the ranges.
 void compute_features(const StepEvaluation& evaluation, bool diverged, const PidGains& gains,
                       const FeatureContext& context, std::span<double, kFeatureCount> out) noexcept;

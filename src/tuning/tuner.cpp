@@ -101,6 +101,12 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   bool exploring = false;            // probing single gains after the policy's line search failed
   double scale = s.explore_scale;    // ln of the probing factor
   int move_index = 0;                // 0..5: gain move_index / 2, up if even, down if odd
+  int good_move = 0;                 // the probe that last improved: tried first next time
+  int failed_probes = 0;             // since the last improvement or scale change
+  bool policy_on_trial = false;      // the policy gets one try after probes improved
+  // The policy is asked again after this many improving probes: doubled after each failed
+  // trial (its direction keeps failing on this plant), back to 1 once it succeeds.
+  int policy_interval = 1, probe_wins = 0;
   bool learning = true;
   int learn_cycles = 0, episode_cycles = 0, monitored = 0;
   std::array<double, kFeatureCount> features{};
@@ -141,6 +147,10 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         best_cost = rec.cost;
         best_diverged = rec.diverged;
         step = s.initial_step;
+        exploring = policy_on_trial = false;
+        scale = s.explore_scale;
+        good_move = failed_probes = probe_wins = 0;
+        policy_interval = 1;
         episode_cycles = 0;
       }
     } else {
@@ -153,16 +163,36 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         best_cost = rec.cost;
         best_diverged = rec.diverged;
         if (exploring) {
-          exploring = false;  // a new best: ask the policy again from its indicators
-          step = s.initial_step;
+          // A probe improved: the same probe comes first again, a little bolder (a pattern
+          // move); every policy_interval such wins the policy gets one try from the new best.
+          good_move = move_index;
+          failed_probes = 0;
+          scale = std::min(scale * s.step_growth, s.explore_scale);
+          if (++probe_wins >= policy_interval) {
+            exploring = false;
+            policy_on_trial = true;
+            probe_wins = 0;
+            step = s.initial_step;
+          }
         } else if (!first) {
+          policy_on_trial = false;
+          policy_interval = 1;
           step = std::min(1.0, step * s.step_growth);
         }
       } else if (exploring) {
-        if (++move_index == 6) move_index = 0, scale *= 0.5;
+        // Next probe; right after a win its reverse only goes back to a worse point: skip it.
+        move_index = (move_index + 1) % 6;
+        if (failed_probes == 0 && move_index == (good_move ^ 1)) move_index = (move_index + 1) % 6;
+        if (++failed_probes >= 5) failed_probes = 0, scale *= 0.5;
       } else {
         step *= s.step_shrink;
-        if (s.explore && step < s.explore_below) exploring = true, move_index = 0;
+        if (s.explore && (policy_on_trial || step < s.explore_below)) {
+          exploring = true;
+          // After a failed trial the probe that last improved comes first (a pattern move).
+          if (policy_on_trial) policy_interval = std::min(2 * policy_interval, 8);
+          move_index = good_move;
+          policy_on_trial = false;
+        }
       }
     }
     rec.best_cost = best_cost;

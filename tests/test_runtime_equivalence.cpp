@@ -44,7 +44,7 @@ double opt(const std::optional<double>& v) {
 }
 
 struct Response {
-  std::vector<double> t, y;
+  std::vector<double> t, y, u;
   double amplitude = 1.0;
 };
 
@@ -70,6 +70,8 @@ Response random_response(std::mt19937_64& rng, int kind) {
     else
       s = 1.0 - std::exp(-wn * t) * (1.0 + wn * t);
     r.y.push_back(r.amplitude * (gain * s + noise * N(rng)));
+    // A control input that kicks and settles (sometimes to 0: an integrating plant's u).
+    r.u.push_back(r.amplitude * ((kind == 1 ? 0.0 : 2.0) + 5.0 * std::exp(-wn * t) * std::cos(wd * t)));
     t += 0.002 * (0.5 + U(rng));
   }
   if (kind == 3) r.y[r.y.size() / 2] = std::numeric_limits<double>::infinity();  // diverged sample
@@ -79,12 +81,14 @@ Response random_response(std::mt19937_64& rng, int kind) {
 
 template <class Scalar>
 rt::WindowIndicators<Scalar> stream(const Response& r) {
-  std::vector<Scalar> tb(r.t.size()), yb(r.t.size());
+  std::vector<Scalar> tb(r.t.size()), yb(r.t.size()), ub(r.t.size());
   rt::StreamingStepAnalyzer<Scalar> a;
-  a.attach(tb.data(), yb.data(), static_cast<int>(tb.size()));
+  a.attach(tb.data(), yb.data(), static_cast<int>(tb.size()), r.u.empty() ? nullptr : ub.data());
   a.begin(static_cast<Scalar>(r.amplitude));
   for (std::size_t k = 0; k < r.t.size(); ++k)
-    EXPECT_TRUE(a.add(static_cast<Scalar>(r.t[k]), static_cast<Scalar>(r.y[k])));
+    EXPECT_TRUE(r.u.empty() ? a.add(static_cast<Scalar>(r.t[k]), static_cast<Scalar>(r.y[k]))
+                            : a.add(static_cast<Scalar>(r.t[k]), static_cast<Scalar>(r.y[k]),
+                                    static_cast<Scalar>(r.u[k])));
   a.start_finalize();
   int calls = 0;
   while (!a.finalize_step(7)) ++calls;
@@ -115,6 +119,12 @@ void expect_same(const Response& r, const rt::WindowIndicators<double>& w, doubl
   for (std::size_t k = 0; k < e.size(); ++k) e[k] = r.amplitude - r.y[k];
   const IntegralCriteria ic = integral_criteria(r.t, e, 0.0);
   EXPECT_TRUE(near(w.iae, ic.iae, tol * std::abs(r.amplitude)));
+  if (!std::isfinite(s.steady_state)) return;  // diverged: the shape is not used
+  const ResponseShape sh = response_shape(r.t, r.y, r.u, 0.0, r.amplitude);
+  EXPECT_TRUE(near(w.u_final, sh.u_final, tol * std::abs(r.amplitude)));
+  EXPECT_TRUE(near(w.u_variation, sh.u_variation, tol * std::abs(r.amplitude)));
+  EXPECT_TRUE(near(w.y_variation, sh.y_variation, tol * std::abs(r.amplitude)));
+  EXPECT_EQ(w.error_sign_changes, sh.error_sign_changes);
 }
 
 // The analyzer vs metrics/ on 2000 random responses (5 kinds). Double: agreement to 1e-12
@@ -181,7 +191,7 @@ TEST(RuntimeLearning, FeaturesCostAndTargetMatchTheTuner) {
     ts.cost.target = {0.01 * U(rng), 0.01, 0.02 + 0.2 * U(rng), 0.01 + 0.2 * U(rng)};
     EvaluationOptions eo;
     eo.cost = ts.cost;
-    const StepEvaluation ev = evaluate_response({r.t, r.y, {}, 0.0, r.amplitude, window, false}, eo);
+    const StepEvaluation ev = evaluate_response({r.t, r.y, r.u, 0.0, r.amplitude, window, false}, eo);
     const PidGains g{std::exp(6 * U(rng) - 3), std::exp(6 * U(rng) - 3), std::exp(6 * U(rng) - 4),
                      100.0};
     FeatureContext fc{ts.cost.target, window, r.amplitude};
@@ -204,8 +214,9 @@ TEST(RuntimeLearning, DivergedFeaturesMatch) {
   Response r;
   r.t = {0.0, 0.01, 0.02};
   r.y = {0.0, 2.0, std::numeric_limits<double>::infinity()};
+  r.u = {1.0, 2.0, 3.0};
   EvaluationOptions eo;
-  const StepEvaluation ev = evaluate_response({r.t, r.y, {}, 0.0, 1.0, 0.02, true}, eo);
+  const StepEvaluation ev = evaluate_response({r.t, r.y, r.u, 0.0, 1.0, 0.02, true}, eo);
   std::array<double, kFeatureCount> f{};
   compute_features(ev, true, {2, 1, 0.1, 100}, {PaperTarget{}, 0.02, 1.0}, f);
   rt::WindowIndicators<double> w = stream<double>(r);

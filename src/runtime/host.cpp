@@ -123,8 +123,9 @@ HostSelfTuningPid<Scalar>::HostSelfTuningPid(const Settings<Scalar>& settings, c
   const int capacity = SelfTuningPid<Scalar>::required_capacity(settings);
   t_.assign(static_cast<std::size_t>(capacity > 0 ? capacity : 1), Scalar(0));
   y_.assign(t_.size(), Scalar(0));
+  u_.assign(t_.size(), Scalar(0));
   work_.assign(static_cast<std::size_t>(2 * policy_.view().widest()), Scalar(0));
-  const Workspace<Scalar> w{t_.data(), y_.data(), capacity, work_.data(),
+  const Workspace<Scalar> w{t_.data(), y_.data(), u_.data(), capacity, work_.data(),
                             static_cast<int>(work_.size())};
   const SetupError e = this->setup(settings, policy_.view(), w);
   if (e != SetupError::ok) throw std::invalid_argument(std::string("SelfTuningPid: ") + to_string(e));

@@ -53,7 +53,7 @@ class HostSelfTuningPid : public SelfTuningPid<Scalar> {
 
  private:
   HostPolicy<Scalar> policy_;
-  std::vector<Scalar> t_, y_, work_;
+  std::vector<Scalar> t_, y_, u_, work_;
 };
 
 extern template class HostPolicy<float>;

@@ -97,7 +97,7 @@ Scalar log_ratio(Scalar a, Scalar b) noexcept {
 }
 }  // namespace detail
 
-//! The 12 features (uslc::compute_features) of a window's indicators. target_rise/settle set
+//! The kFeatures features (uslc::compute_features) of a window's indicators. target_rise/settle set
 //! the time scale, window the not-reached time, amplitude the step.
 template <class Scalar>
 void features(const WindowIndicators<Scalar>& e, bool diverged, const Gains<Scalar>& g,
@@ -124,6 +124,18 @@ void features(const WindowIndicators<Scalar>& e, bool diverged, const Gains<Scal
   out[9] = g.kd > 0 && g.kp > 0 ? log_ratio(g.kd / g.kp, t_star) : -lim;
   out[10] = log_ratio(g.n * t_star, Scalar(1));
   out[11] = diverged ? Scalar(1) : Scalar(0);
+  // Response shape (u measured from its value before the step).
+  const bool has_u = e.has_u && (e.u_variation > 0 || e.u_final != 0);
+  const Scalar kp_r = std::abs(g.kp) * amp;
+  out[12] = diverged || !has_u            ? Scalar(0)
+            : std::abs(e.u_final) > 0     ? log_ratio(kp_r, std::abs(e.u_final))
+                                          : lim;
+  out[13] = diverged ? lim : log_ratio(e.y_variation, amp);
+  out[14] = diverged ? lim : (has_u ? log_ratio(e.u_variation, kp_r) : Scalar(0));
+  out[15] = diverged ? log_ratio(win, t_star)
+                     : log_ratio(std::isfinite(e.peak_time) ? e.peak_time : win, t_star);
+  out[16] = diverged ? Scalar(2)
+                     : Scalar(e.error_sign_changes < 20 ? e.error_sign_changes : 20) / Scalar(10);
 }
 
 //! Absolute bounds and per-update change limits (uslc::GainLimits).

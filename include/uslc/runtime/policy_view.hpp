@@ -10,7 +10,7 @@
 
 namespace uslc::runtime {
 
-inline constexpr int kFeatures = 12;  //!< = uslc::kFeatureCount (checked on the host)
+inline constexpr int kFeatures = 17;  //!< = uslc::kFeatureCount (checked on the host)
 inline constexpr int kOutputs = 3;    //!< (dKp, dKi, dKd)
 inline constexpr int kMaxLayers = 8;  //!< weight layers at most
 
@@ -39,7 +39,7 @@ struct PolicyView {
     for (int l = 0; l <= layer_count; ++l) w = sizes[l] > w ? sizes[l] : w;
     return w;
   }
-  //! Structure and values usable: 12 -> 3, widths >= 1, every pointer set, std > 0, limits >= 0,
+  //! Structure and values usable: kFeatures -> 3, widths >= 1, every pointer set, std > 0, limits >= 0,
   //! every value finite (O(parameters): call once at setup).
   bool valid() const noexcept {
     if (layer_count < 1 || layer_count > kMaxLayers || !sizes || !parameters || !input_mean ||

@@ -184,11 +184,12 @@ struct Settings {
   int analysis_samples_per_tick = 64;  //!< work bound of the end-of-window pass
 };
 
-//! The caller's storage: capacity samples of t and y, and the policy's workspace.
+//! The caller's storage: capacity samples of t, y and u, and the policy's workspace.
 template <class Scalar>
 struct Workspace {
   Scalar* t = nullptr;
   Scalar* y = nullptr;
+  Scalar* u = nullptr;
   int capacity = 0;
   Scalar* policy = nullptr;
   int policy_size = 0;  //!< >= 2 x the widest layer
@@ -199,8 +200,9 @@ template <class Scalar, int Capacity, int MaxWidth>
 struct StaticWorkspace {
   Scalar t[Capacity];
   Scalar y[Capacity];
+  Scalar u[Capacity];
   Scalar policy[2 * MaxWidth];
-  Workspace<Scalar> view() noexcept { return {t, y, Capacity, policy, 2 * MaxWidth}; }
+  Workspace<Scalar> view() noexcept { return {t, y, u, Capacity, policy, 2 * MaxWidth}; }
 };
 
 struct Counters {
@@ -225,9 +227,9 @@ class SelfTuningPid {
   //! Window buffer size needed for settings (dt jitter margin included).
   static int required_capacity(const Settings<Scalar>& s) noexcept {
     if (!(s.window > 0) || !(s.sample_time > 0)) return 0;
-    const double n = double(s.window) / double(s.sample_time);
-    if (!(n < 1e8)) return 0;
-    return static_cast<int>(n * 1.02) + 3;
+    const Scalar n = s.window / s.sample_time;  // Scalar: no soft double on a float-only FPU
+    if (!(n < Scalar(1e8))) return 0;
+    return static_cast<int>(n * Scalar(1.02)) + 3;
   }
 
   //! Validates everything and prepares the loop (the committed gains from s.pid). O(policy).
@@ -241,7 +243,7 @@ class SelfTuningPid {
                                           : Scalar(20) / s.learning.cost.target_rise;
     rest_time_ = s.rest_time > 0 ? s.rest_time : s.window;
     calm_timeout_ = s.safety.calm_timeout > 0 ? s.safety.calm_timeout : Scalar(60) * s.window;
-    analyzer_.attach(w.t, w.y, w.capacity);
+    analyzer_.attach(w.t, w.y, w.capacity, w.u);
     eval_.attach(&policy_, w.policy);
     pid_.configure(s.pid);
     committed_ = best_ = candidate_ = s.pid.gains;
@@ -300,7 +302,7 @@ class SelfTuningPid {
         } else if (const AbortReason x = excursion(e); x != AbortReason::none) {
           abort_window(x);
         } else {
-          analyzer_.add(t_, measurement - base_);
+          analyzer_.add(t_, measurement - base_, u - u_base_);
           t_ += dt;
           if (t_ - dt + Scalar(0.5) * dt >= s_.window || analyzer_.size() >= analyzer_.capacity())
             close_window();
@@ -421,8 +423,13 @@ class SelfTuningPid {
   Scalar filtered_rate() const noexcept { return rate_; }
   const Settings<Scalar>& settings() const noexcept { return s_; }
 
- private:
+  //! The end-of-window work the next waiting tick does (for cost measurements and tracing).
   enum class Stage : std::uint8_t { finalize, evaluate, policy, propose };
+  //! True when a window's analysis or a policy query is under way; stage() says which part.
+  bool analysing() const noexcept { return !ready_; }
+  Stage stage() const noexcept { return stage_; }
+
+ private:
 
   static SetupError validate(const Settings<Scalar>& s, const PolicyView<Scalar>& p,
                              const Workspace<Scalar>& w) noexcept {
@@ -463,7 +470,7 @@ class SelfTuningPid {
     if (s.analysis_samples_per_tick < 1) return SetupError::learning;
     if (!p.valid()) return SetupError::policy;
     const int need = required_capacity(s);
-    if (!w.t || !w.y || !w.policy || need == 0 || w.capacity < need ||
+    if (!w.t || !w.y || !w.u || !w.policy || need == 0 || w.capacity < need ||
         w.policy_size < 2 * p.widest())
       return SetupError::workspace;
     return SetupError::ok;
@@ -491,6 +498,7 @@ class SelfTuningPid {
 
   void open_window(Scalar setpoint) noexcept {
     base_ = setpoint;
+    u_base_ = pid_.last_output();
     analyzer_.begin(s_.amplitude, s_.levels);
     t_ = 0;
     offset_ = s_.amplitude;
@@ -746,7 +754,7 @@ class SelfTuningPid {
   Stage stage_ = Stage::finalize;
   Counters counters_{};
   // loop state
-  Scalar offset_ = 0, base_ = 0, t_ = 0, rest_for_ = 0, calm_for_ = 0, sat_for_ = 0;
+  Scalar offset_ = 0, base_ = 0, u_base_ = 0, t_ = 0, rest_for_ = 0, calm_for_ = 0, sat_for_ = 0;
   Scalar y_prev_ = 0, rate_ = 0, ef_ = 0, abort_rate_ = 1, rest_time_ = 1, calm_timeout_ = 1;
   bool y_prev_valid_ = false;
   // learning state

@@ -38,6 +38,12 @@ struct WindowIndicators {
   //! or unstable loop) keeps the two alike; a converging response shrinks it. NaN if diverged.
   Scalar tail_deviation = 0;
   Scalar pre_tail_deviation = 0;
+  // response_shape (metrics/response_shape.hpp), u measured from its value before the step
+  Scalar u_final = 0;          //!< mean u over the last 10 % of the window; 0 without u
+  Scalar u_variation = 0;      //!< sum |u[k+1] - u[k]|
+  Scalar y_variation = 0;      //!< sum |y[k+1] - y[k]|
+  int error_sign_changes = 0;  //!< sign changes of y* - y, zeros skipped
+  bool has_u = false;          //!< u was recorded
   int samples = 0;
   Scalar duration = 0;         //!< time of the last sample [s]
 };
@@ -53,10 +59,12 @@ struct StandardLevels {
 template <class Scalar>
 class StreamingStepAnalyzer {
  public:
-  //! Storage for capacity samples of t and y (the caller's arrays, which must outlive use).
-  void attach(Scalar* t, Scalar* y, int capacity) noexcept {
+  //! Storage for capacity samples of t, y and (optional, may be null) u: the caller's arrays,
+  //! which must outlive use.
+  void attach(Scalar* t, Scalar* y, int capacity, Scalar* u = nullptr) noexcept {
     t_ = t;
     y_ = y;
+    u_ = u;
     capacity_ = capacity > 0 && t && y ? capacity : 0;
     n_ = 0;
   }
@@ -76,14 +84,35 @@ class StreamingStepAnalyzer {
     rise_time_ = settle_time_ = nan();
     v_peak_ = -inf();
     iae2_ = 0;
+    y_var_ = u_var_ = 0;
+    sign_changes_ = last_sign_ = 0;
+    has_u_ = false;
     finalizing_ = false;
     done_ = false;
   }
 
   //! One sample (t strictly increasing from the first, which is the step time). O(1). Returns
   //! false (sample dropped) when the buffer is full.
-  bool add(Scalar t, Scalar y) noexcept {
+  bool add(Scalar t, Scalar y) noexcept { return add(t, y, Scalar(0), false); }
+  //! With the control input u (stored if attached with a u buffer).
+  bool add(Scalar t, Scalar y, Scalar u) noexcept { return add(t, y, u, u_ != nullptr); }
+
+  bool add(Scalar t, Scalar y, Scalar u, bool with_u) noexcept {
     if (n_ >= capacity_) return false;
+    const Scalar e = target_ - y;
+    const int sign = e > 0 ? 1 : (e < 0 ? -1 : 0);
+    if (sign != 0) {
+      if (last_sign_ != 0 && sign != last_sign_) ++sign_changes_;
+      last_sign_ = sign;
+    }
+    if (n_ > 0) {
+      y_var_ += std::abs(y - y_[n_ - 1]);
+      if (with_u && has_u_) u_var_ += std::abs(u - u_[n_ - 1]);
+    }
+    if (with_u) {
+      u_[n_] = u;
+      has_u_ = true;
+    }
     const Scalar v = s_ * y;
     const Scalar ae = std::abs(target_ - y);
     if (n_ == 0) {
@@ -117,6 +146,10 @@ class StreamingStepAnalyzer {
     out.iae = Scalar(0.5) * iae2_;
     out.samples = n_;
     out.duration = n_ > 0 ? t_prev_ - t0_ : Scalar(0);
+    out.y_variation = y_var_;
+    out.u_variation = u_var_;
+    out.error_sign_changes = sign_changes_;
+    out.has_u = has_u_;
   }
 
   //! Starts the standard-indicator pass over the buffer (diverged: as a non-finite steady state).
@@ -125,6 +158,9 @@ class StreamingStepAnalyzer {
     tail_from_ = n_ > 0 ? t0_ + (Scalar(1) - tail_fraction) * (t_prev_ - t0_) : Scalar(0);
     pre_from_ = n_ > 0 ? t0_ + (Scalar(1) - 2 * tail_fraction) * (t_prev_ - t0_) : Scalar(0);
     tail_dev_ = pre_dev_ = 0;
+    u_tail_from_ = n_ > 0 ? t_prev_ - Scalar(0.1) * (t_prev_ - t0_) : Scalar(0);  // kShapeTailFraction
+    u_sum_ = 0;
+    u_count_ = 0;
     done_ = false;
     k_ = 0;
     y_final_ = n_ > 0 && !diverged ? y_[n_ - 1] : nan();
@@ -151,6 +187,10 @@ class StreamingStepAnalyzer {
     if (!finalizing_) return done_;
     const int end = (n_ - k_ > max_samples) ? k_ + max_samples : n_;
     for (; k_ < end; ++k_) {
+      if (has_u_ && t_[k_] >= u_tail_from_) {  // before the divergence exit: a plain sum
+        u_sum_ += u_[k_];
+        ++u_count_;
+      }
       const Scalar d = y_[k_];
       if (!std::isfinite(d)) {  // a diverged sample: the diverged result
         diverged_ = true;
@@ -193,6 +233,7 @@ class StreamingStepAnalyzer {
     paper(out);
     out.tail_deviation = diverged_ ? nan() : tail_dev_;
     out.pre_tail_deviation = diverged_ ? nan() : pre_dev_;
+    out.u_final = u_count_ > 0 ? u_sum_ / Scalar(u_count_) : Scalar(0);
     if (diverged_) {
       out.rise_time = out.settling_time = out.settling_min = out.settling_max = nan();
       out.overshoot = out.undershoot = out.steady_state = nan();
@@ -229,6 +270,7 @@ class StreamingStepAnalyzer {
 
   Scalar* t_ = nullptr;
   Scalar* y_ = nullptr;
+  Scalar* u_ = nullptr;
   int capacity_ = 0;
   int n_ = 0;
   StandardLevels<Scalar> levels_{};
@@ -241,7 +283,11 @@ class StreamingStepAnalyzer {
   int k_ = 0, i_low_ = 0, i_high_ = 0, i_peak_ = 0, settled_ = 0;
   Scalar y_final_ = 0, fs_ = 0, size_ = 0, low_ = 0, high_ = 0, band_ = 0;
   Scalar v_max_ = 0, v_min_ = 0, peak_ = 0, y_min_ = 0, y_max_ = 0, tail_from_ = 0, tail_dev_ = 0;
-  Scalar pre_from_ = 0, pre_dev_ = 0;
+  Scalar pre_from_ = 0, pre_dev_ = 0, u_tail_from_ = 0, u_sum_ = 0;
+  int u_count_ = 0;
+  Scalar y_var_ = 0, u_var_ = 0;
+  int sign_changes_ = 0, last_sign_ = 0;
+  bool has_u_ = false;
 };
 
 }  // namespace uslc::runtime

@@ -35,6 +35,7 @@ CaseRun run_case(const TuningCase& tuning_case, const RunCaseOptions& options) {
   CaseRun run{tc, tc.learning.method, std::move(plant), make_controller(tc), make_experiment(tc),
               make_tuner_settings(tc), make_morphing_schedule(tc), {}};
   const TuningCase& c = run.tuning_case;
+  if (options.adjust_tuner) options.adjust_tuner(run.tuner);
 
   SimulatedEnvironment env(run.plant, run.controller, run.experiment);
   std::size_t next_change = 0;

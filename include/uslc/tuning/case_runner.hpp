@@ -27,6 +27,9 @@ struct RunCaseOptions {
   std::filesystem::path policy_path;
   CycleCallback on_cycle;                           //!< after every experiment (progress)
   std::function<void(const Plant&)> on_plant_change;  //!< after a [morphing] change is applied
+  //! Changes the tuner settings made from the case before the run (e.g. a benchmark turning
+  //! the early stops off); CaseRun::tuner holds the result.
+  std::function<void(TunerSettings&)> adjust_tuner;
 };
 
 struct CaseRun {

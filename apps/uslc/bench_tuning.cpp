@@ -1,0 +1,446 @@
+// uslc bench tuning: every method on the Astrom-Hagglund batch (cases/ah) and the paper's cases,
+// against the best cost known for each plant (an offline optimisation with the model):
+// experiments to within 5 %, final cost, IAE, overshoot, Ms; medians per method and family;
+// figures per family. docs/BENCHMARKS.md, "Tuning".
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <iostream>
+#include <limits>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "commands.hpp"
+#include "uslc/baselines/black_box.hpp"
+#include "uslc/experiment/batch.hpp"
+#include "uslc/report/files.hpp"
+#include "uslc/report/json.hpp"
+#include "uslc/training/expert.hpp"
+#include "uslc/tuning/case_runner.hpp"
+
+namespace uslc::cli {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+struct BenchTuningOptions {
+  bool json = false;
+  std::string out;
+  std::string plants;   // comma-separated name substrings
+  bool quick = false;
+  int budget = 0;       // 0: 100, or 20 with --quick
+  int reference_evaluations = 0;  // 0: 300, or 60 with --quick
+  int threads = 0;
+  std::string policy = "models/uslc-policy.json";
+  std::string methods;  // comma-separated subset
+};
+
+const std::vector<std::pair<std::string, LearningMethod>>& all_methods() {
+  static const std::vector<std::pair<std::string, LearningMethod>> m = {
+      {"uslc", LearningMethod::uslc},       {"nelder-mead", LearningMethod::nelder_mead},
+      {"bobyqa", LearningMethod::bobyqa},   {"random", LearningMethod::random},
+      {"ziegler-nichols", LearningMethod::ziegler_nichols},
+      {"simc", LearningMethod::simc},       {"amigo", LearningMethod::amigo},
+      {"mrac", LearningMethod::mrac}};
+  return m;
+}
+
+struct Outcome {
+  int experiments = 0;
+  std::string stop;
+  double final_cost = 0.0, iae = 0.0, iae_per_t = 0.0, overshoot = 0.0, ms = 0.0;
+  PidGains gains;
+  std::vector<double> trace;  // best-so-far J after each experiment
+  std::optional<int> to_5pct;
+  std::optional<int> to_gap;  // experiments until 95 % of the gap initial -> best known is closed
+  std::optional<int> to_nm;   // experiments until Nelder-Mead's final cost is reached
+};
+
+//! 1-based index of the first experiment whose best-so-far J is <= level.
+std::optional<int> first_at_or_below(const std::vector<double>& trace, double level) {
+  for (std::size_t e = 0; e < trace.size(); ++e)
+    if (trace[e] <= level) return static_cast<int>(e) + 1;
+  return std::nullopt;
+}
+
+struct PlantRun {
+  std::string name, family, description, source;
+  TuningCase tc;
+  double time_scale = 1.0;  // window / 15 (the cases' rule), for Ms's grid and IAE / T
+  std::vector<Outcome> outcomes;  // per method, in the order of the methods run
+  double reference_cost = std::numeric_limits<double>::infinity();  // the model optimisation's
+  PidGains reference_gains;
+  double best_known = 0.0;
+  std::string best_source;
+};
+
+std::vector<std::string> split(const std::string& text) {
+  std::vector<std::string> out;
+  std::stringstream ss(text);
+  for (std::string item; std::getline(ss, item, ',');)
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+//! The batch: cases/ah/*.toml (family = the second token of the name) and the paper's cases.
+std::vector<PlantRun> load_batch(const BenchTuningOptions& o) {
+  std::vector<fs::path> files;
+  const fs::path ah = find_data_file("cases/ah");
+  for (const auto& e : fs::directory_iterator(ah))
+    if (e.path().extension() == ".toml") files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  for (const char* paper : {"cases/g1-paper.toml", "cases/g2a.toml", "cases/g2b.toml"})
+    files.push_back(find_data_file(paper));
+  const auto filters = split(o.plants);
+  std::vector<PlantRun> out;
+  for (const auto& f : files) {
+    PlantRun p;
+    p.tc = load_case(f);
+    p.name = p.tc.name;
+    if (!filters.empty() &&
+        std::none_of(filters.begin(), filters.end(), [&](const std::string& s) { return p.name.find(s) != std::string::npos; }))
+      continue;
+    if (p.name.rfind("ah-", 0) == 0) {
+      const auto dash = p.name.find('-', 3);
+      p.family = p.name.substr(3, dash == std::string::npos ? std::string::npos : dash - 3);
+    } else {
+      p.family = "paper";
+    }
+    p.description = p.tc.description;
+    p.source = fs::relative(f, fs::path(find_data_file("cases")).parent_path()).string();
+    p.time_scale = (p.tc.experiment.duration - p.tc.experiment.t0) / 15.0;
+    out.push_back(std::move(p));
+  }
+  if (out.empty()) throw UsageError("--plants: no plant of the batch matches '" + o.plants + "'");
+  return out;
+}
+
+//! The same budget and no early stop for every method: each uses all its experiments.
+void full_budget(TunerSettings& t, int budget) {
+  t.max_cycles = budget;
+  t.threshold = 0.0;
+  t.stop_when_target_met = false;
+}
+
+Outcome measure(const PlantRun& p, const CaseRun& run) {
+  Outcome o;
+  const TuningResult& r = run.result;
+  o.experiments = r.experiments;
+  o.stop = r.stop_reason;
+  o.final_cost = r.best_cost;
+  o.gains = r.best_gains;
+  o.iae = r.best.integral.iae;
+  o.iae_per_t = o.iae / (std::abs(run.experiment.amplitude) * p.time_scale);
+  o.overshoot = r.best.standard.overshoot;
+  const auto& tf = run.plant.transfer_function();
+  o.ms = tf ? max_sensitivity(*tf, r.best_gains, p.time_scale) : std::numeric_limits<double>::quiet_NaN();
+  for (const auto& c : r.history) o.trace.push_back(c.best_cost);
+  return o;
+}
+
+double median(std::vector<double> v) {
+  std::erase_if(v, [](double x) { return std::isnan(x); });
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+json number_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+//! Medians over a set of plants for one method: experiments to 5 % counts a plant that never got
+//! there as infinitely many (so the median is null if most did not).
+json medians(const std::vector<const PlantRun*>& plants, std::size_t m) {
+  std::vector<double> e, gap, nm, c, iae, os, ms;
+  int reached = 0;
+  const auto count = [](const std::optional<int>& v) {
+    return v ? double(*v) : std::numeric_limits<double>::infinity();
+  };
+  for (const auto* p : plants) {
+    const Outcome& o = p->outcomes[m];
+    e.push_back(count(o.to_5pct)), gap.push_back(count(o.to_gap)), nm.push_back(count(o.to_nm));
+    reached += o.to_5pct.has_value();
+    c.push_back(o.final_cost), iae.push_back(o.iae_per_t), os.push_back(o.overshoot), ms.push_back(o.ms);
+  }
+  return {{"experiments_to_5pct", number_or_null(median(e))},
+          {"reached_5pct", reached},
+          {"experiments_to_95pct_gap", number_or_null(median(gap))},
+          {"experiments_to_nelder_mead_final", number_or_null(median(nm))},
+          {"plants", plants.size()},
+          {"final_cost", number_or_null(median(c))},
+          {"iae", number_or_null(median(iae))},
+          {"overshoot", number_or_null(median(os))},
+          {"ms", number_or_null(median(ms))},
+          {"max_ms", number_or_null(ms.empty() ? NAN : *std::max_element(ms.begin(), ms.end()))}};
+}
+
+//! gnuplot: median over the family's plants of best-so-far J / best known J against experiments.
+void family_figure(const fs::path& dir, const std::string& family, const std::vector<const PlantRun*>& plants,
+                   const std::vector<std::string>& methods, int budget) {
+  std::string csv = "experiment";
+  for (const auto& m : methods) csv += "," + m;
+  csv += "\n";
+  for (int i = 0; i < budget; ++i) {
+    csv += std::to_string(i + 1);
+    for (std::size_t m = 0; m < methods.size(); ++m) {
+      std::vector<double> ratios;
+      for (const auto* p : plants) {
+        const auto& t = p->outcomes[m].trace;
+        const double j = t.empty() ? NAN : t[std::min<std::size_t>(i, t.size() - 1)];
+        ratios.push_back(j / std::max(p->best_known, 1e-12));
+      }
+      csv += fmt::format(",{:.6g}", median(ratios));
+    }
+    csv += "\n";
+  }
+  const fs::path data = dir / ("family-" + family + ".csv");
+  write_file_atomically(data, csv);
+  const fs::path svg = dir / ("family-" + family + ".svg");
+  const fs::path tmp = dir / ("family-" + family + ".svg.tmp");
+  std::string gp = fmt::format(
+      "set terminal svg size 900,560 dynamic enhanced font 'sans,13' background rgb 'white'\n"
+      "set output '{}'\nset datafile separator ','\nset grid\nset key outside right\nset logscale y\n"
+      "set title 'family {} ({} plants): median best-so-far J / best known J'\n"
+      "set xlabel 'experiments'\nset ylabel 'J / J_{{best}}'\nplot ",
+      tmp.string(), family, plants.size());
+  for (std::size_t m = 0; m < methods.size(); ++m)
+    gp += fmt::format("{}'{}' using 1:{} with lines lw {} title '{}'", m ? ", " : "", data.string(), m + 2,
+                      methods[m] == "uslc" ? 3 : 1.5, methods[m]);
+  gp += ", 1.05 with lines dt 2 lc rgb 'gray' title 'within 5 %'\n";
+  const fs::path script = dir / ("family-" + family + ".gp.tmp");
+  write_file_atomically(script, gp);
+  const int status = std::system(("gnuplot '" + script.string() + "' 2>/dev/null").c_str());
+  fs::remove(script);
+  if (status != 0 || !fs::exists(tmp)) {
+    std::error_code ignored;
+    fs::remove(tmp, ignored);
+    throw std::runtime_error("bench tuning: gnuplot failed for " + svg.string() + " (is gnuplot installed? run scripts/setup)");
+  }
+  fs::rename(tmp, svg);
+}
+
+int bench_tuning(const BenchTuningOptions& o) {
+  const int budget = o.budget > 0 ? o.budget : (o.quick ? 20 : 100);
+  const int ref_evals = o.reference_evaluations > 0 ? o.reference_evaluations : (o.quick ? 60 : 300);
+  std::vector<std::pair<std::string, LearningMethod>> methods;
+  if (o.methods.empty()) {
+    methods = all_methods();
+  } else {
+    for (const auto& name : split(o.methods)) {
+      const auto it = std::find_if(all_methods().begin(), all_methods().end(), [&](const auto& m) { return m.first == name; });
+      if (it == all_methods().end()) throw UsageError("--methods: unknown method '" + name + "'");
+      methods.push_back(*it);
+    }
+  }
+  std::vector<std::string> method_names;
+  for (const auto& m : methods) method_names.push_back(m.first);
+  std::vector<PlantRun> plants = load_batch(o);
+  std::optional<Policy> policy;
+  if (std::find(method_names.begin(), method_names.end(), "uslc") != method_names.end())
+    policy = Policy::load(find_data_file(o.policy));
+  if (!o.out.empty()) fs::create_directories(o.out);
+
+  // Every (plant, method) run is independent: one task each.
+  for (auto& p : plants) p.outcomes.resize(methods.size());
+  std::mutex progress;
+  std::atomic<int> done{0};
+  const std::size_t tasks = plants.size() * methods.size();
+  parallel_for(tasks, [&](std::size_t k) {
+    PlantRun& p = plants[k / methods.size()];
+    const std::size_t m = k % methods.size();
+    RunCaseOptions ro;
+    ro.method = methods[m].second;
+    ro.policy = policy;
+    ro.adjust_tuner = [budget](TunerSettings& t) { full_budget(t, budget); };
+    TuningCase tc = p.tc;
+    tc.learning.cycles = budget;
+    const CaseRun run = run_case(tc, ro);
+    p.outcomes[m] = measure(p, run);
+    const std::lock_guard lock(progress);
+    std::cerr << fmt::format("[{}/{}] {:18s} {:16s} J {:.4g} -> {:.4g} in {} experiments, Ms {:.3g}\n", ++done, tasks,
+                             p.name, methods[m].first, run.result.initial_cost, p.outcomes[m].final_cost,
+                             p.outcomes[m].experiments, p.outcomes[m].ms);
+  }, o.threads);
+
+  // The best known cost: an offline optimisation with the model (as many experiments as it
+  // needs): BOBYQA from the initial gains and from the best gains any method found, then
+  // Nelder-Mead from the better; the minimum of these and every method's final cost.
+  parallel_for(plants.size(), [&](std::size_t i) {
+    PlantRun& p = plants[i];
+    TuningCase tc = p.tc;
+    const Plant plant = make_plant(tc);
+    TunerSettings t = make_tuner_settings(tc);
+    full_budget(t, ref_evals);
+    std::vector<PidGains> starts = {make_controller(tc).gains};
+    const auto best_method = std::min_element(p.outcomes.begin(), p.outcomes.end(),
+                                              [](const Outcome& a, const Outcome& b) { return a.final_cost < b.final_cost; });
+    if (best_method != p.outcomes.end()) starts.push_back(best_method->gains);
+    PidGains best = starts[0];
+    double best_cost = std::numeric_limits<double>::infinity();
+    const auto optimise = [&](BlackBoxMethod m, const PidGains& from) {
+      if (!(from.kp > 0 && from.ki > 0 && from.kd > 0)) return;  // a PI from a rule: no log of 0
+      SimulatedEnvironment env(plant, make_controller(tc), make_experiment(tc));
+      const TuningResult r = tune_black_box(env, m, from, t);
+      if (r.best_cost < best_cost) best_cost = r.best_cost, best = r.best_gains;
+    };
+    for (const auto& s : starts) optimise(BlackBoxMethod::bobyqa, s);
+    optimise(BlackBoxMethod::nelder_mead, best);
+    p.reference_cost = best_cost;
+    p.reference_gains = best;
+    p.best_known = best_cost;
+    p.best_source = "model optimisation";
+    for (std::size_t m = 0; m < methods.size(); ++m)
+      if (p.outcomes[m].final_cost < p.best_known) p.best_known = p.outcomes[m].final_cost, p.best_source = methods[m].first;
+    const auto nm = std::find(method_names.begin(), method_names.end(), "nelder-mead");
+    for (auto& out : p.outcomes) {
+      if (out.trace.empty()) continue;
+      out.to_5pct = first_at_or_below(out.trace, 1.05 * p.best_known);
+      out.to_gap = first_at_or_below(out.trace, p.best_known + 0.05 * (out.trace.front() - p.best_known));
+      if (nm != method_names.end())
+        out.to_nm = first_at_or_below(out.trace, p.outcomes[nm - method_names.begin()].final_cost);
+    }
+    const std::lock_guard lock(progress);
+    std::cerr << fmt::format("{:18s} best known J {:.4g} ({})\n", p.name, p.best_known, p.best_source);
+  }, o.threads);
+
+  // JSON: plants, medians per method and per family, the issue's targets.
+  json jplants = json::array();
+  for (const auto& p : plants) {
+    json jm = json::object();
+    for (std::size_t m = 0; m < methods.size(); ++m) {
+      const Outcome& out = p.outcomes[m];
+      const auto opt = [](const std::optional<int>& v) { return v ? json(*v) : json(nullptr); };
+      jm[methods[m].first] = {{"experiments_to_5pct", opt(out.to_5pct)},
+                              {"experiments_to_95pct_gap", opt(out.to_gap)},
+                              {"experiments_to_nelder_mead_final", opt(out.to_nm)},
+                              {"experiments", out.experiments},
+                              {"final_cost", out.final_cost},
+                              {"iae", out.iae},
+                              {"iae_per_t", out.iae_per_t},
+                              {"overshoot", number_or_null(out.overshoot)},
+                              {"ms", number_or_null(out.ms)},
+                              {"gains", to_json(out.gains)},
+                              {"stop_reason", out.stop},
+                              {"trace", out.trace}};
+    }
+    jplants.push_back({{"name", p.name}, {"family", p.family}, {"description", p.description},
+                       {"case", p.source}, {"time_scale", p.time_scale}, {"best_known_cost", p.best_known},
+                       {"best_known_source", p.best_source}, {"model_optimisation_cost", number_or_null(p.reference_cost)},
+                       {"model_optimisation_gains", to_json(p.reference_gains)}, {"methods", jm}});
+  }
+  std::vector<const PlantRun*> all;
+  std::map<std::string, std::vector<const PlantRun*>> by_family;
+  for (const auto& p : plants) all.push_back(&p), by_family[p.family].push_back(&p);
+  json jmed = json::object(), jfam = json::object();
+  for (std::size_t m = 0; m < methods.size(); ++m) jmed[methods[m].first] = medians(all, m);
+  for (const auto& [family, list] : by_family) {
+    jfam[family] = json::object();
+    for (std::size_t m = 0; m < methods.size(); ++m) jfam[family][methods[m].first] = medians(list, m);
+  }
+  json targets = json::object();
+  const auto index_of = [&](const std::string& name) -> std::optional<std::size_t> {
+    const auto it = std::find(method_names.begin(), method_names.end(), name);
+    return it == method_names.end() ? std::nullopt : std::optional<std::size_t>(it - method_names.begin());
+  };
+  if (const auto u = index_of("uslc")) {
+    const auto e5 = [&](const std::string& m) { return jmed[m]["experiments_to_5pct"]; };
+    for (const auto& [peer, fraction] : {std::pair<std::string, double>{"nelder-mead", 1.0 / 3}, {"bobyqa", 0.5}}) {
+      if (!index_of(peer)) continue;
+      const json a = e5("uslc"), b = e5(peer);
+      const bool met = !a.is_null() && (b.is_null() || a.get<double>() <= fraction * b.get<double>());
+      targets["experiments_to_5pct_vs_" + peer] = {{"uslc", a}, {peer, b}, {"required_ratio", fraction}, {"met", met}};
+    }
+    if (index_of("nelder-mead")) {
+      // Issue 4's target: Nelder-Mead's final cost (after the budget) in at most a third of it.
+      const json a = jmed["uslc"]["experiments_to_nelder_mead_final"];
+      targets["reaches_nelder_mead_final_in_a_third"] = {
+          {"uslc", a}, {"limit", budget / 3.0}, {"met", !a.is_null() && a.get<double>() <= budget / 3.0}};
+    }
+    for (const std::string rule : {"simc", "amigo"}) {
+      const auto r = index_of(rule);
+      if (!r) continue;
+      int better = 0;
+      for (const auto& p : plants) better += p.outcomes[*u].final_cost <= p.outcomes[*r].final_cost;
+      const double share = double(better) / double(plants.size());
+      targets["final_cost_vs_" + rule] = {{"plants_at_or_below", better}, {"plants", plants.size()},
+                                          {"share", share}, {"required_share", 0.8}, {"met", share >= 0.8}};
+    }
+    int ms_ok = 0;
+    double ms_max = 0.0;
+    for (const auto& p : plants) {
+      ms_ok += p.outcomes[*u].ms <= 2.0;
+      ms_max = std::max(ms_max, std::isfinite(p.outcomes[*u].ms) ? p.outcomes[*u].ms : 1e300);
+    }
+    targets["uslc_ms_at_most_2"] = {{"plants_ok", ms_ok}, {"plants", plants.size()}, {"max_ms", ms_max},
+                                    {"met", ms_ok == int(plants.size())}};
+  }
+  json result = {{"medians", jmed},
+                 {"families", jfam},
+                 {"targets", targets},
+                 {"settings", {{"budget", budget}, {"reference_evaluations", ref_evals}, {"quick", o.quick},
+                               {"policy", o.policy}, {"methods", method_names}}},
+                 {"plants", jplants}};
+
+  if (!o.out.empty()) {
+    write_file_atomically(fs::path(o.out) / "bench-tuning.json", result.dump(1) + "\n");
+    for (const auto& [family, list] : by_family) family_figure(o.out, family, list, method_names, budget);
+  }
+  if (o.json) {
+    std::cout << result.dump(2) << "\n";
+    return 0;
+  }
+  std::cout << fmt::format("{} plants, budget {} experiments; medians over plants:\n", plants.size(), budget);
+  std::cout << fmt::format("{:16s} {:>10s} {:>8s} {:>9s} {:>9s} {:>10s} {:>9s} {:>8s} {:>7s}\n", "method", "exp-to-5%",
+                           "reached", "exp-95gap", "exp-to-NM", "final J", "IAE/T", "os [%]", "Ms");
+  for (const auto& name : method_names) {
+    const json& j = jmed[name];
+    const auto f = [](const json& v, const char* spec) {
+      return v.is_null() ? std::string("-") : fmt::format(fmt::runtime(spec), v.get<double>());
+    };
+    std::cout << fmt::format("{:16s} {:>10s} {:>8s} {:>9s} {:>9s} {:>10s} {:>9s} {:>8s} {:>7s}\n", name,
+                             f(j["experiments_to_5pct"], "{:.0f}"),
+                             fmt::format("{}/{}", j["reached_5pct"].get<int>(), j["plants"].get<int>()),
+                             f(j["experiments_to_95pct_gap"], "{:.0f}"), f(j["experiments_to_nelder_mead_final"], "{:.0f}"),
+                             f(j["final_cost"], "{:.4g}"), f(j["iae"], "{:.3g}"), f(j["overshoot"], "{:.2f}"),
+                             f(j["ms"], "{:.2f}"));
+  }
+  for (const auto& [k, v] : targets.items())
+    std::cout << fmt::format("target {}: {}\n", k, v["met"].get<bool>() ? "met" : "MISSED");
+  if (!o.out.empty()) std::cout << "wrote " << o.out << "/bench-tuning.json and family-*.svg\n";
+  return 0;
+}
+
+}  // namespace
+
+Action add_bench_tuning_command(CLI::App& bench) {
+  auto opt = std::make_shared<BenchTuningOptions>();
+  CLI::App* cmd = bench.add_subcommand(
+      "tuning", "Every tuning method on the Astrom-Hagglund batch and the paper's cases");
+  cmd->add_flag("--json", opt->json, "Print one JSON object");
+  cmd->add_option("--out", opt->out, "Write bench-tuning.json and one figure per family here");
+  cmd->add_option("--plants", opt->plants, "Only plants whose name contains one of these (comma-separated)");
+  cmd->add_flag("--quick", opt->quick, "Budget 20 experiments and a short model optimisation (CI)");
+  cmd->add_option("--budget", opt->budget, "Experiments per method and plant (default 100, 20 with --quick)")
+      ->check(CLI::Range(2, 10000));
+  cmd->add_option("--reference-evaluations", opt->reference_evaluations,
+                  "Experiments per run of the model optimisation (default 300, 60 with --quick)")
+      ->check(CLI::Range(2, 100000));
+  cmd->add_option("--threads", opt->threads, "Worker threads (default: all)");
+  cmd->add_option("--policy", opt->policy, "Policy model file of method uslc");
+  cmd->add_option("--methods", opt->methods, "Only these methods (comma-separated)");
+  return [cmd, opt] { return cmd->parsed() ? bench_tuning(*opt) : 2; };
+}
+
+}  // namespace uslc::cli

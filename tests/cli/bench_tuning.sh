@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# End-to-end test of uslc bench tuning on one plant with a small budget: the JSON shape of
+# issue 6 (medians per method, plants), the figures, error paths.
+set -uo pipefail
+uslc=$1
+src=$2
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+failures=0
+check() {
+  local name=$1
+  shift
+  if "$@"; then echo "ok   $name"; else echo "FAIL $name"; failures=$((failures + 1)); fi
+}
+py=/usr/bin/python3
+cd "$src"
+
+"$uslc" bench tuning --quick --budget 12 --reference-evaluations 20 --plants lags-n2 --json --out "$work/out" \
+  > "$work/bench.json" 2> "$work/err"
+check "bench tuning exits 0" test $? -eq 0
+check "progress on stderr" grep -q "best known J" "$work/err"
+check "bench tuning --json shape" $py - "$work/bench.json" <<'PY'
+import json, sys, math
+j = json.load(open(sys.argv[1]))
+methods = ["uslc", "nelder-mead", "bobyqa", "random", "ziegler-nichols", "simc", "amigo"]
+for m in methods:
+    assert set(j["medians"][m]) >= {"experiments_to_5pct", "final_cost", "iae", "overshoot", "ms"}, m
+assert [p["name"] for p in j["plants"]] == ["ah-lags-n2"]
+p = j["plants"][0]
+assert p["family"] == "lags" and "lags" in j["families"]
+best = p["best_known_cost"]
+for m in methods:
+    r = p["methods"][m]
+    assert r["experiments"] <= 12 and len(r["trace"]) == r["experiments"], (m, r["experiments"])
+    assert all(a >= b for a, b in zip(r["trace"], r["trace"][1:])), m   # best so far
+    assert r["final_cost"] >= best - 1e-12, m                           # best known is the minimum
+    assert r["ms"] is not None and r["ms"] >= 1.0, m                    # |S| peaks at >= 1
+    e = r["experiments_to_5pct"]
+    assert e is None or r["trace"][e - 1] <= 1.05 * best, m
+for rule in ["ziegler-nichols", "simc", "amigo"]:
+    assert p["methods"][rule]["experiments"] == 2, rule
+assert j["settings"]["budget"] == 12
+PY
+check "figure per family" test -s "$work/out/family-lags.svg"
+check "json file" test -s "$work/out/bench-tuning.json"
+check "no temporary files left" test -z "$(find "$work/out" -name '*.tmp*')"
+
+expect_error() {
+  local name=$1 pattern=$2
+  shift 2
+  "$uslc" "$@" > "$work/out.txt" 2> "$work/err"
+  local rc=$?
+  check "$name: exit 2" test $rc -eq 2
+  check "$name: one line" test "$(wc -l < "$work/err")" -eq 1
+  check "$name: message" grep -q -- "$pattern" "$work/err"
+}
+expect_error "no plant matches" "plants" bench tuning --plants no-such-plant
+expect_error "unknown method" "methods" bench tuning --plants lags-n2 --methods simplex
+
+if [ $failures -ne 0 ]; then echo "$failures bench tuning CLI checks failed"; exit 1; fi
+echo "all bench tuning CLI checks passed"

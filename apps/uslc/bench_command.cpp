@@ -358,8 +358,10 @@ Action add_bench_command(CLI::App& app) {
   sim->add_option("--batch", sim_opt->batch, "Experiments per batch-throughput run");
   sim->add_option("--threads", sim_opt->threads, "Worker threads for the batch throughput");
   sim->add_option("--peers", sim_opt->peers, "Comma-separated peers: scipy, octave");
-  return [bench, sim, sim_opt] {
+  const Action tuning = add_bench_tuning_command(*bench);  // bench_tuning.cpp
+  return [bench, sim, sim_opt, tuning] {
     if (bench->got_subcommand(sim)) return bench_sim(*sim_opt);
+    if (bench->got_subcommand("tuning")) return tuning();
     return 2;
   };
 }

@@ -19,6 +19,7 @@ using Action = std::function<int()>;
 
 Action add_step_command(CLI::App& app);
 Action add_bench_command(CLI::App& app);
+Action add_bench_tuning_command(CLI::App& bench);  //!< `uslc bench tuning`, under bench
 Action add_dataset_command(CLI::App& app);
 Action add_tune_command(CLI::App& app);
 Action add_train_command(CLI::App& app);

@@ -27,6 +27,8 @@ if(USLC_BUILD_APPS)
   set_tests_properties(cli_tune PROPERTIES TIMEOUT 600)
   add_test(NAME cli_reproduce COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/reproduce.sh $<TARGET_FILE:uslc_cli> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli_reproduce PROPERTIES TIMEOUT 600)
+  add_test(NAME cli_bench_tuning COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bench_tuning.sh $<TARGET_FILE:uslc_cli> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(cli_bench_tuning PROPERTIES TIMEOUT 600)
 endif()
 
 # A consumer project built against the installed package.

@@ -6,7 +6,7 @@
 //! after each experiment, the MIT rule's gradient
 //!   dJm/dtheta_j = integral e_m(t) * psi_j(t) dt,   e_m = y - y_m,
 //! with the sensitivities psi_j approximated, as the MIT rule does, by the regressors of the PID
-//! (e, integral e, filtered de/dt) filtered through the reference model, gives a normalised
+//! (e, integral e, filtered -dy/dt) filtered through the reference model, gives a normalised
 //! (Gauss-Newton per gain) update theta_j -= gamma * int(e_m psi_j) / int(psi_j^2), clamped by
 //! the per-update change factor and bounds of TunerSettings::limits. docs/BASELINES.md.
 

@@ -41,6 +41,7 @@ struct ReproduceOptions {
   int threads = 2;
   std::string policy;
   bool keep_samples = false;
+  bool surface = false;
   bool quiet = false;
 };
 
@@ -115,7 +116,8 @@ int run_reproduce(const ReproduceOptions& o) {
 
   Reproduction rep;
   rep.command = "uslc reproduce" + (o.cases.empty() ? std::string() : " --cases " + o.cases) +
-                (o.seeds == 20 ? std::string() : fmt::format(" --seeds {}", o.seeds));
+                (o.seeds == 20 ? std::string() : fmt::format(" --seeds {}", o.seeds)) +
+                (o.keep_samples ? " --keep-samples" : "") + (o.surface ? " --surface" : "");
   rep.filtered = names.size() != kPaperCases.size();
   {
     std::ifstream load("/proc/loadavg");
@@ -142,13 +144,9 @@ int run_reproduce(const ReproduceOptions& o) {
 
   std::vector<TuningCase> cases;
   for (const auto& name : names) cases.push_back(load_case(find_data_file("cases/" + name + ".toml")));
-  // One policy for every run (copied per run by run_case).
-  std::optional<Policy> policy;
   auto options_for = [&](const TuningCase& tc) {
     RunCaseOptions ro;
-    if (!policy)
-      policy = Policy::load(find_data_file(o.policy.empty() ? tc.learning.policy : fs::path(o.policy)));
-    ro.policy = policy;
+    ro.policy_path = find_data_file(o.policy.empty() ? tc.learning.policy : fs::path(o.policy));
     return ro;
   };
 
@@ -171,17 +169,23 @@ int run_reproduce(const ReproduceOptions& o) {
     report.controller = run.controller;
     report.experiment = run.experiment;
     report.tuner = run.tuner;
-    report.cost_surface = run.morphing.empty();
+    report.cost_surface = o.surface && run.morphing.empty();
+    rc.surface = report.cost_surface;
+    // The case's report replaces the previous one whole (no stale files of an older run).
+    const fs::path fresh = figures / (tc.name + ".tmp-new");
+    fs::remove_all(fresh);
     if (o.keep_samples) {
-      write_tuning_report(figures / tc.name, run.result, report);
+      write_tuning_report(fresh, run.result, report);
     } else {
       // Every sample of every experiment is tens of MB per case: too much for docs/.
       TuningResult thinned = run.result;
       thin_for_figures(thinned, 1000);
-      write_tuning_report(figures / tc.name, thinned, report);
-      fs::remove(figures / tc.name / "responses.csv");
-      fs::remove_all(figures / tc.name / "responses");
+      write_tuning_report(fresh, thinned, report);
+      fs::remove(fresh / "responses.csv");
+      fs::remove_all(fresh / "responses");
     }
+    fs::remove_all(figures / tc.name);
+    fs::rename(fresh, figures / tc.name);
     if (tc.name == "g1-paper") {
       // The speed figure: median of three runs of the same (deterministic) tune.
       std::vector<double> walls{rc.wall_seconds};
@@ -254,6 +258,7 @@ Action add_reproduce_command(CLI::App& app) {
   cmd->add_option("--policy", opt->policy, "Policy model file (default: the cases', models/uslc-policy.json)");
   cmd->add_flag("--keep-samples", opt->keep_samples,
                 "Keep each report's responses.csv and draw every sample (by default the figures use at most 1000 per response)");
+  cmd->add_flag("--surface", opt->surface, "Add the cost surface over (Kp, Kd) to each report (a few MB each)");
   cmd->add_flag("--quiet", opt->quiet, "No progress on stderr");
   return [opt] { return run_reproduce(*opt); };
 }

@@ -63,6 +63,7 @@ std::optional<PaperReport> paper_report(std::string_view name) {
     p.rise_time = 0.015;
     p.settling_time = 0.03;
     p.max_overshoot_during_learning = 8.0;
+    p.figures = {4, 5, 6, 7};
     p.note = "The text of Section 5.1 starts from (90, 3, 1); the caption of Figure 4, whose results these "
              "are, from (90, 10, 10). The cost of Figure 5 \"quickly converges\"; no cycle count is given.";
     return p;
@@ -76,6 +77,7 @@ std::optional<PaperReport> paper_report(std::string_view name) {
     p.settling_time = 1.2;
     p.max_overshoot_during_learning = 11.0;
     p.cycles = 9;
+    p.figures = {8, 9, 10, 11};
     p.note = "Figure 9: the cost is near zero \"after the 9th learning\".";
     return p;
   }
@@ -83,6 +85,7 @@ std::optional<PaperReport> paper_report(std::string_view name) {
     PaperReport p;
     p.source = "Section 5.2.1, Figures 13-16";
     p.initial = "not given";
+    p.figures = {13, 14, 15, 16};
     p.note = "The paper states that the learned controller meets the preset indicators, with no numbers; "
              "the ~2 % overshoot target of issue 4 comes from G2B's text.";
     return p;
@@ -92,6 +95,7 @@ std::optional<PaperReport> paper_report(std::string_view name) {
     p.source = "Section 5.2.2, Figure 17";
     p.initial = "not given";
     p.overshoot = 2.0;
+    p.figures = {17, 18, 19, 20};
     p.note = "\"an excellent performance of 2% overshoot even after a period of learning\".";
     return p;
   }
@@ -213,8 +217,9 @@ std::string reproduction_markdown(const Reproduction& r) {
 
   o << "\n## Each case\n\n"
     << "Each case's folder holds the tune report `uslc tune CASE.toml --out DIR` writes, without the "
-       "per-sample `responses.csv`, and its response figure is drawn from at most 1000 samples per response "
-       "(each peak kept; `uslc reproduce --keep-samples` keeps and draws every sample).\n\n";
+       "per-sample `responses.csv` and the cost surface (not a Section 5 figure; a few MB each), and its response "
+       "figure is drawn from at most 1000 samples per response, each peak kept (`uslc reproduce --keep-samples "
+       "--surface` writes the full reports).\n\n";
   for (const auto& c : r.cases) {
     const auto& res = c.result;
     o << "### " << c.name << "\n\n"
@@ -229,11 +234,16 @@ std::string reproduction_markdown(const Reproduction& r) {
       << ", learned " << format("(%.6g, %.6g, %.6g)", res.best_gains.kp, res.best_gains.ki, res.best_gains.kd)
       << ", N = " << num(res.best_gains.n) << "\n";
     if (res.relearn_events > 0) o << "- re-learning events: " << res.relearn_events << "\n";
-    o << "\n![" << c.name << ": responses while learning](" << c.report_dir << "/responses.svg)\n"
+    const auto paper = paper_report(c.name);
+    const auto fig = [&](int i) {
+      return paper && paper->figures[i] ? format(" (the paper's Figure %d)", paper->figures[i]) : std::string();
+    };
+    o << "\nResponses while learning, the learned one thick" << fig(0) << "; cost per cycle" << fig(1) << ":\n\n"
+      << "![" << c.name << ": responses while learning](" << c.report_dir << "/responses.svg)\n"
       << "![" << c.name << ": cost per cycle](" << c.report_dir << "/cost.svg)\n\n"
-      << "Also: [predicted update per cycle](" << c.report_dir << "/delta.svg), [gains per cycle](" << c.report_dir
-      << "/gains.svg)";
-    if (c.name != "morphing") o << ", [cost surface](" << c.report_dir << "/surface.svg)";
+      << "Also: [predicted update per cycle](" << c.report_dir << "/delta.svg)" << fig(2) << ", [gains per cycle]("
+      << c.report_dir << "/gains.svg)" << fig(3);
+    if (c.surface) o << ", [cost surface](" << c.report_dir << "/surface.svg)";
     o << ", [cycles.csv](" << c.report_dir << "/cycles.csv), [report.json](" << c.report_dir
       << "/report.json), [the report page](" << c.report_dir << "/index.html).\n\n";
   }

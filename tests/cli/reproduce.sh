@@ -19,10 +19,11 @@ cd "$src"
 check "reproduce exits 0" test $? -eq 0
 check "doc written" test -s "$work/out/REPRODUCTION.md"
 check "numbers written" test -s "$work/out/reproduction/reproduction.json"
-for f in responses.svg cost.svg delta.svg gains.svg surface.svg cycles.csv report.json index.html; do
+for f in responses.svg cost.svg delta.svg gains.svg cycles.csv report.json index.html; do
   check "figures: g1-paper/$f" test -s "$work/out/reproduction/g1-paper/$f"
 done
 check "no per-sample data by default" test ! -e "$work/out/reproduction/g1-paper/responses.csv"
+check "no cost surface by default" test ! -e "$work/out/reproduction/g1-paper/surface.svg"
 check "no temporary files left" test -z "$(find "$work/out" -name '*.tmp*')"
 for f in responses.svg cost.svg; do
   check "doc shows $f" grep -q "(reproduction/g1-paper/$f)" "$work/out/REPRODUCTION.md"

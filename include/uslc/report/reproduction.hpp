@@ -2,6 +2,7 @@
 //! docs/REPRODUCTION.md: what Section 5 of the paper reports for its cases beside what uslc
 //! measures on the same cases, with the figures, and the targets met or missed.
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -24,6 +25,8 @@ struct PaperReport {
   std::optional<double> max_overshoot_during_learning;  //!< [%]
   std::optional<int> cycles;            //!< learning cycles to the learned controller
   std::string note;                     //!< how to read the numbers
+  //! The paper's figures of responses, cost, predicted update and gains per cycle (0: none).
+  std::array<int, 4> figures{};
 };
 
 //! The paper's report for a case of cases/ by its name (g1-paper, g1-90-10-10, g1-10-1-1, g2a,
@@ -39,6 +42,7 @@ struct ReproducedCase {
   TuningResult result;      //!< responses may be dropped
   double wall_seconds = 0.0;  //!< run_case wall time (the tune alone, no report)
   std::string report_dir;   //!< the case's tune report, relative to the doc
+  bool surface = false;     //!< the report has the cost surface (surface.svg)
 };
 
 //! The tuner over seeds 1..seeds of a biased case (the [plant] seed drawing the 20% bias).

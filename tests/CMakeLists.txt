@@ -29,6 +29,8 @@ if(USLC_BUILD_APPS)
   set_tests_properties(cli_reproduce PROPERTIES TIMEOUT 600)
   add_test(NAME cli_bench_tuning COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bench_tuning.sh $<TARGET_FILE:uslc_cli> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli_bench_tuning PROPERTIES TIMEOUT 600)
+  add_test(NAME cli_bench_sim COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bench_sim.sh $<TARGET_FILE:uslc_cli> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(cli_bench_sim PROPERTIES TIMEOUT 600)
 endif()
 
 # A consumer project built against the installed package.

@@ -71,11 +71,12 @@ struct LoopRun {
   bool revert_rule_held = true;
 };
 
-template <class Fault>
-LoopRun run_loop(rt::SelfTuningPid<double>& loop, test::TickingPlant& plant, double seconds, Fault fault) {
+//! Until seconds have passed, tuning ends, or stop(loop) holds before a tick.
+template <class Fault, class Stop>
+LoopRun run_loop(rt::SelfTuningPid<double>& loop, test::TickingPlant& plant, double seconds, Fault fault, Stop stop) {
   LoopRun out;
   const long n = static_cast<long>(seconds / kDt);
-  for (long k = 0; k < n && loop.tuning(); ++k) {
+  for (long k = 0; k < n && loop.tuning() && !stop(loop); ++k) {
     double setpoint = 0.0, y = plant.output();
     fault(k, loop, plant, setpoint, y);
     const double u = loop.update(setpoint, y, kDt);
@@ -101,6 +102,11 @@ LoopRun run_loop(rt::SelfTuningPid<double>& loop, test::TickingPlant& plant, dou
     std::printf("\n");
   }
   return out;
+}
+
+template <class Fault>
+LoopRun run_loop(rt::SelfTuningPid<double>& loop, test::TickingPlant& plant, double seconds, Fault fault) {
+  return run_loop(loop, plant, seconds, fault, [](const auto&) { return false; });
 }
 
 void expect_finite(const rt::Gains<double>& g) {
@@ -228,40 +234,57 @@ TEST(RuntimeSafety, WaitsForCalm) {
 
 // The caller moving its setpoint inside a window (pilot input) aborts it and the best gains
 // run again; pause() stops excitation, resume() goes on, abort() restores the committed gains.
-// MISSES since the 17-feature policy and the pattern-move tuner (d10210d, 348c44e): the new policy's early sets have slow modes: the session ends not_calm before the pause.
-// Disabled to keep CI green; see docs/RUNTIME.md "Known misses". Run with --gtest_also_run_disabled_tests.
-TEST(RuntimeSafety, DISABLED_PilotInputPauseResumeAbort) {
+// The revert happens mid-transient (the step edge): it must not leave an offset that keeps the
+// loop from calming again (it once charged the integrator with the D kick: not calm for 120 s).
+TEST(RuntimeSafety, PilotInputPauseResumeAbort) {
   G1 g1;
   rt::HostSelfTuningPid<double> loop(g1.settings(), shipped_policy());
   test::TickingPlant plant(g1.plant, kDt);
   loop.start();
   bool moved = false;
-  // G1's learned sets can have a slow integral mode (Ki/Kp ~ 0.1 1/s): calm takes tens of s.
+  double pilot = 0.0;  // the caller's setpoint; the pilot moves it to 0.2 and holds it there
+  rt::Gains<double> retried;
+  const auto aborted = [](const auto& l) {
+    return l.counters().aborts[int(rt::AbortReason::setpoint_changed)] > 0;
+  };
   LoopRun r = run_loop(loop, plant, 300.0, [&](long, auto& l, auto&, double& sp, double&) {
     if (!moved && l.status() == rt::Status::exciting && l.counters().windows_started == 3) {
-      sp = 0.2;
+      pilot = 0.2;
       moved = true;
+      retried = l.candidate_gains();
     }
-  });
-  EXPECT_TRUE(moved);
+    sp = pilot;
+  }, aborted);
+  ASSERT_TRUE(moved);
   EXPECT_EQ(loop.counters().aborts[int(rt::AbortReason::setpoint_changed)], 1u);
+  EXPECT_TRUE(r.revert_rule_held);
+  EXPECT_EQ(loop.status(), rt::Status::waiting);
+  // The aborted candidate runs again once the loop is calm at the new setpoint, before the calm
+  // timeout (120 s): the best gains here have a slow integral mode (Ki/Kp ~ 0.016 1/s).
+  const auto started = loop.counters().windows_started;
+  const auto hold = [&](long, auto&, auto&, double& sp, double&) { sp = pilot; };
+  r = run_loop(loop, plant, 200.0, hold, [&](const auto& l) { return l.counters().windows_started > started; });
+  EXPECT_EQ(loop.counters().windows_started, started + 1) << rt::to_string(loop.status());
+  EXPECT_EQ(loop.gains().kp, retried.kp);  // the same candidate again
+  EXPECT_EQ(loop.gains().kd, retried.kd);
   EXPECT_TRUE(r.revert_rule_held);
 
   // Pause inside a window.
-  r = run_loop(loop, plant, 300.0, [&](long, auto& l, auto&, double&, double&) {
+  r = run_loop(loop, plant, 300.0, [&](long, auto& l, auto&, double& sp, double&) {
+    sp = pilot;
     if (l.status() == rt::Status::exciting) l.pause();
   });
   EXPECT_EQ(loop.status(), rt::Status::paused);
   EXPECT_EQ(loop.excitation(), 0.0);
   EXPECT_EQ(loop.gains().kp, loop.best_gains().kp);
-  const auto started = loop.counters().windows_started;
-  for (int k = 0; k < 5000; ++k) plant.advance(loop.update(0.0, plant.output(), kDt));
-  EXPECT_EQ(loop.counters().windows_started, started);  // no excitation while paused
+  const auto paused_at = loop.counters().windows_started;
+  for (int k = 0; k < 5000; ++k) plant.advance(loop.update(pilot, plant.output(), kDt));
+  EXPECT_EQ(loop.counters().windows_started, paused_at);  // no excitation while paused
   loop.resume();
   EXPECT_EQ(loop.status(), rt::Status::waiting);
-  for (int k = 0; k < 300000 && loop.counters().windows_started == started; ++k)
-    plant.advance(loop.update(0.0, plant.output(), kDt));
-  EXPECT_GT(loop.counters().windows_started, started);
+  for (int k = 0; k < 300000 && loop.counters().windows_started == paused_at; ++k)
+    plant.advance(loop.update(pilot, plant.output(), kDt));
+  EXPECT_GT(loop.counters().windows_started, paused_at);
   loop.abort();
   EXPECT_EQ(loop.status(), rt::Status::idle);
   EXPECT_EQ(loop.gains().kp, loop.committed_gains().kp);
@@ -306,7 +329,12 @@ TEST(RuntimeSafety, UnstableCandidatesAreAbortedAndNeverAccepted) {
 
 // Sensor NaN bursts: the output is held during the burst, the window is aborted (bad_input),
 // the same candidate runs again later, and tuning still completes.
-// MISSES since the 17-feature policy and the pattern-move tuner (d10210d, 348c44e): ends verification_failed instead of done (gains finite, accepted sets stable).
+// MISSES since the 17-feature policy and the pattern-move tuner (d10210d, 348c44e): ends
+// verification_failed instead of done: verification J 0.03017 > 1.25 x best J 0.02401 = 0.03001
+// (stop: stalled after 73 cycles, 55 bad_input aborts). Every safety check passes (finite
+// gains, accepted sets stable, revert rule). Cause: not the NaN handling but the spread of a
+// window's J when it starts from "calm" rather than rest (docs/RUNTIME.md, known misses (2)):
+// the bursts shift window start times and the best-of-noisy J is a lucky one.
 // Disabled to keep CI green; see docs/RUNTIME.md "Known misses". Run with --gtest_also_run_disabled_tests.
 TEST(RuntimeFaults, DISABLED_SensorNanBursts) {
   G1 g1;

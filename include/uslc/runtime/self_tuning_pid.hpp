@@ -287,6 +287,7 @@ class SelfTuningPid {
     y_prev_valid_ = true;
     rate_ += a * (raw_rate - rate_);
 
+    setpoint_ = setpoint;
     const Scalar r = setpoint + offset_;
     const Scalar u = pid_.update(r, measurement, dt);
     const Scalar e = r - measurement;
@@ -542,9 +543,10 @@ class SelfTuningPid {
     if (++session_aborts_ > s_.safety.max_aborts) fail(Failure::too_many_aborts);
   }
 
+  //! At the inputs of the next tick: the caller's setpoint (the excitation is off) and the last y.
   void revert_to_best() noexcept {
     if (!(pid_.gains().kp == best_.kp && pid_.gains().ki == best_.ki && pid_.gains().kd == best_.kd)) {
-      pid_.set_gains(best_);
+      if (!pid_.set_gains_in_transient(best_, setpoint_, y_prev_)) pid_.set_gains(best_);
       ++counters_.reverts;
     }
   }
@@ -755,7 +757,7 @@ class SelfTuningPid {
   Counters counters_{};
   // loop state
   Scalar offset_ = 0, base_ = 0, u_base_ = 0, t_ = 0, rest_for_ = 0, calm_for_ = 0, sat_for_ = 0;
-  Scalar y_prev_ = 0, rate_ = 0, ef_ = 0, abort_rate_ = 1, rest_time_ = 1, calm_timeout_ = 1;
+  Scalar setpoint_ = 0, y_prev_ = 0, rate_ = 0, ef_ = 0, abort_rate_ = 1, rest_time_ = 1, calm_timeout_ = 1;
   bool y_prev_valid_ = false;
   // learning state
   Gains<Scalar> committed_{}, best_{}, candidate_{};

@@ -19,6 +19,12 @@ if(TARGET uslc_plant_process)
   add_dependencies(test_process_environment uslc_plant_process)
 endif()
 
+# The runtime example: learns G1's gains at 1 kHz, verifies and commits them (exit 0).
+if(TARGET uslc_runtime_loop)
+  add_test(NAME runtime_example COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/runtime/example.sh $<TARGET_FILE:uslc_runtime_loop>)
+  set_tests_properties(runtime_example PROPERTIES TIMEOUT 300)
+endif()
+
 # The CLI is tested end to end by a script driving the built binary.
 if(USLC_BUILD_APPS)
   add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/run.sh $<TARGET_FILE:uslc_cli> ${PROJECT_SOURCE_DIR})

@@ -64,8 +64,13 @@ std::optional<PaperReport> paper_report(std::string_view name) {
     p.settling_time = 0.03;
     p.max_overshoot_during_learning = 8.0;
     p.figures = {4, 5, 6, 7};
-    p.note = "The text of Section 5.1 starts from (90, 3, 1); the caption of Figure 4, whose results these "
-             "are, from (90, 10, 10). The cost of Figure 5 \"quickly converges\"; no cycle count is given.";
+    p.note = std::string(name == "g1-paper"
+                             ? "The text of Section 5.1 gives these initial gains; the caption of Figure 4, whose "
+                               "results these are, gives (90, 10, 10) (case g1-90-10-10)."
+                             : "The caption of Figure 4 gives these initial gains; the text of Section 5.1 gives "
+                               "(90, 3, 1) (case g1-paper).") +
+             " The cost of Figure 5 \"quickly converges\"; no cycle count is given. The paper's reference best "
+             "set (Section 3.3) is (32.17, 18.6, 12.36) with N = 11320; the cases keep N = 100 of Section 5.1.";
     return p;
   }
   if (name == "g1-10-1-1") {

@@ -17,6 +17,8 @@ endforeach()
 if(TARGET uslc_plant_process)
   target_compile_definitions(test_process_environment PRIVATE USLC_PLANT_PROCESS="$<TARGET_FILE:uslc_plant_process>")
   add_dependencies(test_process_environment uslc_plant_process)
+  target_compile_definitions(test_baselines PRIVATE USLC_PLANT_PROCESS="$<TARGET_FILE:uslc_plant_process>")
+  add_dependencies(test_baselines uslc_plant_process)
 endif()
 
 # The runtime example: learns G1's gains at 1 kHz, verifies and commits them (exit 0).

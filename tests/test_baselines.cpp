@@ -10,6 +10,7 @@
 #include "uslc/baselines/mrac.hpp"
 #include "uslc/baselines/tuning_rules.hpp"
 #include "uslc/tuning/case_runner.hpp"
+#include "uslc/tuning/process_environment.hpp"
 
 namespace uslc {
 namespace {
@@ -180,6 +181,29 @@ TEST(Mrac, ImprovesAndKeepsTheBest) {
   bad.adaptation_gain = -1.0;
   EXPECT_THROW(tune_mrac(env, {0.3, 0.1, 0.05, 20.0}, t, bad), std::invalid_argument);
 }
+
+#ifdef USLC_PLANT_PROCESS
+//! The baselines run through any Environment: an external plant program (docs/PROTOCOL.md)
+//! gives the same experiments, hence the same result, as the simulation of the same plant.
+TEST(Baselines, RunThroughAnExternalProcess) {
+  const TuningCase tc = g1_case(15);
+  const TunerSettings t = make_tuner_settings(tc);
+  const PidGains initial = make_controller(tc).gains;
+  ProcessOptions po;
+  po.argv = {USLC_PLANT_PROCESS, "--plant", "8/(s^2+0.878*s+21.5)"};
+  for (int method = 0; method < 2; ++method) {
+    SimulatedEnvironment sim(make_plant(tc), make_controller(tc), make_experiment(tc));
+    ProcessEnvironment peer(po, make_controller(tc), make_experiment(tc));
+    const TuningResult a = method == 0 ? tune_black_box(sim, BlackBoxMethod::nelder_mead, initial, t)
+                                       : tune_by_rule(sim, TuningRule::amigo, initial, t);
+    const TuningResult b = method == 0 ? tune_black_box(peer, BlackBoxMethod::nelder_mead, initial, t)
+                                       : tune_by_rule(peer, TuningRule::amigo, initial, t);
+    ASSERT_EQ(a.experiments, b.experiments);
+    EXPECT_EQ(peer.experiments(), b.experiments);
+    EXPECT_NEAR(a.best_cost, b.best_cost, 1e-6 * a.best_cost) << "method " << method;
+  }
+}
+#endif
 
 TEST(CaseRunner, MissingPolicyNamesTheFile) {
   RunCaseOptions o;

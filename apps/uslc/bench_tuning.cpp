@@ -27,6 +27,7 @@
 #include "uslc/report/files.hpp"
 #include "uslc/report/json.hpp"
 #include "uslc/training/expert.hpp"
+#include "uslc/training/plant_families.hpp"
 #include "uslc/tuning/case_runner.hpp"
 
 namespace uslc::cli {
@@ -231,6 +232,28 @@ void family_figure(const fs::path& dir, const std::string& family, const std::ve
   fs::rename(tmp, svg);
 }
 
+//! The expert's robust reference K_ref (training/expert.hpp: min IAE with Ms <= 1.6, overshoot
+//! <= 10 %, on the model): a third start of the model optimisation. nullopt for a plant without
+//! a transfer function or if the expert fails.
+std::optional<PidGains> expert_reference(const PlantRun& p, const Plant& plant, bool quick) {
+  const auto& tf = plant.transfer_function();
+  if (!tf) return std::nullopt;
+  PlantSample sample{PlantFamily::lag_chain, "bench", plant, *tf, 1.0, p.time_scale, p.name};
+  const auto dc = plant.dc_gain();
+  sample.gain = dc && std::isfinite(*dc) && *dc != 0.0 ? std::abs(*dc) : 1.0;
+  ExpertOptions eo;
+  eo.keep_history = false;
+  eo.refine_evaluations = 0;  // stage 2 (the dataset's target) is not needed here
+  if (quick) eo.random_starts = 32, eo.local_starts = 1, eo.local_evaluations = 40;
+  try {
+    PidGains g = run_expert(sample, 1, eo).reference;
+    g.n = p.tc.controller.gains.n;  // the case's filter, as every method
+    return g;
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+}
+
 int bench_tuning(const BenchTuningOptions& o) {
   const int budget = o.budget > 0 ? o.budget : (o.quick ? 20 : 100);
   const int ref_evals = o.reference_evaluations > 0 ? o.reference_evaluations : (o.quick ? 60 : 300);
@@ -275,8 +298,9 @@ int bench_tuning(const BenchTuningOptions& o) {
   }, o.threads);
 
   // The best known cost: an offline optimisation with the model (as many experiments as it
-  // needs): BOBYQA from the initial gains and from the best gains any method found, then
-  // Nelder-Mead from the better; the minimum of these and every method's final cost.
+  // needs): BOBYQA from the initial gains, from the best gains any method found and from the
+  // expert's reference K_ref, then Nelder-Mead from the best; the minimum of these and every
+  // method's final cost.
   parallel_for(plants.size(), [&](std::size_t i) {
     PlantRun& p = plants[i];
     TuningCase tc = p.tc;
@@ -287,6 +311,7 @@ int bench_tuning(const BenchTuningOptions& o) {
     const auto best_method = std::min_element(p.outcomes.begin(), p.outcomes.end(),
                                               [](const Outcome& a, const Outcome& b) { return a.final_cost < b.final_cost; });
     if (best_method != p.outcomes.end()) starts.push_back(best_method->gains);
+    if (const auto k_ref = expert_reference(p, plant, o.quick)) starts.push_back(*k_ref);
     PidGains best = starts[0];
     double best_cost = std::numeric_limits<double>::infinity();
     const auto optimise = [&](BlackBoxMethod m, const PidGains& from) {

@@ -331,7 +331,7 @@ TEST_F(ModelFile, RefusesInconsistentNamesNormalisationAndLimits) {
   write_edited(path("dup.json"), [](json& d) { d["outputs"][2] = "y0"; });
   EXPECT_REFUSED(path("dup.json"), "inconsistent model: PolicyModel: duplicate output names");
   write_edited(path("mean.json"), [](json& d) { d["normalisation"]["input_mean"].erase(0); });
-  EXPECT_REFUSED(path("mean.json"), "normalisation.input_mean has 11 values");
+  EXPECT_REFUSED(path("mean.json"), "normalisation.input_mean has " + std::to_string(uslc::kFeatureCount - 1) + " values");
   write_edited(path("std.json"), [](json& d) { d["normalisation"]["input_std"][4] = -1.0; });
   EXPECT_REFUSED(path("std.json"), "inconsistent model");
   EXPECT_REFUSED(path("std.json"), "input_std[4]");

@@ -114,19 +114,18 @@ void expect_within_ten_percent(const Outcome& o) {
 TEST(RuntimeClosedLoop, G1WithinTenPercentOfTheOfflineTuner) {
   expect_within_ten_percent(compare("g1-paper.toml"));
 }
-// MISSES since the 17-feature policy and the pattern-move tuner (d10210d, 348c44e): runtime J 0.0379 vs offline 0.0199 (x1.91), verification failed.
+// MISSES: runtime J 0.0326 vs offline 0.0200 (x1.63), verification failed (2026-12-14).
 // Disabled to keep CI green; see docs/RUNTIME.md "Known misses". Run with --gtest_also_run_disabled_tests.
 TEST(RuntimeClosedLoop, DISABLED_G2AWithinTenPercentOfTheOfflineTuner) {
   expect_within_ten_percent(compare("g2a.toml"));
 }
-// MISSES since the 17-feature policy and the pattern-move tuner (d10210d, 348c44e): runtime J 0.0461 vs offline 0.0266 (x1.73).
+// MISSES: runtime J 0.0305 vs offline 0.0200 (x1.53) (2026-12-14).
 // Disabled to keep CI green; see docs/RUNTIME.md "Known misses". Run with --gtest_also_run_disabled_tests.
 TEST(RuntimeClosedLoop, DISABLED_G2BWithinTenPercentOfTheOfflineTuner) {
   expect_within_ten_percent(compare("g2b.toml"));
 }
-// MISSES since the 17-feature policy and the pattern-move tuner (d10210d, 348c44e): runtime J 0.0128 vs offline 0.0099 (x1.30).
-// Disabled to keep CI green; see docs/RUNTIME.md "Known misses". Run with --gtest_also_run_disabled_tests.
-TEST(RuntimeClosedLoop, DISABLED_PendulumWithinTenPercentOfTheOfflineTuner) {
+// Runtime J 0.010504 vs offline 0.0096265 (x1.09) since the runtime's revert fix (measured 2026-12-14).
+TEST(RuntimeClosedLoop, PendulumWithinTenPercentOfTheOfflineTuner) {
   expect_within_ten_percent(compare("pendulum.toml"));
 }
 

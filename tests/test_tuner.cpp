@@ -115,11 +115,34 @@ TEST(Tuner, ExploresSingleGainsWhenThePolicyFails) {
   auto env = g1_environment();
   // A useless policy (always the worsening move): single-gain probes still find better gains.
   TunerSettings t = settings(40);
+  t.refinement = TunerSettings::Refinement::probes;
   const TuningResult r = tune(env, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
   bool explored = false;
   for (const auto& c : r.history) explored |= c.move == "explore";
   EXPECT_TRUE(explored);
   EXPECT_LT(r.best_cost, 0.9 * r.initial_cost);
+}
+
+TEST(Tuner, RefinesWithALocalOptimiserWhenThePolicyFails) {
+  // The same useless policy: after its line search fails, Nelder-Mead and BOBYQA (ask/tell
+  // over experiments) take over; both improve G1 well beyond the probes' 10 %, repeatably, and
+  // a run stopped in the middle of a refinement ends cleanly (the optimiser thread is joined).
+  for (auto method : {TunerSettings::Refinement::nelder_mead, TunerSettings::Refinement::bobyqa}) {
+    TunerSettings t = settings(60);
+    t.refinement = method;
+    auto env = g1_environment();
+    const TuningResult r = tune(env, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
+    int refined = 0;
+    for (const auto& c : r.history) refined += c.move == "refine";
+    EXPECT_GT(refined, 20);
+    EXPECT_LT(r.best_cost, 0.3 * r.initial_cost);
+    EXPECT_EQ(r.experiments, 60);
+    auto again = g1_environment();
+    const TuningResult r2 = tune(again, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
+    ASSERT_EQ(r2.history.size(), r.history.size());
+    for (std::size_t i = 0; i < r.history.size(); ++i)
+      EXPECT_EQ(r2.history[i].cost, r.history[i].cost) << "cycle " << i;
+  }
 }
 
 TEST(Tuner, DivergingCandidatesAreFailedCycles) {

@@ -1,7 +1,10 @@
 #include "uslc/tuning/tuner.hpp"
 
+#include "uslc/tuning/ask_tell.hpp"
+
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <stdexcept>
 #include <string>
 
@@ -42,6 +45,31 @@ PidGains move(const PidGains& best, const std::array<double, 3>& d, double step,
   return out;
 }
 
+//! A local optimiser over ln K from the best gains, in a box of two decades around them inside
+//! the bounds (a gain that is not positive stays fixed). Its first point is the best itself,
+//! whose cost is known: it is told without an experiment.
+std::unique_ptr<AskTellOptimiser> start_refinement(const PidGains& best, double best_cost,
+                                                   double step, const TunerSettings& s) {
+  const double b[3] = {best.kp, best.ki, best.kd};
+  const double lo_bound[3] = {s.limits.min.kp, s.limits.min.ki, s.limits.min.kd};
+  const double hi_bound[3] = {s.limits.max.kp, s.limits.max.ki, s.limits.max.kd};
+  std::array<double, 3> x0{}, lo{}, hi{};
+  for (std::size_t i = 0; i < 3; ++i) {
+    if (!(b[i] > 0.0)) continue;  // fixed at 0 in ln space, never used
+    x0[i] = std::log(b[i]);
+    lo[i] = std::min(x0[i], std::max(x0[i] - std::log(100.0),
+                                     lo_bound[i] > 0.0 ? std::log(lo_bound[i]) : -1e300));
+    hi[i] = std::max(x0[i], std::min(x0[i] + std::log(100.0), std::log(hi_bound[i])));
+  }
+  auto refiner = std::make_unique<AskTellOptimiser>(
+      s.refinement == TunerSettings::Refinement::bobyqa ? AskTellOptimiser::Algorithm::bobyqa
+                                                        : AskTellOptimiser::Algorithm::nelder_mead,
+      x0, lo, hi, step, s.min_explore_scale);
+  std::array<double, 3> first{};
+  if (refiner->ask(first) && first == x0) refiner->tell(best_cost);
+  return refiner;
+}
+
 }  // namespace
 
 void TunerSettings::validate() const {
@@ -60,6 +88,7 @@ void TunerSettings::validate() const {
           "explore scales need 0 < min < initial");
   require(input_gain > 0.0 && std::isfinite(input_gain), "input gain w must be > 0");
   require(monitor_experiments >= 0, "monitor experiments must be >= 0");
+  require(refine_restarts >= 0, "refine restarts must be >= 0");
   require(relearn_tolerance >= 0.0, "relearn tolerance must be >= 0");
   limits.validate();
   cost.target.rise_time > 0.0 && cost.target.settling_time > 0.0
@@ -107,6 +136,9 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   // The policy is asked again after this many improving probes: doubled after each failed
   // trial (its direction keeps failing on this plant), back to 1 once it succeeds.
   int policy_interval = 1, probe_wins = 0;
+  std::unique_ptr<AskTellOptimiser> refiner;  // set while refining
+  std::array<double, 3> refine_point{};       // its next point, ln K
+  int restarts = 0;
   bool learning = true;
   int learn_cycles = 0, episode_cycles = 0, monitored = 0;
   std::array<double, kFeatureCount> features{};
@@ -148,6 +180,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         best_diverged = rec.diverged;
         step = s.initial_step;
         exploring = policy_on_trial = false;
+        refiner.reset();
         scale = s.explore_scale;
         good_move = failed_probes = probe_wins = 0;
         policy_interval = 1;
@@ -157,7 +190,15 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       ++learn_cycles;
       ++episode_cycles;
       rec.accepted = first || (!rec.diverged && rec.cost < best_cost);
-      if (rec.accepted) {
+      if (refiner) {
+        refiner->tell(rec.cost);
+        if (rec.accepted) {
+          best_gains = candidate;
+          best_eval = rec.evaluation;
+          best_cost = rec.cost;
+          best_diverged = rec.diverged;
+        }
+      } else if (rec.accepted) {
         best_gains = candidate;
         best_eval = rec.evaluation;
         best_cost = rec.cost;
@@ -186,7 +227,11 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         if (++failed_probes >= 5) failed_probes = 0, scale *= 0.5;
       } else {
         step *= s.step_shrink;
-        if (s.explore && (policy_on_trial || step < s.explore_below)) {
+        if (s.explore && s.refinement != TunerSettings::Refinement::probes &&
+            step < s.explore_below) {
+          restarts = 0;
+          refiner = start_refinement(best_gains, best_cost, s.explore_scale, s);
+        } else if (s.explore && (policy_on_trial || step < s.explore_below)) {
           exploring = true;
           // After a failed trial the probe that last improved comes first (a pattern move).
           if (policy_on_trial) policy_interval = std::min(2 * policy_interval, 8);
@@ -203,9 +248,22 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       if (!best_diverged && best_cost <= s.threshold) reason = "threshold";
       else if (!best_diverged && s.stop_when_target_met && target_met(best_eval, s, es.amplitude))
         reason = "target";
-      else if (exploring ? scale < s.min_explore_scale : step < s.min_step) reason = "stalled";
+      else if (!refiner && (exploring ? scale < s.min_explore_scale : step < s.min_step))
+        reason = "stalled";
       else if (episode_cycles >= s.max_cycles) reason = "cycles";
+      else if (refiner) {
+        // Converged: start again from the best with a bolder step, a few times.
+        while (!refiner->ask(refine_point)) {
+          if (restarts == s.refine_restarts) {
+            reason = "stalled";
+            break;
+          }
+          ++restarts;
+          refiner = start_refinement(best_gains, best_cost, s.explore_scale * std::pow(2.0, restarts), s);
+        }
+      }
       if (!reason.empty()) {
+        refiner.reset();
         result.stop_reason = reason;
         result.converged = reason == "threshold" || reason == "target";
         learning = false;
@@ -217,7 +275,11 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       policy(features, prediction);
       rec.predicted = prediction;
       PidGains proposal = best_gains;
-      if (exploring) {
+      if (refiner) {
+        double* gain[3] = {&proposal.kp, &proposal.ki, &proposal.kd};
+        for (int i = 0; i < 3; ++i)
+          if (*gain[i] > 0.0) *gain[i] = std::exp(refine_point[static_cast<std::size_t>(i)]);
+      } else if (exploring) {
         // The policy's direction failed at small steps: probe one gain at a time.
         double* gain[3] = {&proposal.kp, &proposal.ki, &proposal.kd};
         *gain[move_index / 2] *= std::exp(move_index % 2 ? -scale : scale);
@@ -227,8 +289,8 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       proposal = limit_gains(best_gains, proposal, s.limits);
       if (s.omega_theta)
         proposal = project_into_omega_theta(best_gains, proposal, *s.omega_theta, s.input_gain);
-      rec.step = exploring ? scale : step;
-      rec.move = exploring ? "explore" : "policy";
+      rec.step = refiner ? 0.0 : exploring ? scale : step;
+      rec.move = refiner ? "refine" : exploring ? "explore" : "policy";
       candidate = proposal;
     } else {
       candidate = best_gains;

@@ -35,6 +35,14 @@ struct TunerSettings {
   //! When the policy's step falls below explore_below, probe single gains up and down by
   //! exp(explore_scale), halving the scale after six failed probes; stalled below min_explore_scale.
   bool explore = true;
+  //! How the tuner goes on once the policy's line search has failed: a local optimiser of NLopt
+  //! over ln K from the best gains (nelder_mead or bobyqa; first step explore_scale, converged
+  //! below min_explore_scale, then restarted from the best with twice the step, at most
+  //! refine_restarts times), or probes (single-gain probes with pattern moves, re-asking the
+  //! policy; what the real-time runtime does).
+  enum class Refinement { nelder_mead, bobyqa, probes };
+  Refinement refinement = Refinement::nelder_mead;
+  int refine_restarts = 3;
   double explore_below = 1.0 / 8;
   double explore_scale = 0.5;
   double min_explore_scale = 0.01;
@@ -61,7 +69,7 @@ struct CycleRecord {
   double best_cost = 0.0;           //!< J of the best after this cycle
   std::array<double, 3> predicted{};  //!< the policy's output from the best's features
   double step = 0.0;                //!< fraction of the predicted move (policy) or ln factor (explore)
-  std::string move = "policy";      //!< how the next gains were chosen: "policy" or "explore"
+  std::string move = "policy";      //!< how the next gains were chosen: "policy", "explore" or "refine"
   PidGains next;                    //!< the next candidate (after limiting)
   std::string phase = "learn";      //!< "learn", "monitor" or "relearn"
 };

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <iostream>
 #include <memory>
+#include <sstream>
 
 #include "commands.hpp"
 #include "uslc/report/json.hpp"
@@ -37,6 +38,8 @@ struct TuneOptions {
   std::optional<std::uint64_t> seed;
   std::string out;
   std::string policy;
+  std::string plant_process;  //!< program and arguments, split at whitespace
+  double plant_timeout = 60.0;
   bool json = false;
   bool quiet = false;
 };
@@ -74,16 +77,29 @@ int run_tune(const TuneOptions& o) {
     ro_case.on_cycle = print_cycle;
     ro_case.on_plant_change = [](const Plant& p) { std::cerr << "plant changed: " << p.describe() << "\n"; };
   }
+  if (!o.plant_process.empty()) {
+    ProcessOptions po;
+    std::istringstream words(o.plant_process);
+    for (std::string w; words >> w;) po.argv.push_back(w);
+    if (po.argv.empty()) throw UsageError("--plant-process: no program given");
+    po.timeout = o.plant_timeout;
+    if (!o.out.empty()) {
+      // The transcript is written line by line, so a failing peer loses nothing.
+      std::filesystem::create_directories(o.out);
+      po.log = std::filesystem::path(o.out) / "plant-transcript.jsonl";
+    }
+    ro_case.plant_process = std::move(po);
+  }
   const CaseRun run = run_case(tc, ro_case);
   const TuningResult& result = run.result;
   if (!o.out.empty()) {
     ReportOptions ro;
     ro.title = tc.name;
-    ro.model = run.plant;
+    if (run.simulated) ro.model = run.plant;  // a plant process has no model here
     ro.controller = run.controller;
     ro.experiment = run.experiment;
     ro.tuner = run.tuner;
-    ro.cost_surface = run.morphing.empty();
+    ro.cost_surface = run.simulated && run.morphing.empty();
     write_tuning_report(o.out, result, ro);
   }
   if (o.json) {
@@ -114,6 +130,12 @@ Action add_tune_command(CLI::App& app) {
   cmd->add_option("--seed", opt->seed, "Seed of the plant's uncertainty and the noise");
   cmd->add_option("--out", opt->out, "Write cycles.csv, responses.csv, report.json, figures and index.html here");
   cmd->add_option("--policy", opt->policy, "Policy model file (default: the case's, models/uslc-policy.json)");
+  cmd->add_option("--plant-process", opt->plant_process,
+                  "Run the experiments in this program (JSON lines, docs/PROTOCOL.md) instead of "
+                  "simulating the case's plant; arguments separated by spaces");
+  cmd->add_option("--plant-timeout", opt->plant_timeout,
+                  "Longest wait for the plant process to answer one experiment [s]")
+      ->check(CLI::PositiveNumber);
   cmd->add_flag("--json", opt->json, "Print the result as one JSON object");
   cmd->add_flag("--quiet", opt->quiet, "No line per cycle on stderr");
   return [opt] { return run_tune(*opt); };

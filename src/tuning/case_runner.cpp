@@ -37,6 +37,54 @@ CaseRun run_case(const TuningCase& tuning_case, const RunCaseOptions& options) {
   const TuningCase& c = run.tuning_case;
   if (options.adjust_tuner) options.adjust_tuner(run.tuner);
 
+  // The chosen method through an environment, with a per-cycle callback.
+  const auto run_method = [&](Environment& env, const CycleCallback& on_cycle) {
+    switch (run.method) {
+      case LearningMethod::uslc: {
+        // A copy per run: Policy::predict uses the network's workspace (one thread per Policy).
+        const Policy policy = options.policy
+                                  ? *options.policy
+                                  : Policy::load(options.policy_path.empty() ? c.learning.policy
+                                                                             : options.policy_path);
+        const Predictor predictor = [&policy](std::span<const double, kFeatureCount> f,
+                                              std::span<double, 3> d) { policy.predict(f, d); };
+        run.result = tune(env, predictor, policy.label_space(), run.controller.gains, run.tuner, on_cycle);
+        break;
+      }
+      case LearningMethod::nelder_mead:
+      case LearningMethod::bobyqa:
+      case LearningMethod::random: {
+        const BlackBoxMethod m = run.method == LearningMethod::nelder_mead ? BlackBoxMethod::nelder_mead
+                                 : run.method == LearningMethod::bobyqa    ? BlackBoxMethod::bobyqa
+                                                                           : BlackBoxMethod::random;
+        BlackBoxOptions bo;
+        bo.seed = c.plant.seed + 1;  // the random search follows --seed too
+        run.result = tune_black_box(env, m, run.controller.gains, run.tuner, bo, on_cycle);
+        break;
+      }
+      case LearningMethod::ziegler_nichols:
+      case LearningMethod::simc:
+      case LearningMethod::amigo: {
+        const TuningRule rule = run.method == LearningMethod::ziegler_nichols ? TuningRule::ziegler_nichols
+                                : run.method == LearningMethod::simc          ? TuningRule::simc
+                                                                              : TuningRule::amigo;
+        run.result = tune_by_rule(env, rule, run.controller.gains, run.tuner, on_cycle);
+        break;
+      }
+      case LearningMethod::mrac:
+        run.result = tune_mrac(env, run.controller.gains, run.tuner, {}, on_cycle);
+        break;
+    }
+  };
+
+  if (options.plant_process) {
+    if (!run.morphing.empty())
+      throw std::invalid_argument(c.source + ": [morphing] needs a simulated plant; a plant process changes its plant itself");
+    ProcessEnvironment env(*options.plant_process, run.controller, run.experiment);
+    run.simulated = false;
+    run_method(env, options.on_cycle);
+    return run;
+  }
   SimulatedEnvironment env(run.plant, run.controller, run.experiment);
   std::size_t next_change = 0;
   const CycleCallback on_cycle = [&](const CycleRecord& c) {
@@ -48,42 +96,7 @@ CaseRun run_case(const TuningCase& tuning_case, const RunCaseOptions& options) {
     }
   };
 
-  switch (run.method) {
-    case LearningMethod::uslc: {
-      // A copy per run: Policy::predict uses the network's workspace (one thread per Policy).
-      const Policy policy = options.policy
-                                ? *options.policy
-                                : Policy::load(options.policy_path.empty() ? c.learning.policy
-                                                                           : options.policy_path);
-      const Predictor predictor = [&policy](std::span<const double, kFeatureCount> f,
-                                            std::span<double, 3> d) { policy.predict(f, d); };
-      run.result = tune(env, predictor, policy.label_space(), run.controller.gains, run.tuner, on_cycle);
-      break;
-    }
-    case LearningMethod::nelder_mead:
-    case LearningMethod::bobyqa:
-    case LearningMethod::random: {
-      const BlackBoxMethod m = run.method == LearningMethod::nelder_mead ? BlackBoxMethod::nelder_mead
-                               : run.method == LearningMethod::bobyqa    ? BlackBoxMethod::bobyqa
-                                                                         : BlackBoxMethod::random;
-      BlackBoxOptions bo;
-      bo.seed = c.plant.seed + 1;  // the random search follows --seed too
-      run.result = tune_black_box(env, m, run.controller.gains, run.tuner, bo, on_cycle);
-      break;
-    }
-    case LearningMethod::ziegler_nichols:
-    case LearningMethod::simc:
-    case LearningMethod::amigo: {
-      const TuningRule rule = run.method == LearningMethod::ziegler_nichols ? TuningRule::ziegler_nichols
-                              : run.method == LearningMethod::simc          ? TuningRule::simc
-                                                                            : TuningRule::amigo;
-      run.result = tune_by_rule(env, rule, run.controller.gains, run.tuner, on_cycle);
-      break;
-    }
-    case LearningMethod::mrac:
-      run.result = tune_mrac(env, run.controller.gains, run.tuner, {}, on_cycle);
-      break;
-  }
+  run_method(env, on_cycle);
   return run;
 }
 

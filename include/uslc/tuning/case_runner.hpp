@@ -12,6 +12,7 @@
 
 #include "uslc/policy/policy.hpp"
 #include "uslc/tuning/case_file.hpp"
+#include "uslc/tuning/process_environment.hpp"
 #include "uslc/tuning/tuner.hpp"
 
 namespace uslc {
@@ -30,6 +31,10 @@ struct RunCaseOptions {
   //! Changes the tuner settings made from the case before the run (e.g. a benchmark turning
   //! the early stops off); CaseRun::tuner holds the result.
   std::function<void(TunerSettings&)> adjust_tuner;
+  //! Run the experiments in this external program (docs/PROTOCOL.md) instead of simulating the
+  //! case's [plant]; the case's controller, experiment, target and learning settings still
+  //! apply. A case with [morphing] is refused (a real plant changes by itself).
+  std::optional<ProcessOptions> plant_process;
 };
 
 struct CaseRun {
@@ -41,6 +46,9 @@ struct CaseRun {
   TunerSettings tuner;          //!< cost, threshold, budget (the baselines use the same)
   std::vector<std::pair<int, Plant>> morphing;  //!< plant changes as (at_experiment, plant)
   TuningResult result;
+  //! False when the experiments ran in a plant process: `plant` is then only the case's
+  //! nominal model, not what was tuned (no model-based figures).
+  bool simulated = true;
 };
 
 //! The tuner settings of a case: cycles, threshold, alpha, indicators and cost; with [morphing],

@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# uslc tune --plant-process: the experiments run in an external program (docs/PROTOCOL.md).
+# The example plant simulates the same G1 as the case, so the tune must equal the in-process
+# one; a crashing peer gives a clear error and its transcript up to the crash.
+set -uo pipefail
+uslc=$1
+plant=$2
+src=$3
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+failures=0
+check() {
+  local name=$1
+  shift
+  if "$@"; then echo "ok   $name"; else echo "FAIL $name"; failures=$((failures + 1)); fi
+}
+py=/usr/bin/python3
+cd "$src"
+
+"$uslc" tune cases/g1-paper.toml --json --quiet > "$work/sim.json"
+"$uslc" tune cases/g1-paper.toml --json --quiet --plant-process "$plant --plant 8/(s^2+0.878*s+21.5)" \
+  --out "$work/pp" > "$work/pp.json" 2> "$work/pp.err"
+check "tune through a plant process exits 0" test $? -eq 0
+check "same result as the simulation" $py - "$work/sim.json" "$work/pp.json" <<'PY'
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:3])
+assert a["experiments"] == b["experiments"], (a["experiments"], b["experiments"])
+assert [h["cost"] for h in a["history"]] == [h["cost"] for h in b["history"]]
+assert a["best"]["gains"] == b["best"]["gains"]
+PY
+check "transcript: one request and one reply per experiment" $py - "$work/pp/plant-transcript.jsonl" "$work/pp.json" <<'PY'
+import json, sys
+lines = [json.loads(l) for l in open(sys.argv[1])]
+n = json.load(open(sys.argv[2]))["experiments"]
+assert len(lines) >= 2 * n, (len(lines), n)
+PY
+check "report without a model: no cost surface" test ! -e "$work/pp/surface.svg" -a -e "$work/pp/index.html"
+
+"$uslc" tune cases/g1-paper.toml --quiet --plant-process "$plant --crash-after 3" --out "$work/crash" \
+  > /dev/null 2> "$work/crash.err"
+check "crashing peer: exit 2" test $? -eq 2
+check "crashing peer: message names it" grep -q "exited with status 3 before answering experiment 4" "$work/crash.err"
+check "crashing peer: transcript kept" test "$(grep -c . "$work/crash/plant-transcript.jsonl")" -ge 6
+
+"$uslc" tune cases/morphing.toml --quiet --plant-process "$plant" > /dev/null 2> "$work/morph.err"
+check "morphing with a plant process: exit 2" test $? -eq 2
+check "morphing with a plant process: message" grep -q "needs a simulated plant" "$work/morph.err"
+
+"$uslc" tune cases/g1-paper.toml --quiet --plant-process "   " > /dev/null 2> "$work/empty.err"
+check "empty plant process: exit 2" test $? -eq 2
+
+if [ "$failures" -ne 0 ]; then echo "$failures plant-process CLI checks failed"; exit 1; fi

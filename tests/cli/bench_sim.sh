@@ -1,17 +1,9 @@
 #!/usr/bin/env bash
 # End-to-end test of uslc bench sim on a small run: the JSON shape, uslc's responses equal to
 # scipy's and Octave control's lsim to 1e-9 (accuracy, not speed), and the error paths.
-set -uo pipefail
 uslc=$1
 src=$2
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-failures=0
-check() {
-  local name=$1
-  shift
-  if "$@"; then echo "ok   $name"; else echo "FAIL $name"; failures=$((failures + 1)); fi
-}
+source "$(dirname "$0")/common.sh"
 cd "$src"
 
 "$uslc" bench sim --json --samples 500 --repeats 1 --peer-repeats 1 --max-order 3 --batch 4 \
@@ -50,5 +42,4 @@ USLC_PEERS_DIR="$work/none" "$uslc" bench sim --max-order 1 --peers scipy --batc
 check "missing peer script: exit 2" test $? -eq 2
 check "missing peer script: message" grep -q "^uslc: error: bench: peer script not found: $work/none/scipy_lsim.py$" "$work/err"
 
-if [ $failures -ne 0 ]; then echo "$failures bench sim checks failed"; exit 1; fi
-echo "all bench sim checks passed"
+finish "bench sim"

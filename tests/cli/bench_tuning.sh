@@ -1,18 +1,9 @@
 #!/usr/bin/env bash
 # End-to-end test of uslc bench tuning on one plant with a small budget: the JSON shape of
 # issue 6 (medians per method, plants), the figures, error paths.
-set -uo pipefail
 uslc=$1
 src=$2
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-failures=0
-check() {
-  local name=$1
-  shift
-  if "$@"; then echo "ok   $name"; else echo "FAIL $name"; failures=$((failures + 1)); fi
-}
-py=/usr/bin/python3
+source "$(dirname "$0")/common.sh"
 cd "$src"
 
 "$uslc" bench tuning --quick --budget 12 --reference-evaluations 20 --plants lags-n2 --json --out "$work/out" \
@@ -57,5 +48,4 @@ expect_error() {
 expect_error "no plant matches" "plants" bench tuning --plants no-such-plant
 expect_error "unknown method" "methods" bench tuning --plants lags-n2 --methods simplex
 
-if [ $failures -ne 0 ]; then echo "$failures bench tuning CLI checks failed"; exit 1; fi
-echo "all bench tuning CLI checks passed"
+finish "bench tuning CLI"

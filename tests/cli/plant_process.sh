@@ -2,19 +2,10 @@
 # uslc tune --plant-process: the experiments run in an external program (docs/PROTOCOL.md).
 # The example plant simulates the same G1 as the case, so the tune must equal the in-process
 # one; a crashing peer gives a clear error and its transcript up to the crash.
-set -uo pipefail
 uslc=$1
 plant=$2
 src=$3
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-failures=0
-check() {
-  local name=$1
-  shift
-  if "$@"; then echo "ok   $name"; else echo "FAIL $name"; failures=$((failures + 1)); fi
-}
-py=/usr/bin/python3
+source "$(dirname "$0")/common.sh"
 cd "$src"
 
 "$uslc" tune cases/g1-paper.toml --json --quiet > "$work/sim.json"
@@ -49,4 +40,4 @@ check "morphing with a plant process: message" grep -q "needs a simulated plant"
 "$uslc" tune cases/g1-paper.toml --quiet --plant-process "   " > /dev/null 2> "$work/empty.err"
 check "empty plant process: exit 2" test $? -eq 2
 
-if [ "$failures" -ne 0 ]; then echo "$failures plant-process CLI checks failed"; exit 1; fi
+finish "plant-process CLI"

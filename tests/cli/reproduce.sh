@@ -1,18 +1,9 @@
 #!/usr/bin/env bash
 # End-to-end test of uslc reproduce on one case: the doc, the figures, and numbers that are
 # those of `uslc tune --json` for the same case.
-set -uo pipefail
 uslc=$1
 src=$2
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-failures=0
-check() {
-  local name=$1
-  shift
-  if "$@"; then echo "ok   $name"; else echo "FAIL $name"; failures=$((failures + 1)); fi
-}
-py=/usr/bin/python3
+source "$(dirname "$0")/common.sh"
 cd "$src"
 
 "$uslc" reproduce --out "$work/out" --cases g1-paper --seeds 0 --quiet > /dev/null 2> "$work/err"
@@ -68,8 +59,4 @@ check "unknown case: one line" test "$(wc -l < "$work/err")" -eq 1
 check "unknown case: message" grep -q "g1-papr" "$work/err"
 check "unknown case: nothing written" test ! -e "$work/bad/REPRODUCTION.md"
 
-if [ $failures -ne 0 ]; then
-  echo "$failures check(s) failed"
-  exit 1
-fi
-echo "all reproduce checks passed"
+finish "reproduce"

@@ -1,17 +1,8 @@
 #!/usr/bin/env bash
 # End-to-end tests of the uslc binary: outputs, JSON shape, error paths (exit 2, one line,
 # nothing written).
-set -uo pipefail
 uslc=$1
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-failures=0
-check() {  # check NAME CONDITION...
-  local name=$1
-  shift
-  if "$@"; then echo "ok   $name"; else echo "FAIL $name"; failures=$((failures + 1)); fi
-}
-py=/usr/bin/python3
+source "$(dirname "$0")/common.sh"
 
 # The paper's G1 case as JSON: every documented key present, numbers sane.
 "$uslc" step --plant "8/(s^2+0.878*s+21.5)" --pid 90,3,1,100 --json > "$work/g1.json" 2> "$work/err"
@@ -122,5 +113,4 @@ expect_dataset_error "dataset rows" "rows-per-plant" --plants 2 --rows-per-plant
 expect_dataset_error "dataset bias" "bias" --plants 2 --bias 1.5 --out "$work/bad.csv"
 expect_dataset_error "dataset out" "out" --plants 2
 
-if [ $failures -ne 0 ]; then echo "$failures CLI checks failed"; exit 1; fi
-echo "all CLI checks passed"
+finish "CLI"

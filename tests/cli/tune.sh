@@ -1,17 +1,8 @@
 #!/usr/bin/env bash
 # End-to-end tests of uslc tune, train and policy: JSON shape, report files, error paths.
-set -uo pipefail
 uslc=$1
 src=$2
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-failures=0
-check() {
-  local name=$1
-  shift
-  if "$@"; then echo "ok   $name"; else echo "FAIL $name"; failures=$((failures + 1)); fi
-}
-py=/usr/bin/python3
+source "$(dirname "$0")/common.sh"
 cd "$src"
 
 # A tune of the paper's G1 case with the shipped policy: the documented JSON keys, and a best
@@ -88,5 +79,4 @@ PY
 check "policy evaluate" $py -c "import json; j=json.load(open('$work/eval.json')); assert 0 <= j['sign_agreement']['kp'] <= 1"
 expect_error "train without data" "data" train --out "$work/x.json"
 
-if [ $failures -ne 0 ]; then echo "$failures tune CLI checks failed"; exit 1; fi
-echo "all tune CLI checks passed"
+finish "tune CLI"

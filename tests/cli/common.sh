@@ -1,0 +1,16 @@
+# Sourced by the CLI test scripts: a scratch directory removed at exit, check NAME CMD... that
+# records a failure instead of stopping, and finish WHAT that reports and sets the exit status.
+set -uo pipefail
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+failures=0
+py=/usr/bin/python3
+check() {
+  local name=$1
+  shift
+  if "$@"; then echo "ok   $name"; else echo "FAIL $name"; failures=$((failures + 1)); fi
+}
+finish() {
+  if [ "$failures" -ne 0 ]; then echo "$failures $1 checks failed"; exit 1; fi
+  echo "all $1 checks passed"
+}

@@ -13,6 +13,13 @@ option(USLC_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
 option(USLC_BUILD_APPS "Build the uslc command-line tool" ON)
 option(USLC_BUILD_EXAMPLES "Build the example programs (the tests use the example plant peer)" ON)
 option(USLC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(USLC_CCACHE "Compile through ccache when it is installed (repeated builds, CI)" ON)
+if(USLC_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  find_program(USLC_CCACHE_PROGRAM ccache)
+  if(USLC_CCACHE_PROGRAM)
+    set(CMAKE_CXX_COMPILER_LAUNCHER ${USLC_CCACHE_PROGRAM})
+  endif()
+endif()
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 

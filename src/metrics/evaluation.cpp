@@ -26,6 +26,7 @@ StepEvaluation evaluate_response(const SampledResponse& r, const EvaluationOptio
   cost.window = (r.duration > 0.0 ? r.duration : r.t.back()) - r.t0;
   cost.amplitude = r.amplitude;
   out.cost = paper_cost(out.paper, cost);
+  if (options.sensitivity) out.sensitivity = estimate_sensitivity_peak(r, *options.sensitivity);
   return out;
 }
 

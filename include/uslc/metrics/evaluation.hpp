@@ -8,6 +8,7 @@
 #include "uslc/metrics/integral_criteria.hpp"
 #include "uslc/metrics/paper_indicators.hpp"
 #include "uslc/metrics/response_shape.hpp"
+#include "uslc/metrics/sensitivity.hpp"
 #include "uslc/metrics/step_info.hpp"
 
 namespace uslc {
@@ -27,6 +28,7 @@ struct EvaluationOptions {
   StepInfoOptions step_info;
   CostOptions cost;                   //!< window and amplitude are taken from the response
   std::optional<double> steady_state; //!< known final value (LTI model), else the final sample
+  std::optional<SensitivityOptions> sensitivity;  //!< set: also estimate Ms (off: it costs time)
 };
 
 struct StepEvaluation {
@@ -35,6 +37,7 @@ struct StepEvaluation {
   IntegralCriteria integral;
   ResponseShape shape;
   double cost = 0.0;  //!< J of eq. (4)-(5)
+  std::optional<SensitivityEstimate> sensitivity;  //!< if options.sensitivity was set
 };
 
 //! A diverged response has NaN standard indicators and the diverged penalty in the cost.

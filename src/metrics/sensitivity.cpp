@@ -1,0 +1,395 @@
+#include "uslc/metrics/sensitivity.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "uslc/metrics/evaluation.hpp"
+#include "uslc/metrics/step_info.hpp"
+
+namespace uslc {
+namespace {
+
+using Complex = std::complex<double>;
+constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
+constexpr double kPi = 3.14159265358979323846;
+constexpr const char* kName = "estimate_sensitivity_peak";
+constexpr std::size_t kResync = 256;  // exact phasors every this many samples: no drift
+constexpr double kEdgeMargin = 0.01;  // |S| at the band's top above 1 + this: the peak is above
+
+[[noreturn]] void fail(const std::string& what) {
+  throw std::invalid_argument(std::string(kName) + ": " + what);
+}
+
+std::string text(double v) {
+  std::ostringstream s;
+  s.precision(17);
+  s << v;
+  return s.str();
+}
+
+double sinc(double x) noexcept { return std::abs(x) < 1e-8 ? 1.0 - x * x / 6.0 : std::sin(x) / x; }
+
+//! The step's samples from t0 on: y(t0) and the increments of y, on a uniform grid (h > 0) or
+//! with their interval midpoints and lengths (h = 0).
+struct Prepared {
+  double y0 = 0.0;
+  std::vector<double> dy;        //!< y[k+1] - y[k]
+  std::vector<double> mid, len;  //!< non-uniform only: interval midpoint (from t0) and length
+  double h = 0.0;                //!< uniform spacing, 0 if not uniform
+  double mean_h = 0.0;
+  double window = 0.0;           //!< t_last - t0
+  std::vector<double> y;         //!< the samples from t0 on (y[0] = y(t0))
+  std::vector<double> t;         //!< their times from t0
+};
+
+Prepared prepare(const SampledResponse& r, bool discrete) {
+  require_samples(r.t, r.y, r.t0, kName);
+  if (!r.u.empty() && r.u.size() != r.t.size())
+    fail("u has " + std::to_string(r.u.size()) + " samples but t has " +
+         std::to_string(r.t.size()));
+  if (!std::isfinite(r.amplitude) || r.amplitude == 0.0)
+    fail("amplitude must be finite and nonzero, got " + text(r.amplitude));
+  const std::size_t n = r.t.size();
+  const double spacing = (r.t.back() - r.t.front()) / static_cast<double>(n - 1);
+  const double snap = 1e-9 * spacing;
+  if (r.t0 < r.t.front() - snap)
+    fail("t0 = " + text(r.t0) + " is before the first sample t = " + text(r.t.front()) +
+         " (the loop must be seen at rest up to the step)");
+  std::size_t k0 = 0;
+  while (k0 < n && r.t[k0] < r.t0 - snap) ++k0;
+  Prepared p;
+  if (std::abs(r.t[k0] - r.t0) > snap) {  // t0 between samples: start with y(t0) interpolated
+    if (discrete) fail("t0 = " + text(r.t0) + " is not on the sample grid (discrete time)");
+    const double f = (r.t0 - r.t[k0 - 1]) / (r.t[k0] - r.t[k0 - 1]);
+    p.t.push_back(0.0);
+    p.y.push_back(r.y[k0 - 1] + f * (r.y[k0] - r.y[k0 - 1]));
+  }
+  for (std::size_t k = k0; k < n; ++k) {
+    p.t.push_back(r.t[k] - r.t0);
+    p.y.push_back(r.y[k]);
+  }
+  if (!p.t.empty()) p.t.front() = 0.0;
+  const std::size_t m = p.t.size();
+  p.y0 = p.y.front();
+  p.window = m > 1 ? p.t.back() : 0.0;
+  if (m < 2) return p;
+  p.mean_h = p.window / static_cast<double>(m - 1);
+  bool uniform = true;
+  for (std::size_t k = 1; k < m && uniform; ++k)
+    uniform = std::abs((p.t[k] - p.t[k - 1]) - p.mean_h) <= 1e-9 * p.mean_h;
+  if (!uniform && discrete) fail("discrete time needs uniformly spaced samples from t0 on");
+  p.dy.resize(m - 1);
+  for (std::size_t k = 0; k + 1 < m; ++k) p.dy[k] = p.y[k + 1] - p.y[k];
+  if (uniform) {
+    p.h = p.mean_h;
+  } else {
+    p.mid.resize(m - 1);
+    p.len.resize(m - 1);
+    for (std::size_t k = 0; k + 1 < m; ++k) {
+      p.mid[k] = 0.5 * (p.t[k] + p.t[k + 1]);
+      p.len[k] = p.t[k + 1] - p.t[k];
+    }
+  }
+  return p;
+}
+
+//! acc[i] = sum_k d[k] e^{-j w_i k h}, by phasor rotation across all frequencies at once (the
+//! inner loop over frequencies vectorizes), resynchronised exactly every kResync samples.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
+__attribute__((target_clones("avx2", "default")))
+#endif
+void accumulate_uniform(const double* d, std::size_t n, double h, const double* w, std::size_t f,
+                        double* ar, double* ai, double* zr, double* zi, double* rr, double* ri) {
+  for (std::size_t i = 0; i < f; ++i) {
+    rr[i] = std::cos(w[i] * h);
+    ri[i] = -std::sin(w[i] * h);
+    ar[i] = 0.0;
+    ai[i] = 0.0;
+  }
+  for (std::size_t start = 0; start < n; start += kResync) {
+    const double t = static_cast<double>(start) * h;
+    for (std::size_t i = 0; i < f; ++i) {
+      zr[i] = std::cos(w[i] * t);
+      zi[i] = -std::sin(w[i] * t);
+    }
+    const std::size_t end = std::min(n, start + kResync);
+    for (std::size_t k = start; k < end; ++k) {
+      const double dk = d[k];
+      for (std::size_t i = 0; i < f; ++i) {
+        ar[i] += dk * zr[i];
+        ai[i] += dk * zi[i];
+        const double nr = zr[i] * rr[i] - zi[i] * ri[i];
+        const double ni = zr[i] * ri[i] + zi[i] * rr[i];
+        zr[i] = nr;
+        zi[i] = ni;
+      }
+    }
+  }
+}
+
+//! PID response: feedback path C (b = c = 1) or reference path C_r, at s = jw (continuous) or
+//! z = e^{jwh} (DiscretePid: forward-Euler I, backward-Euler filtered D).
+Complex pid_path(const PidGains& g, double b, double c, double w, double h, bool discrete) {
+  if (!discrete) {
+    const Complex s(0.0, w);
+    return g.kp * b + g.ki / s + g.kd * g.n * c * s / (s + g.n);
+  }
+  const Complex zinv = std::polar(1.0, -w * h);
+  return g.kp * b + g.ki * h * zinv / (1.0 - zinv) +
+         g.kd * g.n * c * (1.0 - zinv) / (1.0 + g.n * h - zinv);
+}
+
+struct Evaluator {
+  const Prepared& p;
+  const SensitivityOptions& o;
+  double amplitude;
+  bool discrete;
+  bool weighted;
+  std::vector<double> ar, ai, zr, zi, rr, ri;
+
+  //! S at the frequencies w (> 0).
+  void evaluate(std::span<const double> w, std::span<Complex> out) {
+    const std::size_t f = w.size();
+    for (auto* v : {&ar, &ai, &zr, &zi, &rr, &ri}) v->resize(f);
+    if (p.h > 0.0) {
+      accumulate_uniform(p.dy.data(), p.dy.size(), p.h, w.data(), f, ar.data(), ai.data(),
+                         zr.data(), zi.data(), rr.data(), ri.data());
+    } else {  // non-uniform: each interval's increment at its midpoint, times its sinc
+      for (std::size_t i = 0; i < f; ++i) {
+        Complex acc = 0.0;
+        for (std::size_t k = 0; k < p.dy.size(); ++k)
+          acc += p.dy[k] * sinc(0.5 * w[i] * p.len[k]) * std::polar(1.0, -w[i] * p.mid[k]);
+        ar[i] = acc.real();
+        ai[i] = acc.imag();
+      }
+    }
+    for (std::size_t i = 0; i < f; ++i) {
+      const double x = w[i] * p.h;
+      Complex acc(ar[i], ai[i]);
+      // Kernel of the k-th increment relative to e^{-jwkh}: linear interpolation integrates
+      // to e^{-jx/2} sinc(x/2); the discrete sequence puts it one sample later, e^{-jx}.
+      if (p.h > 0.0) acc *= discrete ? std::polar(1.0, -x) : sinc(0.5 * x) * std::polar(1.0, -0.5 * x);
+      const Complex dy = p.y0 + acc;
+      Complex ratio = 1.0;
+      if (weighted) {
+        const PidGains& g = *o.gains;
+        ratio = pid_path(g, 1.0, 1.0, w[i], p.h, discrete) /
+                pid_path(g, o.setpoint_weight_p, o.setpoint_weight_d, w[i], p.h, discrete);
+      }
+      out[i] = 1.0 - ratio * dy / amplitude;
+    }
+  }
+
+  double magnitude(double w) {
+    Complex s;
+    evaluate(std::span<const double>(&w, 1), std::span<Complex>(&s, 1));
+    return std::abs(s);
+  }
+};
+
+bool all_finite(std::span<const double> v) {
+  return std::all_of(v.begin(), v.end(), [](double x) { return std::isfinite(x); });
+}
+
+bool weighted_setpoint(const SensitivityOptions& o) {
+  return o.setpoint_weight_p != 1.0 || o.setpoint_weight_d != 1.0;
+}
+
+}  // namespace
+
+std::string_view to_string(SensitivityIssue issue) noexcept {
+  switch (issue) {
+    case SensitivityIssue::none: return "none";
+    case SensitivityIssue::diverged: return "diverged";
+    case SensitivityIssue::too_short: return "too short";
+    case SensitivityIssue::not_at_rest: return "not at rest at t0";
+    case SensitivityIssue::not_settled: return "not settled";
+    case SensitivityIssue::saturated: return "saturated";
+    case SensitivityIssue::peak_at_edge: return "peak above the usable band";
+    case SensitivityIssue::noise_limited: return "band limited by noise";
+  }
+  return "unknown";
+}
+
+void SensitivityOptions::validate() const {
+  const auto bad = [](const std::string& what, double v) {
+    throw std::invalid_argument("SensitivityOptions: " + what + ", got " + text(v));
+  };
+  if (points_per_decade < 1) bad("points_per_decade must be >= 1", points_per_decade);
+  if (!(rise_multiple > 0.0) || !std::isfinite(rise_multiple))
+    bad("rise_multiple must be finite and > 0", rise_multiple);
+  if (!(nyquist_fraction > 0.0 && nyquist_fraction <= 1.0))
+    bad("nyquist_fraction must be in (0, 1]", nyquist_fraction);
+  if (!(noise_limit > 0.0)) bad("noise_limit must be > 0", noise_limit);
+  if (!(required_rise_multiple >= 0.0)) bad("required_rise_multiple must be >= 0", required_rise_multiple);
+  if (!(settle_tolerance > 0.0)) bad("settle_tolerance must be > 0", settle_tolerance);
+  if (!(settle_fraction > 0.0 && settle_fraction <= 1.0))
+    bad("settle_fraction must be in (0, 1]", settle_fraction);
+  if (std::isnan(u_min) || std::isnan(u_max) || !(u_min <= u_max))
+    bad("u_min must be <= u_max (u_max", u_max);
+  if (!std::isfinite(setpoint_weight_p)) bad("setpoint_weight_p must be finite", setpoint_weight_p);
+  if (!std::isfinite(setpoint_weight_d)) bad("setpoint_weight_d must be finite", setpoint_weight_d);
+  if (weighted_setpoint(*this)) {
+    if (!gains)
+      throw std::invalid_argument(
+          "SensitivityOptions: setpoint weights b, c != 1 need the controller gains");
+    PidSettings s;
+    s.gains = *gains;
+    s.validate();
+  }
+}
+
+void estimate_sensitivity(const SampledResponse& response, const SensitivityOptions& options,
+                          std::span<const double> w, std::span<std::complex<double>> out) {
+  options.validate();
+  if (w.size() != out.size())
+    fail("w has " + std::to_string(w.size()) + " frequencies but out has " +
+         std::to_string(out.size()));
+  for (double x : w)
+    if (!(x > 0.0) || !std::isfinite(x)) fail("frequencies must be finite and > 0, got " + text(x));
+  const bool discrete = options.time == SensitivityTime::discrete;
+  const Prepared p = prepare(response, discrete);
+  if (p.dy.empty()) fail("no interval after t0");
+  Evaluator ev{p, options, response.amplitude, discrete, weighted_setpoint(options), {}, {}, {}, {}, {}, {}};
+  ev.evaluate(w, out);
+}
+
+SensitivityEstimate estimate_sensitivity_peak(const SampledResponse& response,
+                                              const SensitivityOptions& options) {
+  options.validate();
+  const bool discrete = options.time == SensitivityTime::discrete;
+  const Prepared p = prepare(response, discrete);
+  const double a = response.amplitude;
+  SensitivityEstimate out;
+  out.peak = kNan;
+  out.frequency = kNan;
+  const auto refuse = [&](SensitivityIssue issue) {
+    out.issue = issue;
+    out.reliable = false;
+    out.peak = kNan;
+    out.frequency = kNan;
+    return out;
+  };
+  if (response.diverged || !all_finite(response.y) || !all_finite(response.u))
+    return refuse(SensitivityIssue::diverged);
+  if (p.y.size() < 8) return refuse(SensitivityIssue::too_short);
+  const bool limited = std::isfinite(options.u_min) || std::isfinite(options.u_max);
+  if (limited) {
+    for (double u : response.u) {
+      const double tol_hi = 1e-9 * std::max(1.0, std::abs(options.u_max));
+      const double tol_lo = 1e-9 * std::max(1.0, std::abs(options.u_min));
+      if (u >= options.u_max - tol_hi || u <= options.u_min + tol_lo)
+        return refuse(SensitivityIssue::saturated);
+    }
+  }
+
+  // Tail: settling and the noise level (second differences: 6 sigma^2 for white noise, ~0 for
+  // a smooth settled signal).
+  const std::size_t m = p.y.size();
+  const double y_end = p.y.back();
+  const double tail_start = p.window * (1.0 - options.settle_fraction);
+  std::size_t first_tail = m - 1;
+  while (first_tail > 0 && p.t[first_tail - 1] >= tail_start) --first_tail;
+  first_tail = std::min(first_tail, m - 4);
+  double dev = 0.0, dd2 = 0.0;
+  for (std::size_t k = first_tail; k < m; ++k) {
+    dev = std::max(dev, std::abs(p.y[k] - y_end));
+    if (k >= first_tail + 2) {
+      const double d2 = p.y[k] - 2.0 * p.y[k - 1] + p.y[k - 2];
+      dd2 += d2 * d2;
+    }
+  }
+  out.tail_deviation = dev / std::abs(a);
+  out.noise = std::sqrt(dd2 / (6.0 * static_cast<double>(m - first_tail - 2)));
+
+  // The band.
+  const double h = p.mean_h;
+  const double w_lo = 1.0 / p.window;
+  double w_hi = options.nyquist_fraction * kPi / h;
+  const double rise = y_end - p.y0;
+  double required = 0.0;  // the band a peak may need [rad/s]
+  if (rise != 0.0) {
+    std::size_t k10 = m, k90 = m;
+    for (std::size_t k = 0; k < m && k90 == m; ++k) {
+      const double f = (p.y[k] - p.y0) / rise;
+      if (k10 == m && f >= 0.1) k10 = k;
+      if (f >= 0.9) k90 = k;
+    }
+    if (k90 < m) {
+      const double tr = std::max(p.t[k90] - p.t[k10], h);
+      w_hi = std::min(w_hi, options.rise_multiple / tr);
+      required = std::min(w_hi, options.required_rise_multiple / tr);
+    }
+  }
+  bool noise_limited = false;
+  // rms noise in |S| at w: sigma sqrt(n) |1 - e^{-jwh}| / |A| (times the kernel, <= 1).
+  const double budget = options.noise_limit * std::abs(a) /
+                        (2.0 * out.noise * std::sqrt(static_cast<double>(m)));
+  if (budget < 1.0 && 2.0 * std::asin(budget) / h < w_hi) {
+    w_hi = 2.0 * std::asin(budget) / h;
+    noise_limited = w_hi < required;
+  }
+  w_hi = std::max(w_hi, 2.0 * w_lo);
+  out.w_min = w_lo;
+  out.w_max = w_hi;
+
+  // The grid, then golden-section refinement of the maximum between its neighbours.
+  const double decades = std::log10(w_hi / w_lo);
+  const int points = std::max(2, static_cast<int>(std::ceil(decades * options.points_per_decade)) + 1);
+  std::vector<double> w(static_cast<std::size_t>(points));
+  for (int i = 0; i < points; ++i)
+    w[static_cast<std::size_t>(i)] = w_lo * std::pow(w_hi / w_lo, static_cast<double>(i) / (points - 1));
+  std::vector<Complex> s(w.size());
+  Evaluator ev{p, options, a, discrete, weighted_setpoint(options), {}, {}, {}, {}, {}, {}};
+  ev.evaluate(w, s);
+  std::size_t best = 0;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (!std::isfinite(std::abs(s[i]))) return refuse(SensitivityIssue::diverged);
+    if (std::abs(s[i]) > std::abs(s[best])) best = i;
+  }
+  double peak = std::abs(s[best]), at = w[best];
+  if (best > 0 && best + 1 < w.size()) {
+    constexpr double kGolden = 0.6180339887498949;
+    double lo = std::log(w[best - 1]), hi = std::log(w[best + 1]);
+    double x1 = hi - kGolden * (hi - lo), x2 = lo + kGolden * (hi - lo);
+    double f1 = ev.magnitude(std::exp(x1)), f2 = ev.magnitude(std::exp(x2));
+    for (int it = 0; it < 20; ++it) {
+      if (f1 > f2) {
+        hi = x2, x2 = x1, f2 = f1;
+        x1 = hi - kGolden * (hi - lo);
+        f1 = ev.magnitude(std::exp(x1));
+      } else {
+        lo = x1, x1 = x2, f1 = f2;
+        x2 = lo + kGolden * (hi - lo);
+        f2 = ev.magnitude(std::exp(x2));
+      }
+    }
+    const double f = std::max(f1, f2);
+    if (f > peak) peak = f, at = std::exp(f1 > f2 ? x1 : x2);
+  }
+  out.frequency = at;
+  // Continuous time: |S| -> 1 as w -> inf for a strictly proper loop, so the supremum is at
+  // least 1 (P control of a first-order plant approaches it from below). A digital loop's S_d
+  // has no such limit.
+  const bool at_edge = best + 1 == w.size();
+  if (!discrete) peak = std::max(peak, 1.0);
+
+  const double tol = options.settle_tolerance;
+  if (std::abs(p.y0) > tol * std::abs(a)) return refuse(SensitivityIssue::not_at_rest);
+  if (out.tail_deviation > tol) return refuse(SensitivityIssue::not_settled);
+  out.peak = peak;
+  if ((at_edge && peak > 1.0 + kEdgeMargin) || noise_limited) {  // a lower bound only
+    out.issue = noise_limited ? SensitivityIssue::noise_limited : SensitivityIssue::peak_at_edge;
+    out.reliable = false;
+    return out;
+  }
+  out.issue = SensitivityIssue::none;
+  out.reliable = true;
+  return out;
+}
+
+}  // namespace uslc

@@ -4,8 +4,14 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <complex>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
 #include <iostream>
 #include <limits>
 #include <random>
@@ -21,6 +27,8 @@
 #include "uslc/metrics/sensitivity.hpp"
 #include "uslc/plant/state_space.hpp"
 #include "uslc/plant/transfer_function.hpp"
+#include "uslc/training/expert.hpp"
+#include "uslc/tuning/case_file.hpp"
 
 namespace {
 
@@ -356,6 +364,66 @@ TEST(Sensitivity, EvaluateResponseComputesItOnlyWhenAsked) {
   const StepEvaluation e = evaluate_response(view(r), o);
   ASSERT_TRUE(e.sensitivity.has_value());
   EXPECT_EQ(e.sensitivity->peak, estimate_sensitivity_peak(view(r)).peak);
+}
+
+// The benchmark batch (cases/ah and the paper's three) at their initial gains, or at the gains
+// of the file USLC_SENSITIVITY_GAINS ("name kp ki kd n" lines, scripts/sensitivity-table):
+// reliable estimates agree with the model. USLC_SENSITIVITY_TABLE=1 prints the table rows.
+TEST(Sensitivity, BenchmarkBatchAgreesWithTheModel) {
+  namespace fs = std::filesystem;
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(fs::path(USLC_SOURCE_DIR) / "cases/ah"))
+    if (e.path().extension() == ".toml") files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  for (const char* f : {"g1-paper.toml", "g2a.toml", "g2b.toml"})
+    files.push_back(fs::path(USLC_SOURCE_DIR) / "cases" / f);
+  std::map<std::string, PidGains> overrides;
+  if (const char* path = std::getenv("USLC_SENSITIVITY_GAINS")) {
+    std::ifstream in(path);
+    std::string name;
+    PidGains g;
+    while (in >> name >> g.kp >> g.ki >> g.kd >> g.n) overrides[name] = g;
+  }
+  const bool table = std::getenv("USLC_SENSITIVITY_TABLE") != nullptr;
+  int reliable = 0;
+  for (const auto& f : files) {
+    const TuningCase tc = load_case(f);
+    const Plant plant = make_plant(tc);
+    PidSettings pid = make_controller(tc);
+    if (auto it = overrides.find(tc.name); it != overrides.end()) pid.gains = it->second;
+    const ExperimentSettings s = make_experiment(tc);
+    const StepResponse r = run_step_experiment(plant, pid, s);
+    SensitivityOptions o;
+    const bool discrete = s.mode == ControllerMode::discrete;
+    o.time = discrete ? SensitivityTime::discrete : SensitivityTime::continuous;
+    o.u_min = std::max(pid.u_min, s.actuator_min);
+    o.u_max = std::min(pid.u_max, s.actuator_max);
+    o.setpoint_weight_p = pid.setpoint_weight_p;
+    o.setpoint_weight_d = pid.setpoint_weight_d;
+    o.gains = pid.gains;
+    const SensitivityEstimate e = estimate_sensitivity_peak(view(r), o);
+    const TransferFunction& g = *plant.transfer_function();
+    const double t_scale = (s.duration - s.t0) / 15.0;
+    double exact = model_ms(g, pid.gains, t_scale);
+    if (discrete) {
+      const DiscreteStateSpace d = discretize_zoh(to_state_space(g), s.sample_time);
+      exact = dense_peak([&](double w) { return discrete_s(d, pid.gains, w); }, 1e-4 / t_scale,
+                         0.999 * 3.14159265358979 / s.sample_time);
+    }
+    const double grid = max_sensitivity(g, pid.gains, t_scale);
+    const double rel = (e.peak - exact) / exact;
+    if (e.reliable) {
+      ++reliable;
+      EXPECT_LT(std::abs(rel), 0.02) << tc.name << " est " << e.peak << " model " << exact;
+    }
+    if (table) {
+      std::printf("| %s | %.4g %.4g %.4g | %s | %.4g | %s | %.4g | %.4g | %s |\n", tc.name.c_str(),
+                  pid.gains.kp, pid.gains.ki, pid.gains.kd, discrete ? "discrete" : "continuous",
+                  e.peak, std::string(to_string(e.issue)).c_str(), exact, grid,
+                  std::isnan(rel) ? "-" : (std::to_string(100.0 * rel).substr(0, 6) + " %").c_str());
+    }
+  }
+  EXPECT_GE(reliable, static_cast<int>(files.size()) / 2);
 }
 
 void expect_error(const SampledResponse& r, const std::string& fragment,

@@ -228,6 +228,7 @@ TEST(Sensitivity, RandomLoopsMatchTheModel) {
 TEST(Sensitivity, DiscreteLoopMatchesExactDiscreteSensitivity) {
   std::mt19937_64 rng(77);
   int reliable = 0;
+  double worst = 0.0;
   for (int i = 0; i < 20; ++i) {
     const RandomLoop l = random_loop(rng);
     const double duration = 60.0 * l.t_scale;
@@ -242,7 +243,9 @@ TEST(Sensitivity, DiscreteLoopMatchesExactDiscreteSensitivity) {
     const double exact = dense_peak([&](double w) { return discrete_s(d, l.pid.gains, w); },
                                     e.w_min, e.w_max);
     EXPECT_NEAR(e.peak, exact, 0.01 * exact) << "loop " << i << " " << l.g.to_string();
+    worst = std::max(worst, std::abs(e.peak - exact) / exact);
   }
+  std::cout << "discrete: reliable " << reliable << "/20; worst relative error " << worst << "\n";
   EXPECT_GE(reliable, 12);
 }
 

@@ -351,13 +351,23 @@ SensitivityEstimate estimate_sensitivity_peak(const SampledResponse& response,
     if (!std::isfinite(std::abs(s[i]))) return refuse(SensitivityIssue::diverged);
     if (std::abs(s[i]) > std::abs(s[best])) best = i;
   }
+  // Golden-section refinement of the largest local maxima (sharp ripples, e.g. of a delay, can
+  // hide between grid points), each between its neighbours.
   double peak = std::abs(s[best]), at = w[best];
-  if (best > 0 && best + 1 < w.size()) {
+  std::vector<std::size_t> local;
+  for (std::size_t i = 1; i + 1 < s.size(); ++i)
+    if (std::abs(s[i]) >= std::abs(s[i - 1]) && std::abs(s[i]) >= std::abs(s[i + 1]) &&
+        std::abs(s[i]) >= 0.7 * peak)
+      local.push_back(i);
+  std::sort(local.begin(), local.end(),
+            [&](std::size_t x, std::size_t y) { return std::abs(s[x]) > std::abs(s[y]); });
+  if (local.size() > 8) local.resize(8);
+  for (const std::size_t i : local) {
     constexpr double kGolden = 0.6180339887498949;
-    double lo = std::log(w[best - 1]), hi = std::log(w[best + 1]);
+    double lo = std::log(w[i - 1]), hi = std::log(w[i + 1]);
     double x1 = hi - kGolden * (hi - lo), x2 = lo + kGolden * (hi - lo);
     double f1 = ev.magnitude(std::exp(x1)), f2 = ev.magnitude(std::exp(x2));
-    for (int it = 0; it < 20; ++it) {
+    for (int it = 0; it < 16; ++it) {
       if (f1 > f2) {
         hi = x2, x2 = x1, f2 = f1;
         x1 = hi - kGolden * (hi - lo);

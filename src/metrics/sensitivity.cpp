@@ -102,8 +102,10 @@ Prepared prepare(const SampledResponse& r, bool discrete) {
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
 __attribute__((target_clones("avx2", "default")))
 #endif
-void accumulate_uniform(const double* d, std::size_t n, double h, const double* w, std::size_t f,
-                        double* ar, double* ai, double* zr, double* zi, double* rr, double* ri) {
+void accumulate_uniform(const double* __restrict d, std::size_t n, double h,
+                        const double* __restrict w, std::size_t f, double* __restrict ar,
+                        double* __restrict ai, double* __restrict zr, double* __restrict zi,
+                        double* __restrict rr, double* __restrict ri) {
   for (std::size_t i = 0; i < f; ++i) {
     rr[i] = std::cos(w[i] * h);
     ri[i] = -std::sin(w[i] * h);
@@ -182,12 +184,6 @@ struct Evaluator {
       }
       out[i] = 1.0 - ratio * dy / amplitude;
     }
-  }
-
-  double magnitude(double w) {
-    Complex s;
-    evaluate(std::span<const double>(&w, 1), std::span<Complex>(&s, 1));
-    return std::abs(s);
   }
 };
 
@@ -337,7 +333,7 @@ SensitivityEstimate estimate_sensitivity_peak(const SampledResponse& response,
   out.w_min = w_lo;
   out.w_max = w_hi;
 
-  // The grid, then golden-section refinement of the maximum between its neighbours.
+  // The log grid.
   const double decades = std::log10(w_hi / w_lo);
   const int points = std::max(2, static_cast<int>(std::ceil(decades * options.points_per_decade)) + 1);
   std::vector<double> w(static_cast<std::size_t>(points));
@@ -351,8 +347,8 @@ SensitivityEstimate estimate_sensitivity_peak(const SampledResponse& response,
     if (!std::isfinite(std::abs(s[i]))) return refuse(SensitivityIssue::diverged);
     if (std::abs(s[i]) > std::abs(s[best])) best = i;
   }
-  // Golden-section refinement of the largest local maxima (sharp ripples, e.g. of a delay, can
-  // hide between grid points), each between its neighbours.
+  // Refinement of the largest local maxima (sharp ripples, e.g. of a delay, hide between grid
+  // points): two passes of a fine local grid, all maxima in one batched evaluation each.
   double peak = std::abs(s[best]), at = w[best];
   std::vector<std::size_t> local;
   for (std::size_t i = 1; i + 1 < s.size(); ++i)
@@ -361,25 +357,27 @@ SensitivityEstimate estimate_sensitivity_peak(const SampledResponse& response,
       local.push_back(i);
   std::sort(local.begin(), local.end(),
             [&](std::size_t x, std::size_t y) { return std::abs(s[x]) > std::abs(s[y]); });
-  if (local.size() > 8) local.resize(8);
-  for (const std::size_t i : local) {
-    constexpr double kGolden = 0.6180339887498949;
-    double lo = std::log(w[i - 1]), hi = std::log(w[i + 1]);
-    double x1 = hi - kGolden * (hi - lo), x2 = lo + kGolden * (hi - lo);
-    double f1 = ev.magnitude(std::exp(x1)), f2 = ev.magnitude(std::exp(x2));
-    for (int it = 0; it < 16; ++it) {
-      if (f1 > f2) {
-        hi = x2, x2 = x1, f2 = f1;
-        x1 = hi - kGolden * (hi - lo);
-        f1 = ev.magnitude(std::exp(x1));
-      } else {
-        lo = x1, x1 = x2, f1 = f2;
-        x2 = lo + kGolden * (hi - lo);
-        f2 = ev.magnitude(std::exp(x2));
-      }
+  if (local.size() > 4) local.resize(4);
+  std::vector<double> centre, fine;
+  std::vector<Complex> fine_s;
+  for (const std::size_t i : local) centre.push_back(w[i]);
+  double half = std::log(w[1] / w[0]);  // bracket half-width in log w: one grid step
+  for (int pass = 0; pass < 3 && !centre.empty(); ++pass) {
+    constexpr int kFine = 8;
+    fine.clear();
+    for (const double c : centre)
+      for (int j = 0; j <= kFine; ++j)
+        fine.push_back(c * std::exp(half * (2.0 * j / kFine - 1.0)));
+    fine_s.resize(fine.size());
+    ev.evaluate(fine, fine_s);
+    for (std::size_t m = 0; m < centre.size(); ++m) {
+      std::size_t arg = m * (kFine + 1);
+      for (std::size_t j = arg; j < (m + 1) * (kFine + 1); ++j)
+        if (std::abs(fine_s[j]) > std::abs(fine_s[arg])) arg = j;
+      centre[m] = fine[arg];
+      if (std::abs(fine_s[arg]) > peak) peak = std::abs(fine_s[arg]), at = fine[arg];
     }
-    const double f = std::max(f1, f2);
-    if (f > peak) peak = f, at = std::exp(f1 > f2 ? x1 : x2);
+    half *= 2.0 / kFine;
   }
   out.frequency = at;
   // Continuous time: |S| -> 1 as w -> inf for a strictly proper loop, so the supremum is at

@@ -84,7 +84,7 @@ struct SensitivityEstimate {
 };
 
 //! Ms of the loop that produced the response: the maximum of |S| over the band [1/window,
-//! w_max] on the log grid, refined by golden section; in continuous time at least 1 (|S| -> 1
+//! w_max] on the log grid, its largest local maxima refined; in continuous time at least 1 (|S| -> 1
 //! as w -> inf for a strictly proper loop). Not reliable (issue set) for diverged, unsettled,
 //! saturated or not-at-rest responses (peak NaN) and when the peak may lie above the band. Non-uniform sample times are accepted in
 //! continuous time (slower: one sin/cos per sample and frequency).

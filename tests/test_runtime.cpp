@@ -152,6 +152,22 @@ TEST(RuntimeSetup, RejectsBadSettingsNamingTheProblem) {
   s = g1.settings();
   s.safety.calm_time = 0.0;
   expect_error(s, "safety");
+  s = g1.settings();
+  s.learning.refine_restarts = -1;
+  expect_error(s, "learning");
+  // The runtime refines with Nelder–Mead or probes; BOBYQA is refused, naming it.
+  TunerSettings t = g1.tuner;
+  t.refinement = TunerSettings::Refinement::bobyqa;
+  EXPECT_THROW(
+      try { rt::learning<double>(t); } catch (const std::invalid_argument& e) {
+        EXPECT_NE(std::string(e.what()).find("BOBYQA"), std::string::npos) << e.what();
+        throw;
+      },
+      std::invalid_argument);
+  t.refinement = TunerSettings::Refinement::probes;
+  EXPECT_EQ(rt::learning<double>(t).refinement, rt::Refinement::probes);
+  EXPECT_EQ(rt::learning<double>(g1.tuner).refinement, rt::Refinement::nelder_mead);
+  EXPECT_EQ(rt::learning<double>(g1.tuner).refine_restarts, g1.tuner.refine_restarts);
 }
 
 TEST(RuntimeSetup, CoreReportsWorkspaceAndPolicyErrors) {
@@ -329,13 +345,15 @@ TEST(RuntimeSafety, UnstableCandidatesAreAbortedAndNeverAccepted) {
 
 // Sensor NaN bursts: the output is held during the burst, the window is aborted (bad_input),
 // the same candidate runs again later, and tuning still completes.
-// MISSES since the 17-feature policy and the pattern-move tuner (d10210d, 348c44e): ends
-// verification_failed instead of done: verification J 0.03017 > 1.25 x best J 0.02401 = 0.03001
-// (stop: stalled after 73 cycles, 55 bad_input aborts). Every safety check passes (finite
-// gains, accepted sets stable, revert rule). Cause: not the NaN handling but the spread of a
-// window's J when it starts from "calm" rather than rest (docs/RUNTIME.md, known misses (2)):
-// the bursts shift window start times and the best-of-noisy J is a lucky one.
-// Disabled to keep CI green; see docs/RUNTIME.md "Known misses". Run with --gtest_also_run_disabled_tests.
+// MISSES (2026-12-14, Nelder–Mead refinement, rest of two windows): ends failed, not_calm, after
+// 2 cycles. A burst aborts a window 1.7 s in and the revert to the best gains
+// (Pid::set_gains_in_transient) charges the integrator with (Kp_cand - Kp_best) x the error of
+// the next tick (-A, the excitation is off): with Ki = 3 that is a 0.4 A offset that decays for
+// 120 s; a second one with the next best (Ki/Kp = 0.016 1/s) outlasts the calm timeout. Every
+// safety check passes (finite gains, accepted sets stable, revert rule). Before the rest change
+// it passed by timing (the bursts fell elsewhere); before Nelder–Mead it missed verification
+// by 0.5 %. See docs/RUNTIME.md "Known misses".
+// Disabled to keep CI green. Run with --gtest_also_run_disabled_tests.
 TEST(RuntimeFaults, DISABLED_SensorNanBursts) {
   G1 g1;
   auto s = g1.settings();
@@ -478,7 +496,8 @@ TEST(RuntimeFaults, MeasurementNoise) {
   EXPECT_GT(loop.counters().accepted, 1u);
 }
 
-// update() never allocates, through a whole session: rest, windows, analysis, policy, aborts.
+// update() never allocates, through a whole session: rest, windows, analysis, policy, the
+// Nelder–Mead refinement, aborts.
 TEST(RuntimeRealTime, UpdateNeverAllocates) {
   G1 g1;
   rt::HostSelfTuningPid<double> loop(g1.settings(), shipped_policy());
@@ -498,6 +517,7 @@ TEST(RuntimeRealTime, UpdateNeverAllocates) {
   }
   EXPECT_EQ(allocations, 0u);
   EXPECT_GT(loop.counters().policy_queries, 0u);
+  EXPECT_GT(loop.counters().refine_windows, 0u);  // the Nelder–Mead refinement ran too
   EXPECT_GT(loop.counters().windows_aborted, 0u);
   EXPECT_GT(ticks, 100000);
 }

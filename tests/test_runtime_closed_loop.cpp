@@ -77,7 +77,7 @@ Outcome compare(const std::string& case_file) {
   test::TickingPlant p(plant, kDt);
   EXPECT_TRUE(loop.start());
   long k = 0;
-  // Each cycle takes a window, a rest of one window and the wait for calm (long on G2's slow
+  // Each cycle takes a window, a rest of two windows and the wait for calm (long on G2's slow
   // dipole): allow 20 windows per cycle of simulated time.
   const long max_ticks = static_cast<long>(20.0 * (ts.max_cycles + 2) * s.window / kDt);
   for (; k < max_ticks && loop.tuning(); ++k) {
@@ -89,7 +89,9 @@ Outcome compare(const std::string& case_file) {
   o.runtime_cycles = static_cast<int>(loop.counters().cycles);
   o.runtime_own = loop.best_cost();
   o.runtime_stop = static_cast<int>(loop.stop_reason());
-  std::printf("[runtime] unsettled windows %u, aborted %u\n", loop.counters().unsettled, loop.counters().windows_aborted);
+  std::printf("[runtime] failure %d, unsettled windows %u, aborted %u, Nelder-Mead starts %u (%u windows)\n",
+              int(loop.failure()), loop.counters().unsettled, loop.counters().windows_aborted,
+              loop.counters().refinements, loop.counters().refine_windows);
   const rt::Gains<double> g = loop.best_gains();
   o.runtime = offline_cost(plant, controller, {g.kp, g.ki, g.kd, g.n}, ex, ts);
   std::printf(
@@ -111,20 +113,18 @@ void expect_within_ten_percent(const Outcome& o) {
   EXPECT_LE(o.runtime, 1.10 * o.offline) << "runtime J " << o.runtime << " vs offline " << o.offline;
 }
 
+// Measured 2026-12-14 (Nelder–Mead refinement, rest of two windows, windows measured from the
+// loop's output at their start): runtime J / offline J = 1.013 (G1), 0.956 (G2A), 0.960 (G2B),
+// 0.981 (pendulum); docs/RUNTIME.md has how each change moved them.
 TEST(RuntimeClosedLoop, G1WithinTenPercentOfTheOfflineTuner) {
   expect_within_ten_percent(compare("g1-paper.toml"));
 }
-// MISSES: runtime J 0.0326 vs offline 0.0200 (x1.63), verification failed (2026-12-14).
-// Disabled to keep CI green; see docs/RUNTIME.md "Known misses". Run with --gtest_also_run_disabled_tests.
-TEST(RuntimeClosedLoop, DISABLED_G2AWithinTenPercentOfTheOfflineTuner) {
+TEST(RuntimeClosedLoop, G2AWithinTenPercentOfTheOfflineTuner) {
   expect_within_ten_percent(compare("g2a.toml"));
 }
-// MISSES: runtime J 0.0305 vs offline 0.0200 (x1.53) (2026-12-14).
-// Disabled to keep CI green; see docs/RUNTIME.md "Known misses". Run with --gtest_also_run_disabled_tests.
-TEST(RuntimeClosedLoop, DISABLED_G2BWithinTenPercentOfTheOfflineTuner) {
+TEST(RuntimeClosedLoop, G2BWithinTenPercentOfTheOfflineTuner) {
   expect_within_ten_percent(compare("g2b.toml"));
 }
-// Runtime J 0.010504 vs offline 0.0096265 (x1.09) since the runtime's revert fix (measured 2026-12-14).
 TEST(RuntimeClosedLoop, PendulumWithinTenPercentOfTheOfflineTuner) {
   expect_within_ten_percent(compare("pendulum.toml"));
 }

@@ -105,6 +105,10 @@ Learning<Scalar> learning(const TunerSettings& t) {
   l.explore_below = S(t.explore_below);
   l.explore_scale = S(t.explore_scale);
   l.min_explore_scale = S(t.min_explore_scale);
+  if (t.refinement == TunerSettings::Refinement::bobyqa)
+    throw std::invalid_argument("runtime learning: BOBYQA refinement is not implemented (nelder_mead or probes)");
+  l.refinement = t.refinement == TunerSettings::Refinement::probes ? Refinement::probes : Refinement::nelder_mead;
+  l.refine_restarts = t.refine_restarts;
   const GainLimits& g = t.limits;
   l.bounds.min = {S(g.min.kp), S(g.min.ki), S(g.min.kd), 0};
   l.bounds.max = {S(g.max.kp), S(g.max.ki), S(g.max.kd), 0};

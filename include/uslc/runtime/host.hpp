@@ -36,7 +36,7 @@ template <class Scalar>
 PidConfig<Scalar> pid_config(const PidSettings& pid);
 //! The runtime's learning settings from the tuner's (targets, weights, scale, indicator set,
 //! step control, exploration, gain limits). Throws std::invalid_argument for settings the
-//! runtime does not implement: Theorem 1 projection (omega_theta) and monitoring.
+//! runtime does not implement: Theorem 1 projection (omega_theta), monitoring and BOBYQA refinement.
 template <class Scalar>
 Learning<Scalar> learning(const TunerSettings& tuner);
 //! uslc::LabelSpace -> runtime::LabelSpace.

@@ -11,6 +11,7 @@
 #include <limits>
 
 #include "uslc/runtime/learning.hpp"
+#include "uslc/runtime/nelder_mead.hpp"
 #include "uslc/runtime/pid.hpp"
 #include "uslc/runtime/policy_view.hpp"
 #include "uslc/runtime/streaming_step_analyzer.hpp"
@@ -152,6 +153,12 @@ struct Safety {
   bool auto_commit = false;             //!< commit after verification without the caller
 };
 
+//! What follows the policy's failed line search (uslc::TunerSettings::Refinement).
+enum class Refinement : std::uint8_t {
+  nelder_mead,  //!< Nelder–Mead over ln K from the best, restarted from it with twice the step
+  probes        //!< one gain at a time up and down by explore_scale, halved after 6 misses
+};
+
 //! Algorithm 1's parameters (uslc::TunerSettings, the same names and defaults).
 template <class Scalar>
 struct Learning {
@@ -168,6 +175,10 @@ struct Learning {
   Scalar explore_below = Scalar(1.0 / 8);
   Scalar explore_scale = Scalar(0.5);
   Scalar min_explore_scale = Scalar(0.01);
+  //! Nelder–Mead: first step explore_scale (ln K), converged below min_explore_scale, then
+  //! restarted from the best with the step doubled, refine_restarts times; then stalled.
+  Refinement refinement = Refinement::nelder_mead;
+  int refine_restarts = 3;
   GainBounds<Scalar> bounds;
 };
 
@@ -177,7 +188,14 @@ struct Settings {
   Scalar sample_time = Scalar(1e-3);   //!< nominal tick [s]: sizes the buffers, checks dt
   Scalar amplitude = 1;                //!< excitation step on the setpoint [output units]
   Scalar window = 1;                   //!< one step window [s] (the offline experiment's duration)
-  Scalar rest_time = 0;                //!< rest after each window before the next [s]; 0: window
+  //! Rest after each window before the next [s]; 0: two windows. The previous steps' slow modes
+  //! are still decaying when the next window starts: after one window a mode of time constant
+  //! window keeps e^-1 (1 - e^-1) = 23 % of its amplitude, after two 9 % (docs/RUNTIME.md).
+  Scalar rest_time = 0;
+  //! Measure a window's response from the loop's filtered output at its start (true) rather
+  //! than from the setpoint: the offset of modes slower than the window drops out. From rest
+  //! both are the same.
+  bool measure_from_output = true;
   Learning<Scalar> learning;
   Safety<Scalar> safety;
   StandardLevels<Scalar> levels;       //!< standard indicators' band and rise levels
@@ -219,6 +237,8 @@ struct Counters {
   std::uint32_t unsettled = 0;         //!< windows rejected: still oscillating at their end
   std::uint32_t policy_queries = 0;
   std::uint32_t reverts = 0;           //!< returns to the last good gains
+  std::uint32_t refinements = 0;       //!< Nelder–Mead starts (the first and each restart)
+  std::uint32_t refine_windows = 0;    //!< windows whose gains the Nelder–Mead chose
 };
 
 template <class Scalar>
@@ -241,7 +261,7 @@ class SelfTuningPid {
     policy_ = policy;
     abort_rate_ = s.safety.abort_rate > 0 ? s.safety.abort_rate
                                           : Scalar(20) / s.learning.cost.target_rise;
-    rest_time_ = s.rest_time > 0 ? s.rest_time : s.window;
+    rest_time_ = s.rest_time > 0 ? s.rest_time : Scalar(2) * s.window;
     calm_timeout_ = s.safety.calm_timeout > 0 ? s.safety.calm_timeout : Scalar(60) * s.window;
     analyzer_.attach(w.t, w.y, w.capacity, w.u);
     eval_.attach(&policy_, w.policy);
@@ -303,7 +323,7 @@ class SelfTuningPid {
         } else if (const AbortReason x = excursion(e); x != AbortReason::none) {
           abort_window(x);
         } else {
-          analyzer_.add(t_, measurement - base_, u - u_base_);
+          analyzer_.add(t_, measurement - y_base_, u - u_base_);
           t_ += dt;
           if (t_ - dt + Scalar(0.5) * dt >= s_.window || analyzer_.size() >= analyzer_.capacity())
             close_window();
@@ -345,6 +365,8 @@ class SelfTuningPid {
     have_best_ = false;
     step_ = s_.learning.initial_step;
     exploring_ = false;
+    refining_ = false;
+    restarts_ = 0;
     scale_ = s_.learning.explore_scale;
     move_index_ = 0;
     episode_ = 0;
@@ -457,7 +479,8 @@ class SelfTuningPid {
         !(l.step_shrink > 0 && l.step_shrink < 1) || !(l.min_step > 0 && l.min_step < l.initial_step) ||
         !(l.explore_below > 0 && l.explore_below <= l.initial_step) ||
         !(l.explore_scale > 0 && l.min_explore_scale > 0 && l.min_explore_scale < l.explore_scale) ||
-        !fin(l.explore_scale))
+        !fin(l.explore_scale) || l.refine_restarts < 0 ||
+        !(l.refinement == Refinement::nelder_mead || l.refinement == Refinement::probes))
       return SetupError::learning;
     if (!l.bounds.valid()) return SetupError::bounds;
     const Safety<Scalar>& f = s.safety;
@@ -499,6 +522,9 @@ class SelfTuningPid {
 
   void open_window(Scalar setpoint) noexcept {
     base_ = setpoint;
+    // From the loop's filtered output: after a rest the slowest modes are still decaying (a
+    // window starts from calm, not from rest) and their offset would bias every indicator.
+    y_base_ = s_.measure_from_output ? setpoint - ef_ : setpoint;
     u_base_ = pid_.last_output();
     analyzer_.begin(s_.amplitude, s_.levels);
     t_ = 0;
@@ -576,7 +602,7 @@ class SelfTuningPid {
     ++counters_.cycles;
     ++episode_;
     last_cost_ = std::numeric_limits<Scalar>::infinity();
-    judge(false, false);
+    judge(false, false, diverged_cost());
   }
 
   //! A pause during the analysis: the pending window counts as not run.
@@ -660,16 +686,27 @@ class SelfTuningPid {
       prediction_valid_ = false;
       features(last_, false, best_, l.cost, s_.window, s_.amplitude, best_features_);
     }
-    judge(accepted, first);
+    // An unsettled window is a marginal loop: the optimiser sees it as diverged.
+    judge(accepted, first, settled ? last_cost_ : diverged_cost());
   }
 
-  //! Algorithm 1's evaluator and step control after a cycle (uslc::tune's rules).
-  void judge(bool accepted, bool first) noexcept {
+  //! J of a diverged experiment (every indicator missing), as uslc::tune scores one.
+  Scalar diverged_cost() const noexcept {
+    const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+    return cost(CostIndicators<Scalar>{nan, nan, nan, nan}, s_.learning.cost, s_.window, s_.amplitude);
+  }
+
+  //! Algorithm 1's evaluator and step control after a cycle (uslc::tune's rules); told is the
+  //! window's cost as the refinement sees it.
+  void judge(bool accepted, bool first, Scalar told) noexcept {
     const Learning<Scalar>& l = s_.learning;
+    if (refining_) refiner_.tell(told);
     if (accepted) {
       ++counters_.accepted;
       event_ = Event::candidate_accepted;
-      if (exploring_) {
+      if (refining_) {
+        // uslc::tune: the refinement alone decides the next point.
+      } else if (exploring_) {
         exploring_ = false;
         step_ = l.initial_step;
       } else if (!first) {
@@ -679,7 +716,8 @@ class SelfTuningPid {
       ++counters_.rejected;
       event_ = Event::candidate_rejected;
       revert_to_best();
-      if (exploring_) {
+      if (refining_) {
+      } else if (exploring_) {
         if (++move_index_ == 6) {
           move_index_ = 0;
           scale_ *= Scalar(0.5);
@@ -687,8 +725,14 @@ class SelfTuningPid {
       } else {
         step_ *= l.step_shrink;
         if (l.explore && step_ < l.explore_below) {
-          exploring_ = true;
-          move_index_ = 0;
+          if (l.refinement == Refinement::nelder_mead) {
+            refining_ = true;
+            restarts_ = 0;
+            start_refinement(l.explore_scale);
+          } else {
+            exploring_ = true;
+            move_index_ = 0;
+          }
         }
       }
     }
@@ -696,11 +740,26 @@ class SelfTuningPid {
     StopReason why = StopReason::none;
     if (best_cost_ <= l.threshold) why = StopReason::threshold;
     else if (l.stop_when_target_met && target_met(best_ci_, l.cost, s_.amplitude)) why = StopReason::target;
-    else if (exploring_ ? scale_ < l.min_explore_scale : step_ < l.min_step) why = StopReason::stalled;
+    else if (!refining_ && (exploring_ ? scale_ < l.min_explore_scale : step_ < l.min_step)) why = StopReason::stalled;
     else if (episode_ >= l.max_cycles) why = StopReason::cycles;
+    else if (refining_) {
+      // Converged: again from the best with a bolder step, refine_restarts times (bounded work:
+      // a start is three logarithms and a few comparisons).
+      while (!refiner_.ask(refine_point_)) {
+        if (restarts_ >= l.refine_restarts) {
+          why = StopReason::stalled;
+          break;
+        }
+        ++restarts_;
+        Scalar scale = l.explore_scale;
+        for (int i = 0; i < restarts_; ++i) scale *= 2;
+        start_refinement(scale);
+      }
+    }
     if (why != StopReason::none) {
       stop_ = why;
       event_ = Event::learning_stopped;
+      refining_ = false;
       candidate_ = best_;
       pid_.set_gains(best_);
       ready_ = true;
@@ -708,11 +767,7 @@ class SelfTuningPid {
       else finish_verified();
       return;
     }
-    if (exploring_) {
-      propose();
-      return;
-    }
-    if (prediction_valid_) {
+    if (exploring_ || refining_ || prediction_valid_) {
       propose();
       return;
     }
@@ -722,10 +777,42 @@ class SelfTuningPid {
     ready_ = false;
   }
 
+  //! uslc::tune's start_refinement: Nelder–Mead over ln K from the best gains, in a box of two
+  //! decades around them inside the bounds (a gain that is not positive stays fixed). Its first
+  //! point is the best itself, whose cost is known: told without an experiment.
+  void start_refinement(Scalar step) noexcept {
+    const GainBounds<Scalar>& g = s_.learning.bounds;
+    const Scalar b[3] = {best_.kp, best_.ki, best_.kd};
+    const Scalar lo_bound[3] = {g.min.kp, g.min.ki, g.min.kd};
+    const Scalar hi_bound[3] = {g.max.kp, g.max.ki, g.max.kd};
+    const Scalar decades = std::log(Scalar(100));
+    Scalar x0[3] = {}, lo[3] = {}, hi[3] = {};
+    for (int i = 0; i < 3; ++i) {
+      if (!(b[i] > 0)) continue;  // lo == hi == 0: not refined
+      x0[i] = std::log(b[i]);
+      const Scalar down = lo_bound[i] > 0 ? std::log(lo_bound[i]) : -std::numeric_limits<Scalar>::max();
+      const Scalar a = x0[i] - decades > down ? x0[i] - decades : down;
+      lo[i] = x0[i] < a ? x0[i] : a;
+      const Scalar up = std::log(hi_bound[i]);
+      const Scalar c = x0[i] + decades < up ? x0[i] + decades : up;
+      hi[i] = x0[i] > c ? x0[i] : c;
+    }
+    ++counters_.refinements;
+    refiner_.begin(x0, lo, hi, step, s_.learning.min_explore_scale);
+    Scalar first[3];
+    if (refiner_.ask(first) && first[0] == x0[0] && first[1] == x0[1] && first[2] == x0[2])
+      refiner_.tell(best_cost_);
+  }
+
   void propose() noexcept {
     const Learning<Scalar>& l = s_.learning;
     Gains<Scalar> proposal = best_;
-    if (exploring_) {
+    if (refining_) {
+      Scalar* g[3] = {&proposal.kp, &proposal.ki, &proposal.kd};
+      for (int i = 0; i < 3; ++i)
+        if (*g[i] > 0) *g[i] = std::exp(refine_point_[i]);
+      ++counters_.refine_windows;
+    } else if (exploring_) {
       Scalar* g[3] = {&proposal.kp, &proposal.ki, &proposal.kd};
       *g[move_index_ / 2] *= std::exp(move_index_ % 2 ? -scale_ : scale_);
     } else {
@@ -756,7 +843,7 @@ class SelfTuningPid {
   Stage stage_ = Stage::finalize;
   Counters counters_{};
   // loop state
-  Scalar offset_ = 0, base_ = 0, u_base_ = 0, t_ = 0, rest_for_ = 0, calm_for_ = 0, sat_for_ = 0;
+  Scalar offset_ = 0, base_ = 0, y_base_ = 0, u_base_ = 0, t_ = 0, rest_for_ = 0, calm_for_ = 0, sat_for_ = 0;
   Scalar setpoint_ = 0, y_prev_ = 0, rate_ = 0, ef_ = 0, abort_rate_ = 1, rest_time_ = 1, calm_timeout_ = 1;
   bool y_prev_valid_ = false;
   // learning state
@@ -771,6 +858,10 @@ class SelfTuningPid {
   bool judging_ = false;  //!< a closed window's candidate awaits its verdict
   Scalar step_ = 1, scale_ = Scalar(0.5);
   int move_index_ = 0, episode_ = 0, session_aborts_ = 0;
+  NelderMead<Scalar, 3> refiner_{};  //!< the refinement over ln K (refining_)
+  Scalar refine_point_[3] = {};      //!< its point under trial
+  bool refining_ = false;
+  int restarts_ = 0;
 };
 
 }  // namespace uslc::runtime

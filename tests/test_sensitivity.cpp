@@ -206,7 +206,12 @@ TEST(Sensitivity, RandomLoopsMatchTheModel) {
       if (!e.reliable) {
         if (windows < 10.0) ++flagged_short;
         EXPECT_TRUE(std::isnan(e.peak) || e.issue == SensitivityIssue::peak_at_edge ||
-                    e.issue == SensitivityIssue::noise_limited);
+                    e.issue == SensitivityIssue::noise_limited ||
+                    e.issue == SensitivityIssue::not_settled);
+        // An unsettled window's approximation overstates Ms by at most its tail deviation (a
+        // ringing tail is understated instead): a limit on it rejects no robust loop wrongly.
+        if (e.issue == SensitivityIssue::not_settled)
+          EXPECT_LE(e.peak, ms + e.tail_deviation + 0.01) << "loop " << i << " window " << windows;
         continue;
       }
       (windows > 10.0 ? reliable_long : reliable_short) += 1;
@@ -306,7 +311,9 @@ TEST(Sensitivity, FlagsDivergedSaturatedAndNotAtRest) {
   // Growing oscillation still inside the divergence limit: not settled.
   const StepResponse growing = run(g, with_gains(8.5, 0.0, 0.0, 100.0), 60.0, 3001);
   ASSERT_FALSE(growing.diverged);
-  EXPECT_EQ(estimate_sensitivity_peak(view(growing)).issue, SensitivityIssue::not_settled);
+  const SensitivityEstimate g_est = estimate_sensitivity_peak(view(growing));
+  EXPECT_EQ(g_est.issue, SensitivityIssue::not_settled);
+  EXPECT_GT(g_est.peak, 10.0);  // its approximation shows the resonance
 
   PidSettings limited = with_gains(3.0, 1.0, 0.0, 100.0);
   limited.u_max = 2.0;

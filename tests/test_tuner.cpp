@@ -5,6 +5,8 @@
 
 #include <cmath>
 
+#include "uslc/training/expert.hpp"
+#include "uslc/tuning/case_runner.hpp"
 #include "uslc/tuning/tuner.hpp"
 
 namespace uslc {
@@ -26,6 +28,7 @@ TunerSettings settings(int cycles) {
   t.max_cycles = cycles;
   t.threshold = 0.0;  // run every cycle unless the target is met
   t.stop_when_target_met = false;
+  t.max_sensitivity = 0.0;  // the mechanics alone; the robustness check has its own tests
   return t;
 }
 
@@ -38,16 +41,32 @@ Predictor constant(double dkp, double dki, double dkd) {
 
 TEST(Tuner, BestIsNeverWorseThanInitialAndCostsAreMonotone) {
   auto env = g1_environment();
-  // A move that makes G1's loop worse (less damping): every candidate is rejected.
-  const TuningResult r = tune(env, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, 1, 100}, settings(12));
-  EXPECT_LE(r.best_cost, r.initial_cost);
-  double best = INFINITY;
-  for (const auto& c : r.history) {
-    best = std::min(best, c.cost);
-    EXPECT_DOUBLE_EQ(c.best_cost, best);  // the evaluator keeps the best
+  // A move that makes G1's loop worse (less damping), then the refinement, with the robustness
+  // check on and off: the best is the lowest cost among the first and the eligible candidates.
+  for (const double ms_limit : {0.0, 2.0}) {
+    TunerSettings t = settings(30);
+    t.max_sensitivity = ms_limit;
+    const TuningResult r = tune(env, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
+    EXPECT_LE(r.best_cost, r.initial_cost);
+    double best = INFINITY;
+    bool best_too_sensitive = false;
+    for (const auto& c : r.history) {
+      if (ms_limit == 0.0) EXPECT_FALSE(c.too_sensitive);
+      if (c.accepted) {
+        // Better: lower cost, or robust where the best was not (a robust candidate ranks first).
+        if (c.cycle > 0 && !best_too_sensitive) EXPECT_FALSE(c.too_sensitive);
+        if (c.cycle > 0 && best_too_sensitive == c.too_sensitive && !c.too_sensitive)
+          EXPECT_LT(c.cost, best);
+        best = c.cost;
+        best_too_sensitive = c.too_sensitive;
+      } else if (!c.diverged && !c.too_sensitive && !best_too_sensitive) {
+        EXPECT_GE(c.cost, best);  // a robust candidate is rejected only for its cost
+      }
+      EXPECT_DOUBLE_EQ(c.best_cost, best);  // the evaluator keeps the best
+    }
+    EXPECT_EQ(r.experiments, static_cast<int>(r.history.size()));
+    EXPECT_EQ(r.responses.size(), r.history.size());
   }
-  EXPECT_EQ(r.experiments, static_cast<int>(r.history.size()));
-  EXPECT_EQ(r.responses.size(), r.history.size());
 }
 
 TEST(Tuner, RejectionHalvesTheStepAndReturnsToTheBest) {
@@ -200,6 +219,28 @@ TEST(Tuner, RejectsInvalidSettings) {
   t.alpha = 2;
   EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, t), std::invalid_argument);
   EXPECT_THROW(tune(env, Predictor{}, LabelSpace::log_gain, {1, 1, 1, 100}, TunerSettings{}), std::invalid_argument);
+}
+
+// On a delay-dominant plant the cost's minimum is a loop that still rings (Ms > 10): without the
+// robustness check the shipped policy's tune ends there; with it (the default, Ms <= 2 estimated
+// from each response) the learned loop's Ms on the model is within the limit.
+TEST(Tuner, RobustnessCheckKeepsTheLearnedLoopsMsWithinTheLimit) {
+  const TuningCase tc = load_case(std::filesystem::path(USLC_SOURCE_DIR) / "cases/ah/ah-fopdt-t0.1.toml");
+  const TransferFunction model = parse_transfer_function(*tc.plant.transfer_function);
+  const double time_scale = 1.1;  // the case's T (scripts/ah-cases)
+  RunCaseOptions o;
+  o.policy_path = std::filesystem::path(USLC_SOURCE_DIR) / "models/uslc-policy.json";
+  double ms_by_limit[2] = {};
+  for (const double limit : {0.0, 2.0}) {
+    o.adjust_tuner = [limit](TunerSettings& t) { t.max_sensitivity = limit; };
+    const CaseRun run = run_case(tc, o);
+    ms_by_limit[limit > 0.0] = max_sensitivity(model, run.result.best_gains, time_scale, 2000);
+    for (const auto& c : run.result.history)
+      if (c.accepted && c.cycle > 0 && limit > 0.0) EXPECT_FALSE(c.too_sensitive);
+  }
+  EXPECT_GT(ms_by_limit[0], 5.0);
+  EXPECT_LE(ms_by_limit[1], 2.0);
+  EXPECT_GT(ms_by_limit[1], 1.0);
 }
 
 }  // namespace

@@ -36,6 +36,9 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
+// Fine enough for the sharp sensitivity ripples of delayed loops (40 per decade missed Ms 22 by 25 %).
+constexpr int kMsPointsPerDecade = 2000;
+
 struct BenchTuningOptions {
   bool json = false;
   std::string out;
@@ -146,7 +149,8 @@ Outcome measure(const PlantRun& p, const CaseRun& run) {
   o.iae_per_t = o.iae / (std::abs(run.experiment.amplitude) * p.time_scale);
   o.overshoot = r.best.standard.overshoot;
   const auto& tf = run.plant.transfer_function();
-  o.ms = tf ? max_sensitivity(*tf, r.best_gains, p.time_scale) : std::numeric_limits<double>::quiet_NaN();
+  o.ms = tf ? max_sensitivity(*tf, r.best_gains, p.time_scale, kMsPointsPerDecade)
+             : std::numeric_limits<double>::quiet_NaN();
   for (const auto& c : r.history) o.trace.push_back(c.best_cost);
   return o;
 }

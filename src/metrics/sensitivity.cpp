@@ -388,8 +388,14 @@ SensitivityEstimate estimate_sensitivity_peak(const SampledResponse& response,
 
   const double tol = options.settle_tolerance;
   if (std::abs(p.y0) > tol * std::abs(a)) return refuse(SensitivityIssue::not_at_rest);
-  if (out.tail_deviation > tol) return refuse(SensitivityIssue::not_settled);
   out.peak = peak;
+  if (out.tail_deviation > tol) {
+    // The window's transform with y held from its end: an approximation (a ringing tail's
+    // resonance shows, a creeping one changes |S| little), never a reliable number.
+    out.issue = SensitivityIssue::not_settled;
+    out.reliable = false;
+    return out;
+  }
   if ((at_edge && peak > 1.0 + kEdgeMargin) || noise_limited) {  // a lower bound only
     out.issue = noise_limited ? SensitivityIssue::noise_limited : SensitivityIssue::peak_at_edge;
     out.reliable = false;

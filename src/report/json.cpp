@@ -14,7 +14,7 @@ nlohmann::json to_json(const StepEvaluation& e) {
   const auto& s = e.standard;
   const auto& p = e.paper;
   const auto& i = e.integral;
-  return {
+  nlohmann::json out = {
       {"standard",
        {{"rise_time", number(s.rise_time)},
         {"settling_time", number(s.settling_time)},
@@ -36,6 +36,14 @@ nlohmann::json to_json(const StepEvaluation& e) {
       {"peak_u", number(i.peak_abs_u)},
       {"cost", number(e.cost)},
   };
+  if (e.sensitivity) {
+    // The model-free Ms estimate, when the tuner asked for it.
+    out["sensitivity"] = {{"peak", number(e.sensitivity->peak)},
+                          {"frequency", number(e.sensitivity->frequency)},
+                          {"reliable", e.sensitivity->reliable},
+                          {"issue", std::string(to_string(e.sensitivity->issue))}};
+  }
+  return out;
 }
 
 nlohmann::json to_json(const PidGains& g) {

@@ -195,12 +195,11 @@ PidGains gains_from_normalised(const PlantSample& sample, const double* x,
 }
 
 Sensitivities sensitivities(const TransferFunction& model, const PidGains& gains,
-                            double time_scale) {
-  constexpr int kPerDecade = 40;
+                            double time_scale, int points_per_decade) {
   constexpr int kDecades = 6;
   Sensitivities out;
-  for (int i = 0; i <= kPerDecade * kDecades; ++i) {
-    const double w = std::pow(10.0, -3.0 + static_cast<double>(i) / kPerDecade) / time_scale;
+  for (int i = 0; i <= points_per_decade * kDecades; ++i) {
+    const double w = std::pow(10.0, -3.0 + static_cast<double>(i) / points_per_decade) / time_scale;
     const Complex c = pid_response(gains, w);
     const Complex s = 1.0 / (1.0 + c * model_response(model, w));
     const double ms = std::abs(s);
@@ -215,8 +214,9 @@ Sensitivities sensitivities(const TransferFunction& model, const PidGains& gains
   return out;
 }
 
-double max_sensitivity(const TransferFunction& model, const PidGains& gains, double time_scale) {
-  return sensitivities(model, gains, time_scale).ms;
+double max_sensitivity(const TransferFunction& model, const PidGains& gains, double time_scale,
+                       int points_per_decade) {
+  return sensitivities(model, gains, time_scale, points_per_decade).ms;
 }
 
 ExperimentSettings reference_settings(const PlantSample& sample, const ExpertOptions& options) {

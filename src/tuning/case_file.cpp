@@ -348,6 +348,10 @@ CaseLearning read_learning(Section& s) {
   }
   l.alpha = s.positive("alpha", s.number("alpha", l.alpha));
   l.threshold = s.non_negative("threshold", s.number("threshold", l.threshold));
+  l.max_sensitivity = s.number("max_sensitivity", l.max_sensitivity);
+  if (!(l.max_sensitivity == 0.0 || (std::isfinite(l.max_sensitivity) && l.max_sensitivity > 1.0)))
+    s.fail("max_sensitivity", "must be 0 (no robustness check) or > 1, got " +
+                                  std::to_string(l.max_sensitivity));
   if (const auto policy = s.string("policy")) {
     if (policy->empty()) s.fail("policy", "must not be empty");
     l.policy = *policy;

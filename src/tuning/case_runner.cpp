@@ -13,6 +13,7 @@ TunerSettings make_tuner_settings(const TuningCase& tc) {
   TunerSettings t;
   t.max_cycles = tc.learning.cycles;
   t.threshold = tc.learning.threshold;
+  t.max_sensitivity = tc.learning.max_sensitivity;
   t.alpha = tc.learning.alpha;
   t.indicators = tc.target.indicators;
   t.cost = make_cost_options(tc);

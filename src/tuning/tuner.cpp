@@ -19,9 +19,45 @@ PaperIndicators cost_indicators(const StepEvaluation& e, IndicatorSet set) {
           time(e.standard.settling_time)};
 }
 
-StepEvaluation evaluate(const StepResponse& r, const TunerSettings& s) {
+//! How the responses of this environment are read for the sensitivity estimate.
+std::optional<SensitivityOptions> sensitivity_options(const Environment& env, const TunerSettings& s) {
+  if (s.max_sensitivity == 0.0) return std::nullopt;
+  SensitivityOptions o;
+  const PidSettings& pid = env.controller();
+  o.time = env.settings().mode == ControllerMode::discrete ? SensitivityTime::discrete
+                                                           : SensitivityTime::continuous;
+  o.u_min = std::max(pid.u_min, env.settings().actuator_min);
+  o.u_max = std::min(pid.u_max, env.settings().actuator_max);
+  o.setpoint_weight_p = pid.setpoint_weight_p;
+  o.setpoint_weight_d = pid.setpoint_weight_d;
+  return o;
+}
+
+//! How far the response's estimated Ms exceeds the limit (0: within it, or no estimate): a
+//! reliable estimate, a lower bound (peak above the band), or an unsettled window's
+//! approximation less its tail deviation, by which it may overstate Ms (so a sluggish loop still
+//! creeping is not rejected for it).
+double sensitivity_excess(const StepEvaluation& e, const TunerSettings& s) {
+  if (s.max_sensitivity == 0.0 || !e.sensitivity) return 0.0;
+  const SensitivityEstimate& m = *e.sensitivity;
+  const double margin = m.issue == SensitivityIssue::not_settled ? m.tail_deviation : 0.0;
+  // 1 %: the estimator's accuracy against the model (docs/SENSITIVITY.md), so that the true Ms
+  // of an accepted loop stays within the limit.
+  return std::isfinite(m.peak) ? std::max(0.0, 1.01 * m.peak - margin - s.max_sensitivity) : 0.0;
+}
+
+//! What the evaluator ranks: the cost of a robust candidate; behind every robust one (whose cost
+//! stays below kTooSensitive), a too sensitive one ranked by its excess.
+constexpr double kTooSensitive = 1e3;
+double merit(double cost, double excess) { return excess > 0.0 ? kTooSensitive * (1.0 + excess) : cost; }
+
+StepEvaluation evaluate(const StepResponse& r, const TunerSettings& s,
+                        const std::optional<SensitivityOptions>& sensitivity,
+                        const PidGains& gains) {
   EvaluationOptions options;
   options.cost = s.cost;
+  options.sensitivity = sensitivity;
+  if (options.sensitivity) options.sensitivity->gains = gains;  // for setpoint weights != 1
   StepEvaluation e = evaluate_response(
       {r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, options);
   e.cost = tuning_cost(e, s, r.duration - r.t0, r.amplitude);
@@ -48,7 +84,7 @@ PidGains move(const PidGains& best, const std::array<double, 3>& d, double step,
 //! A local optimiser over ln K from the best gains, in a box of two decades around them inside
 //! the bounds (a gain that is not positive stays fixed). Its first point is the best itself,
 //! whose cost is known: it is told without an experiment.
-std::unique_ptr<AskTellOptimiser> start_refinement(const PidGains& best, double best_cost,
+std::unique_ptr<AskTellOptimiser> start_refinement(const PidGains& best, double best_merit,
                                                    double step, const TunerSettings& s) {
   const double b[3] = {best.kp, best.ki, best.kd};
   const double lo_bound[3] = {s.limits.min.kp, s.limits.min.ki, s.limits.min.kd};
@@ -66,7 +102,7 @@ std::unique_ptr<AskTellOptimiser> start_refinement(const PidGains& best, double 
                                                         : AskTellOptimiser::Algorithm::nelder_mead,
       x0, lo, hi, step, s.min_explore_scale);
   std::array<double, 3> first{};
-  if (refiner->ask(first) && first == x0) refiner->tell(best_cost);
+  if (refiner->ask(first) && first == x0) refiner->tell(best_merit);
   return refiner;
 }
 
@@ -90,6 +126,8 @@ void TunerSettings::validate() const {
   require(monitor_experiments >= 0, "monitor experiments must be >= 0");
   require(refine_restarts >= 0, "refine restarts must be >= 0");
   require(relearn_tolerance >= 0.0, "relearn tolerance must be >= 0");
+  require(max_sensitivity == 0.0 || (std::isfinite(max_sensitivity) && max_sensitivity > 1.0),
+          "max sensitivity must be 0 (off) or a finite value > 1");
   limits.validate();
   cost.target.rise_time > 0.0 && cost.target.settling_time > 0.0
       ? void()
@@ -118,6 +156,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   if (!policy) throw std::invalid_argument("tuner: no policy");
   const ExperimentSettings& es = env.settings();
   FeatureContext context{s.cost.target, es.duration - es.t0, es.amplitude};
+  const std::optional<SensitivityOptions> sensitivity = sensitivity_options(env, s);
   TuningResult result;
   result.initial_gains = initial;
 
@@ -126,6 +165,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   StepEvaluation best_eval;
   bool best_diverged = false;
   double best_cost = 0.0;
+  double best_merit = 0.0;  // what the evaluator compares (merit)
   double step = s.initial_step;
   bool exploring = false;            // probing single gains after the policy's line search failed
   double scale = s.explore_scale;    // ln of the probing factor
@@ -151,8 +191,11 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
     rec.cycle = cycle;
     rec.gains = candidate;
     rec.diverged = response.diverged;
-    rec.evaluation = evaluate(response, s);
+    rec.evaluation = evaluate(response, s, sensitivity, candidate);
+    const double excess = response.diverged ? 0.0 : sensitivity_excess(rec.evaluation, s);
+    rec.too_sensitive = excess > 0.0;
     rec.cost = rec.evaluation.cost;
+    const double rec_merit = merit(rec.cost, excess);
     rec.phase = learning ? (result.relearn_events > 0 ? "relearn" : "learn") : "monitor";
     if (learning) {
       result.max_overshoot_during_learning =
@@ -177,6 +220,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         rec.accepted = true;  // the plant changed: the old best no longer describes it
         best_eval = rec.evaluation;
         best_cost = rec.cost;
+        best_merit = rec_merit;
         best_diverged = rec.diverged;
         step = s.initial_step;
         exploring = policy_on_trial = false;
@@ -189,9 +233,10 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
     } else {
       ++learn_cycles;
       ++episode_cycles;
-      rec.accepted = first || (!rec.diverged && rec.cost < best_cost);
+      rec.accepted = first || (!rec.diverged && rec_merit < best_merit);
+      if (rec.accepted) best_merit = rec_merit;
       if (refiner) {
-        refiner->tell(rec.cost);
+        refiner->tell(rec_merit);
         if (rec.accepted) {
           best_gains = candidate;
           best_eval = rec.evaluation;
@@ -230,7 +275,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         if (s.explore && s.refinement != TunerSettings::Refinement::probes &&
             step < s.explore_below) {
           restarts = 0;
-          refiner = start_refinement(best_gains, best_cost, s.explore_scale, s);
+          refiner = start_refinement(best_gains, best_merit, s.explore_scale, s);
         } else if (s.explore && (policy_on_trial || step < s.explore_below)) {
           exploring = true;
           // After a failed trial the probe that last improved comes first (a pattern move).
@@ -259,7 +304,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
             break;
           }
           ++restarts;
-          refiner = start_refinement(best_gains, best_cost, s.explore_scale * std::pow(2.0, restarts), s);
+          refiner = start_refinement(best_gains, best_merit, s.explore_scale * std::pow(2.0, restarts), s);
         }
       }
       if (!reason.empty()) {

@@ -72,8 +72,10 @@ struct SensitivityOptions {
 };
 
 struct SensitivityEstimate {
-  //! Estimated Ms; NaN when not computed (diverged, too short, saturated, not at rest, not
-  //! settled); a lower bound of the band's maximum for peak_at_edge and noise_limited.
+  //! Estimated Ms; NaN when not computed (diverged, too short, saturated, not at rest); a lower
+  //! bound of the band's maximum for peak_at_edge and noise_limited; for not_settled the same
+  //! transform with y held from the window's end, an approximation: a loop still ringing shows
+  //! its resonance, a sluggish one still creeping towards y* moves |S| little.
   double peak = 0.0;
   double frequency = 0.0;  //!< where it is [rad/s] (NaN when not computed)
   bool reliable = false;   //!< issue == none
@@ -86,7 +88,7 @@ struct SensitivityEstimate {
 //! Ms of the loop that produced the response: the maximum of |S| over the band [1/window,
 //! w_max] on the log grid, its largest local maxima refined; in continuous time at least 1 (|S| -> 1
 //! as w -> inf for a strictly proper loop). Not reliable (issue set) for diverged, unsettled,
-//! saturated or not-at-rest responses (peak NaN) and when the peak may lie above the band. Non-uniform sample times are accepted in
+//! saturated or not-at-rest responses (peak NaN; approximate if unsettled) and when the peak may lie above the band. Non-uniform sample times are accepted in
 //! continuous time (slower: one sin/cos per sample and frequency).
 //! Throws std::invalid_argument on empty, mismatched or non-increasing samples, t0 outside the
 //! window, a zero amplitude, invalid options, b or c != 1 without gains, and (discrete time)

@@ -69,7 +69,10 @@ PidGains gains_from_normalised(const PlantSample& sample, const double* x,
 
 //! Max sensitivity Ms = max over a log grid (40 points per decade over 1e-3/T .. 1e3/T) of
 //! 1/|1 + C(jw) G(jw)|, G the model with its delay. Infinite for non-finite values.
-double max_sensitivity(const TransferFunction& model, const PidGains& gains, double time_scale);
+//! The expert keeps the coarse default (its dataset depends on it); a delayed loop's sharp
+//! ripples need a finer grid (uslc bench tuning reports Ms with 2000 points per decade).
+double max_sensitivity(const TransferFunction& model, const PidGains& gains, double time_scale,
+                       int points_per_decade = 40);
 
 struct Sensitivities {
   double ms = 0.0;   //!< max |S| = max |1/(1 + C G)|
@@ -78,7 +81,7 @@ struct Sensitivities {
 
 //! Both peaks over the grid of max_sensitivity; infinite for non-finite values.
 Sensitivities sensitivities(const TransferFunction& model, const PidGains& gains,
-                            double time_scale);
+                            double time_scale, int points_per_decade = 40);
 
 //! The experiment of stage 1: window reference_window * T, options.samples samples. Delayed
 //! LTI plants run in discrete mode (the exact sampled plant with its delay under a digital PID),

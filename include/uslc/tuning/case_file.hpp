@@ -91,6 +91,9 @@ struct CaseLearning {
   int cycles = 100;        //!< at most this many learning cycles (experiments)
   double alpha = 0.1;      //!< step factor of Algorithm 1
   double threshold = 0.01; //!< stop once J < threshold
+  //! uslc's robustness bound: candidates whose Ms estimated from their response exceeds it are
+  //! rejected (TunerSettings::max_sensitivity); 0 turns it off.
+  double max_sensitivity = 2.0;
   //! The policy model file, as written; a relative path is relative to the repository root.
   std::filesystem::path policy = "models/uslc-policy.json";
 };

@@ -51,6 +51,12 @@ struct TunerSettings {
   GainLimits limits;             //!< absolute bounds and per-cycle change factor
   std::optional<LipschitzBounds> omega_theta;  //!< project proposals into Theorem 1's region
   double input_gain = 1.0;       //!< w of class (1), for the Theorem 1 projection
+  //! Robustness: the largest sensitivity peak Ms = max |1/(1 + C G)| a candidate may have, as
+  //! estimated from its own response without a model (metrics/sensitivity.hpp). A candidate
+  //! whose estimate (or its lower bound, when the peak may lie above the measured band) exceeds
+  //! it is rejected however low its cost; an estimate that could not be made (an unsettled or
+  //! saturated window) rejects nothing, the cost judges that response. 0 turns the check off.
+  double max_sensitivity = 2.0;
   //! Re-learning: once converged, keep running the best gains; learn again when the cost exceeds
   //! max(threshold, best cost) * (1 + relearn_tolerance). 0 disables monitoring.
   int monitor_experiments = 0;
@@ -66,6 +72,7 @@ struct CycleRecord {
   bool diverged = false;            //!< aborted or unstable: a failed cycle
   double cost = 0.0;                //!< J of this experiment
   bool accepted = false;            //!< became the best so far
+  bool too_sensitive = false;       //!< rejected: its estimated Ms exceeds max_sensitivity
   double best_cost = 0.0;           //!< J of the best after this cycle
   std::array<double, 3> predicted{};  //!< the policy's output from the best's features
   double step = 0.0;                //!< fraction of the predicted move (policy) or ln factor (explore)

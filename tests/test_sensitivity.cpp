@@ -208,8 +208,9 @@ TEST(Sensitivity, RandomLoopsMatchTheModel) {
         EXPECT_TRUE(std::isnan(e.peak) || e.issue == SensitivityIssue::peak_at_edge ||
                     e.issue == SensitivityIssue::noise_limited ||
                     e.issue == SensitivityIssue::not_settled);
-        // An unsettled window's approximation overstates Ms by at most its tail deviation (a
-        // ringing tail is understated instead): a limit on it rejects no robust loop wrongly.
+        // On these loops (no lightly damped modes of their own) an unsettled window's
+        // approximation overstates Ms by at most its tail deviation; a plant's own ringing mode
+        // can read as a resonance instead (docs/SENSITIVITY.md).
         if (e.issue == SensitivityIssue::not_settled)
           EXPECT_LE(e.peak, ms + e.tail_deviation + 0.01) << "loop " << i << " window " << windows;
         continue;

@@ -35,8 +35,8 @@ std::optional<SensitivityOptions> sensitivity_options(const Environment& env, co
 
 //! How far the response's estimated Ms exceeds the limit (0: within it, or no estimate): a
 //! reliable estimate, a lower bound (peak above the band), or an unsettled window's
-//! approximation less its tail deviation, by which it may overstate Ms (so a sluggish loop still
-//! creeping is not rejected for it).
+//! approximation less its tail deviation (a loop still creeping is overstated by about that
+//! much; one still ringing reads as a resonance and is rejected).
 double sensitivity_excess(const StepEvaluation& e, const TunerSettings& s) {
   if (s.max_sensitivity == 0.0 || !e.sensitivity) return 0.0;
   const SensitivityEstimate& m = *e.sensitivity;

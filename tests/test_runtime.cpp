@@ -352,7 +352,8 @@ TEST(RuntimeSafety, UnstableCandidatesAreAbortedAndNeverAccepted) {
 // 120 s; a second one with the next best (Ki/Kp = 0.016 1/s) outlasts the calm timeout. Every
 // safety check passes (finite gains, accepted sets stable, revert rule). Before the rest change
 // it passed by timing (the bursts fell elsewhere); before Nelder–Mead it missed verification
-// by 0.5 %. See docs/RUNTIME.md "Known misses".
+// by 0.5 %. Without the revert's P transfer it ends too_many_aborts instead: at a 4 s rest the
+// retries lock onto the 7.9 s burst phase. See docs/RUNTIME.md "Known misses".
 // Disabled to keep CI green. Run with --gtest_also_run_disabled_tests.
 TEST(RuntimeFaults, DISABLED_SensorNanBursts) {
   G1 g1;

@@ -115,7 +115,8 @@ void expect_within_ten_percent(const Outcome& o) {
 
 // Measured 2026-12-14 (Nelder–Mead refinement, rest of two windows, windows measured from the
 // loop's output at their start): runtime J / offline J = 1.013 (G1), 0.956 (G2A), 0.960 (G2B),
-// 0.981 (pendulum); docs/RUNTIME.md has how each change moved them.
+// 1.097 (pendulum; 0.981 before the offline tuner's sensitivity rule lowered its J from 0.00963
+// to 0.00861); docs/RUNTIME.md has how each change moved them.
 TEST(RuntimeClosedLoop, G1WithinTenPercentOfTheOfflineTuner) {
   expect_within_ten_percent(compare("g1-paper.toml"));
 }

@@ -15,7 +15,7 @@ class AskTellOptimiser {
  public:
   enum class Algorithm { bobyqa, nelder_mead };
   //! Minimises from x0 inside [lo, hi] (lo[i] == hi[i] fixes coordinate i), first trust radius
-  //! step, converged when a step changes x by less than xtol (sum of |dx|).
+  //! step, converged when every vertex is within xtol of the centroid in each coordinate.
   AskTellOptimiser(Algorithm algorithm, const std::array<double, 3>& x0,
                    const std::array<double, 3>& lo, const std::array<double, 3>& hi, double step,
                    double xtol);

@@ -355,21 +355,43 @@ TEST(RuntimeSafety, UnstableCandidatesAreAbortedAndNeverAccepted) {
 // by 0.5 %. Without the revert's P transfer it ends too_many_aborts instead: at a 4 s rest the
 // retries lock onto the 7.9 s burst phase. See docs/RUNTIME.md "Known misses".
 // Disabled to keep CI green. Run with --gtest_also_run_disabled_tests.
-TEST(RuntimeFaults, DISABLED_SensorNanBursts) {
+// Shared by the two NaN-burst tests: 20 ms bursts about every 8 s for 3000 s.
+LoopRun run_with_nan_bursts(rt::HostSelfTuningPid<double>& loop, const G1& g1) {
+  test::TickingPlant plant(g1.plant, kDt);
+  loop.start();
+  return run_loop(loop, plant, 3000.0, [&](long k, auto&, auto&, double&, double& y) {
+    if (k % 7919 < 20) y = NAN;
+  });
+}
+
+// The fault property: whatever the bursts do to learning, the loop ends in a terminal
+// state with finite gains, every burst aborts its window, the revert rule holds and no accepted
+// controller is unstable.
+TEST(RuntimeFaults, SensorNanBurstsEndSafely) {
   G1 g1;
   auto s = g1.settings();
   s.safety.max_aborts = 100;  // bursts every 8 s abort about one window in three
   rt::HostSelfTuningPid<double> loop(s, shipped_policy());
-  test::TickingPlant plant(g1.plant, kDt);
-  loop.start();
-  const LoopRun r = run_loop(loop, plant, 3000.0, [&](long k, auto&, auto&, double&, double& y) {
-    if (k % 7919 < 20) y = NAN;  // 20 ms bursts, about every 8 s
-  });
+  const LoopRun r = run_with_nan_bursts(loop, g1);
   EXPECT_GT(loop.counters().bad_inputs, 0u);
   EXPECT_GT(loop.counters().aborts[int(rt::AbortReason::bad_input)], 0u);
   EXPECT_TRUE(r.revert_rule_held);
   expect_finite(loop.gains());
   for (const auto& g : r.accepted) EXPECT_TRUE(stable_on(g1.plant, g1.controller, g));
+  EXPECT_TRUE(loop.status() == rt::Status::done || loop.status() == rt::Status::failed)
+      << rt::to_string(loop.status());
+}
+
+// Missed (docs/RUNTIME.md): learning should still finish under the bursts. At the default
+// two-window rest it ends failed/not_calm after 2 cycles: the revert after an aborted window
+// moves (Kp_candidate - Kp_best) x A into the integrator, an offset Ki = 3 takes ~120 s to
+// bleed off, so the loop is never calm enough to start the next window in time.
+TEST(RuntimeFaults, DISABLED_SensorNanBurstsStillLearn) {
+  G1 g1;
+  auto s = g1.settings();
+  s.safety.max_aborts = 100;
+  rt::HostSelfTuningPid<double> loop(s, shipped_policy());
+  run_with_nan_bursts(loop, g1);
   EXPECT_EQ(loop.status(), rt::Status::done) << rt::to_string(loop.status());
   EXPECT_LT(loop.best_cost(), 0.1);
 }

@@ -54,7 +54,10 @@ Outcome compare(const std::string& case_file) {
   ExperimentSettings ex = make_experiment(tc);
   ex.mode = ControllerMode::discrete;  // the runtime is a digital PID at 1 kHz
   ex.sample_time = kDt;
-  const TunerSettings ts = make_tuner_settings(tc);
+  // The offline tuner with the runtime's refinement (Nelder–Mead; the offline default, the
+  // least-squares trust region, is compared in docs/RUNTIME.md): same algorithm, two machines.
+  TunerSettings ts = make_tuner_settings(tc);
+  ts.refinement = TunerSettings::Refinement::nelder_mead;
   const Policy policy = Policy::load(std::string(USLC_SOURCE_DIR) + "/models/uslc-policy.json");
 
   Outcome o;

@@ -27,6 +27,7 @@
 #include "uslc/report/files.hpp"
 #include "uslc/report/json.hpp"
 #include "uslc/training/expert.hpp"
+#include "uslc/tuning/case_file.hpp"
 #include "uslc/training/plant_families.hpp"
 #include "uslc/tuning/case_runner.hpp"
 
@@ -49,6 +50,7 @@ struct BenchTuningOptions {
   int threads = 0;
   std::string policy = "models/uslc-policy.json";
   std::string methods;  // comma-separated subset
+  std::string refinement;  // uslc's refinement instead of the cases' (an ablation)
 };
 
 const std::vector<std::pair<std::string, LearningMethod>>& all_methods() {
@@ -273,6 +275,16 @@ int bench_tuning(const BenchTuningOptions& o) {
   }
   std::vector<std::string> method_names;
   for (const auto& m : methods) method_names.push_back(m.first);
+  std::optional<CaseRefinement> refinement;
+  if (!o.refinement.empty()) {
+    const std::pair<const char*, CaseRefinement> names[] = {
+        {"least-squares", CaseRefinement::least_squares}, {"nelder-mead", CaseRefinement::nelder_mead},
+        {"bobyqa", CaseRefinement::bobyqa}, {"probes", CaseRefinement::probes}};
+    const auto it = std::find_if(std::begin(names), std::end(names),
+                                 [&](const auto& n) { return o.refinement == n.first; });
+    if (it == std::end(names)) throw UsageError("--refinement: unknown refinement '" + o.refinement + "'");
+    refinement = it->second;
+  }
   std::vector<PlantRun> plants = load_batch(o);
   std::optional<Policy> policy;
   if (std::find(method_names.begin(), method_names.end(), "uslc") != method_names.end())
@@ -293,6 +305,7 @@ int bench_tuning(const BenchTuningOptions& o) {
     ro.adjust_tuner = [budget](TunerSettings& t) { full_budget(t, budget); };
     TuningCase tc = p.tc;
     tc.learning.cycles = budget;
+    if (refinement) tc.learning.refinement = *refinement;
     const CaseRun run = run_case(tc, ro);
     p.outcomes[m] = measure(p, run);
     const std::lock_guard lock(progress);
@@ -469,6 +482,8 @@ Action add_bench_tuning_command(CLI::App& bench) {
   cmd->add_option("--threads", opt->threads, "Worker threads (default: all)");
   cmd->add_option("--policy", opt->policy, "Policy model file of method uslc");
   cmd->add_option("--methods", opt->methods, "Only these methods (comma-separated)");
+  cmd->add_option("--refinement", opt->refinement,
+                  "uslc's refinement for every plant: least-squares, nelder-mead, bobyqa or probes");
   return [cmd, opt] { return cmd->parsed() ? bench_tuning(*opt) : 2; };
 }
 

@@ -16,10 +16,10 @@ namespace {
   throw std::invalid_argument(msg.str());
 }
 
-// |deviation|, capped so that one term stays finite and a diverged indicator is the worst.
+// The deviation, capped so that one term stays finite and a diverged indicator is the worst.
 double capped(double deviation) noexcept {
-  const double a = std::abs(deviation);
-  return a < kDivergedPenalty ? a : kDivergedPenalty;  // NaN fails the test: penalty
+  if (std::abs(deviation) < kDivergedPenalty) return deviation;
+  return std::isnan(deviation) ? kDivergedPenalty : std::copysign(kDivergedPenalty, deviation);
 }
 
 }  // namespace
@@ -45,7 +45,10 @@ void CostOptions::validate() const {
   }
 }
 
-double paper_cost(const PaperIndicators& indicators, const CostOptions& options) {
+namespace {
+
+//! The capped deviations (dσ, de, dtr, dtt) of eq. (4)-(5).
+std::array<double, 4> deviations(const PaperIndicators& indicators, const CostOptions& options) {
   options.validate();
   if ((!indicators.rise_time || !indicators.settling_time) && options.window == 0.0)
     throw std::invalid_argument(
@@ -66,12 +69,22 @@ double paper_cost(const PaperIndicators& indicators, const CostOptions& options)
     dtr = 1.0 - tr / target.rise_time;
     dtt = 1.0 - tt / target.settling_time;
   }
-  ds = capped(ds);
-  de = capped(de);
-  dtr = capped(dtr);
-  dtt = capped(dtt);
+  return {capped(ds), capped(de), capped(dtr), capped(dtt)};
+}
+
+}  // namespace
+
+double paper_cost(const PaperIndicators& indicators, const CostOptions& options) {
+  const auto [ds, de, dtr, dtt] = deviations(indicators, options);
   const CostWeights& w = options.weights;
   return std::sqrt(w.a * ds * ds + w.b * de * de + w.c * dtr * dtr + w.d * dtt * dtt);
+}
+
+std::array<double, 4> paper_cost_residuals(const PaperIndicators& indicators,
+                                           const CostOptions& options) {
+  const auto [ds, de, dtr, dtt] = deviations(indicators, options);
+  const CostWeights& w = options.weights;
+  return {std::sqrt(w.a) * ds, std::sqrt(w.b) * de, std::sqrt(w.c) * dtr, std::sqrt(w.d) * dtt};
 }
 
 double step_norm(const std::array<double, 3>& delta_gains, StepNorm norm) noexcept {

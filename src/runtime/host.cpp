@@ -105,6 +105,8 @@ Learning<Scalar> learning(const TunerSettings& t) {
   l.explore_below = S(t.explore_below);
   l.explore_scale = S(t.explore_scale);
   l.min_explore_scale = S(t.min_explore_scale);
+  // least_squares (the offline default) runs as its restarts do, by Nelder–Mead: the residual
+  // model needs a store of every experiment, which the fixed-size runtime does not keep.
   if (t.refinement == TunerSettings::Refinement::bobyqa)
     throw std::invalid_argument("runtime learning: BOBYQA refinement is not implemented (nelder_mead or probes)");
   l.refinement = t.refinement == TunerSettings::Refinement::probes ? Refinement::probes : Refinement::nelder_mead;

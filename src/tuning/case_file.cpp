@@ -352,6 +352,12 @@ CaseLearning read_learning(Section& s) {
   if (!(l.max_sensitivity == 0.0 || (std::isfinite(l.max_sensitivity) && l.max_sensitivity > 1.0)))
     s.fail("max_sensitivity", "must be 0 (no robustness check) or > 1, got " +
                                   std::to_string(l.max_sensitivity));
+  l.refinement = s.choice("refinement",
+                          {{"least-squares", CaseRefinement::least_squares},
+                           {"nelder-mead", CaseRefinement::nelder_mead},
+                           {"bobyqa", CaseRefinement::bobyqa},
+                           {"probes", CaseRefinement::probes}},
+                          l.refinement);
   if (const auto policy = s.string("policy")) {
     if (policy->empty()) s.fail("policy", "must not be empty");
     l.policy = *policy;

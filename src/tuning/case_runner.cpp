@@ -14,6 +14,12 @@ TunerSettings make_tuner_settings(const TuningCase& tc) {
   t.max_cycles = tc.learning.cycles;
   t.threshold = tc.learning.threshold;
   t.max_sensitivity = tc.learning.max_sensitivity;
+  switch (tc.learning.refinement) {
+    case CaseRefinement::least_squares: t.refinement = TunerSettings::Refinement::least_squares; break;
+    case CaseRefinement::nelder_mead: t.refinement = TunerSettings::Refinement::nelder_mead; break;
+    case CaseRefinement::bobyqa: t.refinement = TunerSettings::Refinement::bobyqa; break;
+    case CaseRefinement::probes: t.refinement = TunerSettings::Refinement::probes; break;
+  }
   t.alpha = tc.learning.alpha;
   t.indicators = tc.target.indicators;
   t.cost = make_cost_options(tc);

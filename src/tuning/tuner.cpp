@@ -1,6 +1,7 @@
 #include "uslc/tuning/tuner.hpp"
 
 #include "uslc/tuning/ask_tell.hpp"
+#include "uslc/tuning/least_squares_refiner.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -81,29 +82,104 @@ PidGains move(const PidGains& best, const std::array<double, 3>& d, double step,
   return out;
 }
 
-//! A local optimiser over ln K from the best gains, in a box of two decades around them inside
-//! the bounds (a gain that is not positive stays fixed). Its first point is the best itself,
-//! whose cost is known: it is told without an experiment.
-std::unique_ptr<AskTellOptimiser> start_refinement(const PidGains& best, double best_merit,
-                                                   double step, const TunerSettings& s) {
-  const double b[3] = {best.kp, best.ki, best.kd};
+using Sample = LeastSquaresRefiner::Sample;
+
+//! ln K of gains (a gain that is not positive stays 0: fixed, never used).
+std::array<double, 3> log_gains(const PidGains& g) {
+  const double k[3] = {g.kp, g.ki, g.kd};
+  std::array<double, 3> x{};
+  for (std::size_t i = 0; i < 3; ++i) x[i] = k[i] > 0.0 ? std::log(k[i]) : 0.0;
+  return x;
+}
+
+//! A response the residual model may use: finite indicators and both times reached. Past the
+//! cliff where a time is not reached (it counts as the window) the residuals jump; those
+//! experiments would spoil a linear fit, and the trust region learns of the cliff by failing.
+bool smooth(const StepEvaluation& e, const TunerSettings& s) {
+  const PaperIndicators p = cost_indicators(e, s.indicators);
+  return std::isfinite(p.overshoot) && std::isfinite(p.error) && p.rise_time && p.settling_time;
+}
+
+//! What follows the policy's failed line search: one point (ln K) per cycle, told its outcome.
+class Refiner {
+ public:
+  virtual ~Refiner() = default;
+  //! The next point; false once converged.
+  virtual bool ask(std::array<double, 3>& x) = 0;
+  //! The last point's merit, its sample (as run) and whether it became the best.
+  virtual void tell(double merit, const Sample& evaluated, bool improved) = 0;
+};
+
+//! NLopt's Nelder–Mead or BOBYQA on the merit. Its first point is the best itself, whose merit
+//! is known: it is told without an experiment.
+class NloptRefiner final : public Refiner {
+ public:
+  NloptRefiner(AskTellOptimiser::Algorithm algorithm, const std::array<double, 3>& x0,
+               const std::array<double, 3>& lo, const std::array<double, 3>& hi, double step,
+               double xtol, double best_merit)
+      : optimiser_(algorithm, x0, lo, hi, step, xtol) {
+    std::array<double, 3> first{};
+    if (optimiser_.ask(first) && first == x0) optimiser_.tell(best_merit);
+  }
+  bool ask(std::array<double, 3>& x) override { return optimiser_.ask(x); }
+  void tell(double merit, const Sample&, bool) override { optimiser_.tell(merit); }
+
+ private:
+  AskTellOptimiser optimiser_;
+};
+
+//! The Gauss–Newton trust region on the residuals, fitted to every experiment of the run.
+class ResidualRefiner final : public Refiner {
+ public:
+  ResidualRefiner(const std::array<double, 3>& lo, const std::array<double, 3>& hi, double radius,
+                  double min_radius, const Sample& best, const std::vector<Sample>& samples)
+      : refiner_(lo, hi, radius, min_radius), best_(best), samples_(samples) {}
+  bool ask(std::array<double, 3>& x) override { return refiner_.ask(best_, samples_, x); }
+  void tell(double, const Sample& evaluated, bool improved) override {
+    refiner_.tell(evaluated, improved);
+    if (improved) best_ = evaluated;
+  }
+
+ private:
+  LeastSquaresRefiner refiner_;
+  Sample best_;
+  const std::vector<Sample>& samples_;
+};
+
+//! A refinement over ln K from the best gains, in a box of two decades around them inside the
+//! bounds (a gain that is not positive stays fixed), first step or trust radius explore_scale
+//! times 2^restart.
+std::unique_ptr<Refiner> start_refinement(const PidGains& gains, const Sample& best,
+                                          double best_merit, int restart, const TunerSettings& s,
+                                          const std::vector<Sample>& samples) {
+  const double step = s.explore_scale * std::pow(2.0, restart);
+  const double b[3] = {gains.kp, gains.ki, gains.kd};
   const double lo_bound[3] = {s.limits.min.kp, s.limits.min.ki, s.limits.min.kd};
   const double hi_bound[3] = {s.limits.max.kp, s.limits.max.ki, s.limits.max.kd};
-  std::array<double, 3> x0{}, lo{}, hi{};
+  const std::array<double, 3>& x0 = best.x;
+  std::array<double, 3> lo = x0, hi = x0;
   for (std::size_t i = 0; i < 3; ++i) {
     if (!(b[i] > 0.0)) continue;  // fixed at 0 in ln space, never used
-    x0[i] = std::log(b[i]);
     lo[i] = std::min(x0[i], std::max(x0[i] - std::log(100.0),
                                      lo_bound[i] > 0.0 ? std::log(lo_bound[i]) : -1e300));
     hi[i] = std::max(x0[i], std::min(x0[i] + std::log(100.0), std::log(hi_bound[i])));
   }
-  auto refiner = std::make_unique<AskTellOptimiser>(
-      s.refinement == TunerSettings::Refinement::bobyqa ? AskTellOptimiser::Algorithm::bobyqa
-                                                        : AskTellOptimiser::Algorithm::nelder_mead,
-      x0, lo, hi, step, s.min_explore_scale);
-  std::array<double, 3> first{};
-  if (refiner->ask(first) && first == x0) refiner->tell(best_merit);
-  return refiner;
+  // The residual model serves J only: while the best is too sensitive (ranked by its excess,
+  // not by J) and for the restarts, which look for another basin, Nelder–Mead on the merit.
+  const bool residual_model = s.refinement == TunerSettings::Refinement::least_squares &&
+                              best_merit < kTooSensitive && restart == 0;
+  switch (residual_model ? s.refinement : s.refinement == TunerSettings::Refinement::bobyqa
+                                              ? TunerSettings::Refinement::bobyqa
+                                              : TunerSettings::Refinement::nelder_mead) {
+    case TunerSettings::Refinement::least_squares:
+      return std::make_unique<ResidualRefiner>(lo, hi, step, s.min_explore_scale, best, samples);
+    case TunerSettings::Refinement::bobyqa:
+      return std::make_unique<NloptRefiner>(AskTellOptimiser::Algorithm::bobyqa, x0, lo, hi, step,
+                                            s.min_explore_scale, best_merit);
+    default:
+      return std::make_unique<NloptRefiner>(AskTellOptimiser::Algorithm::nelder_mead, x0, lo, hi,
+                                            step, s.min_explore_scale, best_merit);
+  }
 }
 
 }  // namespace
@@ -142,6 +218,14 @@ double tuning_cost(const StepEvaluation& e, const TunerSettings& s, double windo
   return paper_cost(cost_indicators(e, s.indicators), options);
 }
 
+std::array<double, 4> tuning_residuals(const StepEvaluation& e, const TunerSettings& s,
+                                       double window, double amplitude) {
+  CostOptions options = s.cost;
+  options.window = window;
+  options.amplitude = amplitude;
+  return paper_cost_residuals(cost_indicators(e, s.indicators), options);
+}
+
 bool target_met(const StepEvaluation& e, const TunerSettings& s, double amplitude) {
   const PaperIndicators p = cost_indicators(e, s.indicators);
   const PaperTarget& t = s.cost.target;
@@ -176,7 +260,9 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   // The policy is asked again after this many improving probes: doubled after each failed
   // trial (its direction keeps failing on this plant), back to 1 once it succeeds.
   int policy_interval = 1, probe_wins = 0;
-  std::unique_ptr<AskTellOptimiser> refiner;  // set while refining
+  std::unique_ptr<Refiner> refiner;           // set while refining
+  std::vector<Sample> samples;                // every learning experiment: the residual model's data
+  Sample best_sample{};
   std::array<double, 3> refine_point{};       // its next point, ln K
   int restarts = 0;
   bool learning = true;
@@ -196,6 +282,11 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
     rec.too_sensitive = excess > 0.0;
     rec.cost = rec.evaluation.cost;
     const double rec_merit = merit(rec.cost, excess);
+    const Sample sample{log_gains(candidate),
+                        tuning_residuals(rec.evaluation, s, response.duration - response.t0,
+                                         response.amplitude),
+                        !response.diverged && smooth(rec.evaluation, s)};
+    if (learning) samples.push_back(sample);
     rec.phase = learning ? (result.relearn_events > 0 ? "relearn" : "learn") : "monitor";
     if (learning) {
       result.max_overshoot_during_learning =
@@ -222,6 +313,8 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         best_cost = rec.cost;
         best_merit = rec_merit;
         best_diverged = rec.diverged;
+        best_sample = sample;
+        samples.assign(1, sample);  // the old plant's experiments no longer describe it
         step = s.initial_step;
         exploring = policy_on_trial = false;
         refiner.reset();
@@ -234,9 +327,9 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       ++learn_cycles;
       ++episode_cycles;
       rec.accepted = first || (!rec.diverged && rec_merit < best_merit);
-      if (rec.accepted) best_merit = rec_merit;
+      if (rec.accepted) best_merit = rec_merit, best_sample = sample;
       if (refiner) {
-        refiner->tell(rec_merit);
+        refiner->tell(rec_merit, sample, rec.accepted);
         if (rec.accepted) {
           best_gains = candidate;
           best_eval = rec.evaluation;
@@ -275,7 +368,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         if (s.explore && s.refinement != TunerSettings::Refinement::probes &&
             step < s.explore_below) {
           restarts = 0;
-          refiner = start_refinement(best_gains, best_merit, s.explore_scale, s);
+          refiner = start_refinement(best_gains, best_sample, best_merit, 0, s, samples);
         } else if (s.explore && (policy_on_trial || step < s.explore_below)) {
           exploring = true;
           // After a failed trial the probe that last improved comes first (a pattern move).
@@ -304,7 +397,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
             break;
           }
           ++restarts;
-          refiner = start_refinement(best_gains, best_merit, s.explore_scale * std::pow(2.0, restarts), s);
+          refiner = start_refinement(best_gains, best_sample, best_merit, restarts, s, samples);
         }
       }
       if (!reason.empty()) {

@@ -60,6 +60,11 @@ struct CostOptions {
 //! or when a time was not reached and options.window is 0 (not set).
 double paper_cost(const PaperIndicators& indicators, const CostOptions& options);
 
+//! The weighted signed deviations whose norm is J: r = (sqrt(a) dσ, sqrt(b) de, sqrt(c) dtr,
+//! sqrt(d) dtt), each |d_x| capped as in paper_cost (a non-finite one counts as +kDivergedPenalty).
+//! paper_cost == |r|. Same errors as paper_cost.
+std::array<double, 4> paper_cost_residuals(const PaperIndicators& indicators, const CostOptions& options);
+
 enum class StepNorm {
   sum,       //!< Xi1 = d1 + d2 + d3, eq. (3a)
   mixed,     //!< Xi2 = sqrt(d1^2 + d2^2) + d3, eq. (3b)

@@ -37,6 +37,8 @@ PidConfig<Scalar> pid_config(const PidSettings& pid);
 //! The runtime's learning settings from the tuner's (targets, weights, scale, indicator set,
 //! step control, exploration, gain limits). Throws std::invalid_argument for settings the
 //! runtime does not implement: Theorem 1 projection (omega_theta), monitoring and BOBYQA refinement.
+//! The least_squares refinement (the tuner's default) runs as Nelder–Mead, as its restarts do;
+//! max_sensitivity is not checked (docs/RUNTIME.md).
 template <class Scalar>
 Learning<Scalar> learning(const TunerSettings& tuner);
 //! uslc::LabelSpace -> runtime::LabelSpace.

@@ -85,6 +85,9 @@ enum class LearningMethod {
   mrac              //!< model-reference adaptive control
 };
 
+//! uslc's refinement after the policy's line search (TunerSettings::Refinement).
+enum class CaseRefinement { least_squares, nelder_mead, bobyqa, probes };
+
 //! [learning]: how the gains are tuned.
 struct CaseLearning {
   LearningMethod method = LearningMethod::uslc;
@@ -94,6 +97,7 @@ struct CaseLearning {
   //! uslc's robustness bound: candidates whose Ms estimated from their response exceeds it are
   //! rejected (TunerSettings::max_sensitivity); 0 turns it off.
   double max_sensitivity = 2.0;
+  CaseRefinement refinement = CaseRefinement::least_squares;
   //! The policy model file, as written; a relative path is relative to the repository root.
   std::filesystem::path policy = "models/uslc-policy.json";
 };

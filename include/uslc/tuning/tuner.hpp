@@ -35,13 +35,16 @@ struct TunerSettings {
   //! When the policy's step falls below explore_below, probe single gains up and down by
   //! exp(explore_scale), halving the scale after six failed probes; stalled below min_explore_scale.
   bool explore = true;
-  //! How the tuner goes on once the policy's line search has failed: a local optimiser of NLopt
-  //! over ln K from the best gains (nelder_mead or bobyqa; first step explore_scale, converged
-  //! below min_explore_scale, then restarted from the best with twice the step, at most
+  //! How the tuner goes on once the policy's line search has failed: a local optimiser over ln K
+  //! from the best gains (first step or trust radius explore_scale, converged below
+  //! min_explore_scale, then restarted from the best with twice the step, at most
   //! refine_restarts times), or probes (single-gain probes with pattern moves, re-asking the
-  //! policy; what the real-time runtime does).
-  enum class Refinement { nelder_mead, bobyqa, probes };
-  Refinement refinement = Refinement::nelder_mead;
+  //! policy). The optimiser is NLopt's nelder_mead or bobyqa on the merit, or least_squares:
+  //! the Gauss–Newton trust region on the indicator residuals fitted to every experiment
+  //! (tuning/least_squares_refiner.hpp) for the first refinement from a robust best, then
+  //! Nelder–Mead for the restarts. The real-time runtime does nelder_mead or probes.
+  enum class Refinement { nelder_mead, bobyqa, probes, least_squares };
+  Refinement refinement = Refinement::least_squares;
   int refine_restarts = 3;
   double explore_below = 1.0 / 8;
   double explore_scale = 0.5;
@@ -103,6 +106,10 @@ using CycleCallback = std::function<void(const CycleRecord&)>;
 //! J of an evaluation under the settings' indicator set.
 double tuning_cost(const StepEvaluation& e, const TunerSettings& settings, double window,
                    double amplitude);
+
+//! The weighted deviations whose norm is tuning_cost (paper_cost_residuals).
+std::array<double, 4> tuning_residuals(const StepEvaluation& e, const TunerSettings& settings,
+                                       double window, double amplitude);
 
 //! True when every indicator of the set meets its target.
 bool target_met(const StepEvaluation& e, const TunerSettings& settings, double amplitude);

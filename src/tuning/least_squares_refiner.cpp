@@ -1,0 +1,167 @@
+#include "uslc/tuning/least_squares_refiner.hpp"
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace uslc {
+namespace {
+
+constexpr double kReach = 2.0;            // samples within this many radii of the best fit the model
+constexpr double kPoised = 0.3;           // smallest singular value of the scaled displacements
+constexpr double kGrowBelow = 0.7;        // reduction ratio to grow a step that reached the radius
+constexpr double kShrinkBelow = 0.1;      // ... and below which the radius halves
+
+double norm2(const LeastSquaresRefiner::Residual& r) {
+  return r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3];
+}
+
+bool usable(const LeastSquaresRefiner::Sample& s) {
+  if (!s.smooth) return false;
+  for (double v : s.r)
+    if (!std::isfinite(v)) return false;
+  for (double v : s.x)
+    if (!std::isfinite(v)) return false;
+  return true;
+}
+
+}  // namespace
+
+LeastSquaresRefiner::LeastSquaresRefiner(const Point& lo, const Point& hi, double radius,
+                                         double min_radius)
+    : lo_(lo), hi_(hi), radius_(radius), max_radius_(2.0 * radius), min_radius_(min_radius) {
+  if (!(min_radius > 0.0 && radius > min_radius && std::isfinite(radius)))
+    throw std::invalid_argument("least-squares refiner: radii must satisfy 0 < min < initial");
+  for (std::size_t i = 0; i < 3; ++i)
+    if (!(lo[i] <= hi[i])) throw std::invalid_argument("least-squares refiner: box with lo > hi");
+}
+
+bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& samples, Point& next) {
+  std::array<std::size_t, 3> free{};
+  Eigen::Index nf = 0;
+  for (std::size_t i = 0; i < 3; ++i)
+    if (hi_[i] > lo_[i]) free[static_cast<std::size_t>(nf++)] = i;
+  if (nf == 0) return false;
+  const auto clamp_to_box = [&](const Eigen::VectorXd& step) {
+    Point p = best.x;
+    for (Eigen::Index j = 0; j < nf; ++j) {
+      const std::size_t i = free[static_cast<std::size_t>(j)];
+      p[i] = std::clamp(best.x[i] + step(j), lo_[i], hi_[i]);
+    }
+    return p;
+  };
+  const auto length = [&](const Point& p) {
+    double s = 0.0;
+    for (Eigen::Index j = 0; j < nf; ++j) {
+      const std::size_t i = free[static_cast<std::size_t>(j)];
+      s += (p[i] - best.x[i]) * (p[i] - best.x[i]);
+    }
+    return std::sqrt(s);
+  };
+
+  // A point (nearly) run before: its outcome is known.
+  const auto asked_before = [&](const Point& p) {
+    for (const Sample& q : samples) {
+      double d2 = 0.0;
+      for (std::size_t i = 0; i < 3; ++i) d2 += (p[i] - q.x[i]) * (p[i] - q.x[i]);
+      if (d2 < 0.01 * radius_ * radius_) return true;
+    }
+    return false;
+  };
+  while (radius_ >= min_radius_) {
+    // The usable samples within reach, as displacements in radii.
+    std::vector<std::pair<double, const Sample*>> near;
+    for (const Sample& s : samples) {
+      if (!usable(s)) continue;
+      const double d = length(s.x);
+      if (d > 1e-12 * radius_ && d <= kReach * radius_) near.emplace_back(d, &s);
+    }
+    const auto m = static_cast<Eigen::Index>(near.size());
+    Eigen::MatrixXd d(m, nf), dr(m, 4);
+    for (Eigen::Index k = 0; k < m; ++k) {
+      const Sample& s = *near[static_cast<std::size_t>(k)].second;
+      for (Eigen::Index j = 0; j < nf; ++j) {
+        const std::size_t i = free[static_cast<std::size_t>(j)];
+        d(k, j) = (s.x[i] - best.x[i]) / radius_;
+      }
+      for (Eigen::Index q = 0; q < 4; ++q)
+        dr(k, q) = s.r[static_cast<std::size_t>(q)] - best.r[static_cast<std::size_t>(q)];
+    }
+
+    Eigen::JacobiSVD<Eigen::MatrixXd> svd;
+    if (m >= nf) svd.compute(d, Eigen::ComputeThinU | Eigen::ComputeFullV);
+    if (m < nf || svd.singularValues()(nf - 1) < kPoised) {
+      // Geometry: explore the direction the samples span least, away from them.
+      Eigen::VectorXd v = Eigen::VectorXd::Zero(nf);
+      if (m == 0) {
+        v(0) = 1.0;
+      } else {
+        Eigen::JacobiSVD<Eigen::MatrixXd> full(d, Eigen::ComputeFullV);
+        v = full.matrixV().col(nf - 1);  // with fewer samples than dimensions, a null direction
+        if ((d * v).sum() > 0.0) v = -v;
+      }
+      next = clamp_to_box(radius_ * v);
+      if (length(next) < 0.5 * radius_ || asked_before(next)) next = clamp_to_box(-radius_ * v);
+      if (length(next) < 0.5 * radius_ || asked_before(next)) {  // boxed in: a smaller radius
+        radius_ *= 0.5;
+        continue;
+      }
+      model_step_ = false;
+      return true;
+    }
+
+    // The model r(c + radius s) ≈ r0 + a s; minimise |r0 + a s| over |s| <= 1 (Levenberg–Marquardt).
+    const Eigen::MatrixXd a = svd.solve(dr).transpose();  // 4 x nf
+    Eigen::Vector4d r0;
+    for (Eigen::Index q = 0; q < 4; ++q) r0(q) = best.r[static_cast<std::size_t>(q)];
+    const Eigen::MatrixXd h = a.transpose() * a;
+    const Eigen::VectorXd g = a.transpose() * r0;
+    const auto solve = [&](double mu) -> Eigen::VectorXd {
+      const Eigen::MatrixXd hm = h + mu * Eigen::MatrixXd::Identity(nf, nf);
+      return -hm.ldlt().solve(g);
+    };
+    const double tiny = 1e-12 * (h.trace() + 1e-300);
+    Eigen::VectorXd s = solve(tiny);
+    at_radius_ = !(s.allFinite() && s.norm() <= 1.0);
+    if (at_radius_) {
+      double lo = std::log(tiny), hi = std::log(std::max(g.norm(), 2.0 * tiny));
+      for (int it = 0; it < 60; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        const Eigen::VectorXd sm = solve(std::exp(mid));
+        (sm.allFinite() && sm.norm() <= 1.0 ? hi : lo) = mid;
+      }
+      s = solve(std::exp(hi));
+    }
+    next = clamp_to_box(radius_ * s);
+    Eigen::VectorXd taken(nf);
+    for (Eigen::Index j = 0; j < nf; ++j) {
+      const std::size_t i = free[static_cast<std::size_t>(j)];
+      taken(j) = (next[i] - best.x[i]) / radius_;
+    }
+    predicted_ = r0.squaredNorm() - (r0 + a * taken).squaredNorm();
+    if (!(taken.norm() >= 0.05 && predicted_ > 1e-12 * r0.squaredNorm()) || asked_before(next)) {
+      radius_ *= 0.5;  // the model sees no progress within the radius
+      continue;
+    }
+    best_norm2_ = norm2(best.r);
+    model_step_ = true;
+    return true;
+  }
+  return false;
+}
+
+void LeastSquaresRefiner::tell(const Sample& evaluated, bool improved) {
+  if (!model_step_) {
+    // A geometry point past a cliff adds nothing to the model: look closer.
+    if (!evaluated.smooth && !improved) radius_ *= 0.5;
+    return;
+  }
+  const double ratio = improved ? (best_norm2_ - norm2(evaluated.r)) / predicted_ : -1.0;
+  if (ratio >= kGrowBelow && at_radius_) radius_ = std::min(2.0 * radius_, max_radius_);
+  else if (ratio < kShrinkBelow) radius_ *= 0.5;
+  model_step_ = false;
+}
+
+}  // namespace uslc

@@ -15,6 +15,7 @@
 #include "uslc/plant/transfer_function.hpp"
 #include "uslc/plant/uncertainty.hpp"
 #include "uslc/tuning/case_file.hpp"
+#include "uslc/tuning/case_runner.hpp"
 
 namespace {
 
@@ -174,6 +175,7 @@ TEST(CaseFile, Defaults) {
   EXPECT_EQ(c.learning.alpha, 0.1);
   EXPECT_EQ(c.learning.threshold, 0.01);
   EXPECT_EQ(c.learning.policy, fs::path("models/uslc-policy.json"));
+  EXPECT_EQ(c.learning.refinement, uslc::CaseRefinement::least_squares);
   EXPECT_EQ(c.plant.uncertainty, 0.0);
   EXPECT_EQ(c.plant.seed, 0u);
   EXPECT_TRUE(c.morphing.empty());
@@ -232,6 +234,7 @@ cycles = 40
 alpha = 0.2
 threshold = 0.05
 policy = "/tmp/p.json"
+refinement = "probes"
 [morphing]
 schedule = [{at_experiment = 10, transfer_function = "2/(s+1)^2"},
             {at_experiment = 20, nonlinear = {f = "-x1 - x2", w = 2}, uncertainty = 0.0}]
@@ -266,6 +269,8 @@ schedule = [{at_experiment = 10, transfer_function = "2/(s+1)^2"},
   EXPECT_EQ(uslc::to_string(c.learning.method), "nelder-mead");
   EXPECT_EQ(c.learning.cycles, 40);
   EXPECT_EQ(c.learning.policy, fs::path("/tmp/p.json"));
+  EXPECT_EQ(c.learning.refinement, uslc::CaseRefinement::probes);
+  EXPECT_EQ(uslc::make_tuner_settings(c).refinement, uslc::TunerSettings::Refinement::probes);
   ASSERT_EQ(c.morphing.size(), 2u);
   EXPECT_EQ(c.morphing[0].at_experiment, 10);
   EXPECT_EQ(c.morphing[0].plant.uncertainty, 0.1);  // inherited from [plant]
@@ -411,6 +416,9 @@ TEST(CaseFile, InvalidValues) {
                   "[learning] alpha: must be finite and > 0");
   EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\nthreshold = -1\n"),
                   "[learning] threshold: must be finite and >= 0");
+  EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\nrefinement = \"newton\"\n"),
+                  "[learning] refinement: expected one of \"least-squares\", \"nelder-mead\", "
+                  "\"bobyqa\", \"probes\", got \"newton\"");
   EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\npolicy = \"\"\n"),
                   "[learning] policy: must not be empty");
 }

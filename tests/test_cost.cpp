@@ -165,6 +165,41 @@ TEST(Cost, RandomizedNonNegativeAndMonotone) {
   }
 }
 
+TEST(Cost, ResidualsAreTheWeightedSignedDeviationsWhoseNormIsJ) {
+  // Hand values: absolute scale, the paper's target and weights.
+  const auto r = uslc::paper_cost_residuals(PaperIndicators{0.1, 0.05, 0.05, 0.03}, {});
+  EXPECT_NEAR(r[0], std::sqrt(0.6) * (0.0055 - 0.1), 1e-15);
+  EXPECT_NEAR(r[1], std::sqrt(0.3) * (0.01 - 0.05), 1e-15);
+  EXPECT_NEAR(r[2], std::sqrt(0.2) * (0.034 - 0.05), 1e-15);
+  EXPECT_NEAR(r[3], std::sqrt(0.3) * (0.021 - 0.03), 1e-15);
+  // Randomized: |r| == J, including not-reached times, capped and non-finite indicators.
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> v(-3.0, 3.0), w(0.0, 2.0);
+  for (int trial = 0; trial < 500; ++trial) {
+    CostOptions o;
+    o.weights = {w(rng), w(rng), w(rng), w(rng)};
+    o.scale = trial % 2 ? CostScale::relative : CostScale::absolute;
+    o.window = 5.0;
+    o.amplitude = trial % 3 ? 1.5 : -0.5;
+    PaperIndicators p{v(rng), v(rng), std::abs(v(rng)), std::abs(v(rng))};
+    if (trial % 5 == 0) p.rise_time.reset();
+    if (trial % 7 == 0) p.overshoot = kNan;
+    if (trial % 11 == 0) p.error = 1e9;
+    const auto res = uslc::paper_cost_residuals(p, o);
+    double n2 = 0.0;
+    for (double x : res) n2 += x * x;
+    EXPECT_NEAR(std::sqrt(n2), paper_cost(p, o), 1e-12 * (1.0 + paper_cost(p, o))) << trial;
+  }
+  // A non-finite indicator counts as the positive penalty, a huge one keeps its sign.
+  CostOptions o;
+  o.weights = {1.0, 1.0, 0.0, 0.0};
+  const auto capped = uslc::paper_cost_residuals(PaperIndicators{kNan, 1e9, 0.034, 0.021}, o);
+  EXPECT_EQ(capped[0], kDivergedPenalty);
+  EXPECT_EQ(capped[1], -kDivergedPenalty);
+  EXPECT_THROW(uslc::paper_cost_residuals(PaperIndicators{0.0, 0.0, std::nullopt, 0.1}, {}),
+               std::invalid_argument);  // not reached and no window
+}
+
 TEST(Cost, RejectsBadOptions) {
   const PaperIndicators p{0.0, 0.0, 0.1, 0.1};
   const auto rejects = [&p](const CostOptions& o, const std::string& fragment) {

@@ -223,15 +223,26 @@ int run_reproduce(const ReproduceOptions& o) {
     }
   }
 
-  // Nelder-Mead through the same Environment and budget (not for the plant-change sequence).
+  // Nelder-Mead through the same Environment and budget (not for the plant-change sequence):
+  // both for the whole budget (the measure), and Nelder-Mead with the stops as USLC ran.
   for (std::size_t i = 0; i < cases.size(); ++i) {
     if (!cases[i].morphing.empty()) continue;
     progress(cases[i].name + " with Nelder-Mead");
-    RunCaseOptions ro;
+    const auto whole_budget = [](TunerSettings& t) { t.threshold = 0.0, t.stop_when_target_met = false; };
+    const auto to_goal = [](const TuningResult& r) { return r.converged ? std::optional<int>(r.experiments) : std::nullopt; };
+    RunCaseOptions ro = options_for(cases[i]);
     ro.method = LearningMethod::nelder_mead;
     try {
+      const CaseRun nm_goal = run_case(cases[i], ro);
+      ro.adjust_tuner = whole_budget;
       const CaseRun nm = run_case(cases[i], ro);
-      rep.nelder_mead.push_back(compare_with_nelder_mead(cases[i].name, uslc_results[i], nm.result));
+      RunCaseOptions uo = options_for(cases[i]);
+      uo.adjust_tuner = whole_budget;
+      const CaseRun uslc = run_case(cases[i], uo);
+      NelderMeadComparison c = compare_with_nelder_mead(cases[i].name, uslc.result, nm.result);
+      c.uslc_experiments_to_goal = to_goal(uslc_results[i]);
+      c.nm_experiments_to_goal = to_goal(nm_goal.result);
+      rep.nelder_mead.push_back(std::move(c));
     } catch (const std::invalid_argument& e) {
       rep.nelder_mead_error = e.what();  // the baseline is not there (yet)
       rep.nelder_mead.clear();

@@ -273,22 +273,23 @@ std::string reproduction_markdown(const Reproduction& r) {
   if (!r.nelder_mead_error.empty()) {
     o << "Not measured: " << r.nelder_mead_error << "\n\n";
   } else {
-    o << "Each case tuned by Nelder-Mead (`--method nelder-mead`, the same Environment, budget and stop rules), "
+    o << "Each case tuned by USLC and by Nelder-Mead (`--method nelder-mead`) through the same Environment, "
+         "each for the case's whole budget with the early stops off (threshold 0, no stop at the target), "
          "then the number of experiments after which USLC's best J is at or below the J Nelder-Mead reached "
-         "(the issue's measure; ratio = that number / Nelder-Mead's experiments). Both methods stop at the "
-         "case's goal (J <= J* or every indicator on target), so the last column gives the experiments each "
-         "took to that goal, where it reached it.\n\n"
+         "in its budget (the issue's measure; ratio = that number / Nelder-Mead's experiments). The last "
+         "column comes from runs with the case's stop rules: the experiments each took to the case's goal "
+         "(J <= J* or every indicator on target), where it reached it.\n\n"
       << "| case | NM experiments (stop) | NM best J | USLC experiments (stop) | USLC best J | USLC experiments to NM's J "
          "| ratio | experiments to the case's goal: USLC / NM |\n"
       << "|---|---|---|---|---|---|---|---|\n";
-    auto goal = [](bool converged, int experiments) { return converged ? std::to_string(experiments) : std::string("-"); };
+    auto goal = [](std::optional<int> experiments) { return experiments ? std::to_string(*experiments) : std::string("-"); };
     for (const auto& c : r.nelder_mead) {
       const auto n = c.uslc_experiments_to_nm_cost;
       o << "| " << c.name << " | " << c.nm_experiments << " (" << c.nm_stop << ") | " << num(c.nm_best_cost) << " | "
         << c.uslc_experiments << " (" << c.uslc_stop << ") | " << num(c.uslc_best_cost) << " | "
         << (n ? std::to_string(*n) : std::string("not reached")) << " | "
-        << (n ? num(double(*n) / c.nm_experiments) : "inf") << " | " << goal(c.uslc_converged, c.uslc_experiments)
-        << " / " << goal(c.nm_converged, c.nm_experiments) << " |\n";
+        << (n ? num(double(*n) / c.nm_experiments) : "inf") << " | " << goal(c.uslc_experiments_to_goal)
+        << " / " << goal(c.nm_experiments_to_goal) << " |\n";
     }
     o << "\n";
   }

@@ -79,6 +79,16 @@ bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& sam
       if (d > 1e-12 * radius_ && d <= kReach * radius_) near.emplace_back(d, &s);
     }
     const auto m = static_cast<Eigen::Index>(near.size());
+    std::vector<Eigen::VectorXd> cliffs;  // displacements in radii to the points past a cliff
+    for (const Sample& q : samples) {
+      if (q.smooth || !(length(q.x) <= kReach * radius_)) continue;
+      Eigen::VectorXd d(nf);
+      for (Eigen::Index j = 0; j < nf; ++j) {
+        const std::size_t i = free[static_cast<std::size_t>(j)];
+        d(j) = (q.x[i] - best.x[i]) / radius_;
+      }
+      if (d.norm() > 1e-12) cliffs.push_back(d);
+    }
     Eigen::MatrixXd d(m, nf), dr(m, 4);
     for (Eigen::Index k = 0; k < m; ++k) {
       const Sample& s = *near[static_cast<std::size_t>(k)].second;
@@ -123,7 +133,8 @@ bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& sam
       return -hm.ldlt().solve(g);
     };
     const double tiny = 1e-12 * (h.trace() + 1e-300);
-    Eigen::VectorXd s = solve(tiny);
+    double mu = tiny;
+    Eigen::VectorXd s = solve(mu);
     at_radius_ = !(s.allFinite() && s.norm() <= 1.0);
     if (at_radius_) {
       double lo = std::log(tiny), hi = std::log(std::max(g.norm(), 2.0 * tiny));
@@ -132,8 +143,27 @@ bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& sam
         const Eigen::VectorXd sm = solve(std::exp(mid));
         (sm.allFinite() && sm.norm() <= 1.0 ? hi : lo) = mid;
       }
-      s = solve(std::exp(hi));
+      mu = std::exp(hi);
+      s = solve(mu);
     }
+    // Stay on the best's side of the bisector between it and every point past a cliff within
+    // reach: the cliff lies somewhere between them, and the model knows nothing of it. Each
+    // violated half-space is met by the model's own minimiser on its boundary (the projection in
+    // the metric of h), a few rounds; then back within the radius.
+    const Eigen::MatrixXd metric = h + mu * Eigen::MatrixXd::Identity(nf, nf);
+    const auto metric_ldlt = metric.ldlt();
+    for (int round = 0; round < 8; ++round) {
+      bool violated = false;
+      for (const auto& cliff : cliffs) {
+        const double excess = s.dot(cliff) - 0.5 * cliff.squaredNorm();
+        if (!(excess > 1e-12)) continue;
+        const Eigen::VectorXd w = metric_ldlt.solve(cliff);
+        s -= (excess / cliff.dot(w)) * w;
+        violated = true;
+      }
+      if (!violated) break;
+    }
+    if (s.norm() > 1.0) s /= s.norm();
     next = clamp_to_box(radius_ * s);
     Eigen::VectorXd taken(nf);
     for (Eigen::Index j = 0; j < nf; ++j) {
@@ -141,6 +171,7 @@ bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& sam
       taken(j) = (next[i] - best.x[i]) / radius_;
     }
     predicted_ = r0.squaredNorm() - (r0 + a * taken).squaredNorm();
+    at_radius_ = taken.norm() >= 0.9;  // after the cliffs and the box: may the radius grow?
     if (!(taken.norm() >= 0.05 && predicted_ > 1e-12 * r0.squaredNorm()) || asked_before(next)) {
       radius_ *= 0.5;  // the model sees no progress within the radius
       continue;
@@ -156,6 +187,11 @@ void LeastSquaresRefiner::tell(const Sample& evaluated, bool improved) {
   if (!model_step_) {
     // A geometry point past a cliff adds nothing to the model: look closer.
     if (!evaluated.smooth && !improved) radius_ *= 0.5;
+    return;
+  }
+  // Past a cliff: the next step is cut at the bisector instead (ask), no need to shrink.
+  if (!evaluated.smooth && !improved) {
+    model_step_ = false;
     return;
   }
   const double ratio = improved ? (best_norm2_ - norm2(evaluated.r)) / predicted_ : -1.0;

@@ -71,6 +71,9 @@ struct NelderMeadComparison {
   //! The first experiment (1-based count) after which USLC's best J <= nm_best_cost; nullopt
   //! if it never got there.
   std::optional<int> uslc_experiments_to_nm_cost;
+  //! Experiments each took to the case's goal in a run with the case's stop rules (nullopt: not
+  //! reached); the fields above come from runs of the whole budget without early stops.
+  std::optional<int> uslc_experiments_to_goal, nm_experiments_to_goal;
 };
 
 struct Reproduction {

@@ -211,8 +211,9 @@ TEST(Sensitivity, RandomLoopsMatchTheModel) {
         // On these loops (no lightly damped modes of their own) an unsettled window's
         // approximation overstates Ms by at most its tail deviation; a plant's own ringing mode
         // can read as a resonance instead (docs/SENSITIVITY.md).
-        if (e.issue == SensitivityIssue::not_settled)
+        if (e.issue == SensitivityIssue::not_settled) {
           EXPECT_LE(e.peak, ms + e.tail_deviation + 0.01) << "loop " << i << " window " << windows;
+        }
         continue;
       }
       (windows > 10.0 ? reliable_long : reliable_short) += 1;

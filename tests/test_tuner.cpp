@@ -51,12 +51,17 @@ TEST(Tuner, BestIsNeverWorseThanInitialAndCostsAreMonotone) {
     double best = INFINITY;
     bool best_too_sensitive = false;
     for (const auto& c : r.history) {
-      if (ms_limit == 0.0) EXPECT_FALSE(c.too_sensitive);
+      if (ms_limit == 0.0) {
+        EXPECT_FALSE(c.too_sensitive);
+      }
       if (c.accepted) {
         // Better: lower cost, or robust where the best was not (a robust candidate ranks first).
-        if (c.cycle > 0 && !best_too_sensitive) EXPECT_FALSE(c.too_sensitive);
-        if (c.cycle > 0 && best_too_sensitive == c.too_sensitive && !c.too_sensitive)
+        if (c.cycle > 0 && !best_too_sensitive) {
+          EXPECT_FALSE(c.too_sensitive);
+        }
+        if (c.cycle > 0 && best_too_sensitive == c.too_sensitive && !c.too_sensitive) {
           EXPECT_LT(c.cost, best);
+        }
         best = c.cost;
         best_too_sensitive = c.too_sensitive;
       } else if (!c.diverged && !c.too_sensitive && !best_too_sensitive) {
@@ -144,15 +149,23 @@ TEST(Tuner, ExploresSingleGainsWhenThePolicyFails) {
 
 TEST(Tuner, RefinesWithALocalOptimiserWhenThePolicyFails) {
   // The same useless policy: after its line search fails, Nelder-Mead and BOBYQA (ask/tell
-  // over experiments) take over; both improve G1 well beyond the probes' 10 %, repeatably, and
-  // a run stopped in the middle of a refinement ends cleanly (the optimiser thread is joined).
-  for (auto method : {TunerSettings::Refinement::nelder_mead, TunerSettings::Refinement::bobyqa}) {
+  // over experiments) or the least-squares trust region take over; each improves G1 well beyond
+  // the probes' 10 %, repeatably, and a run stopped in the middle of a refinement ends cleanly
+  // (the optimiser thread is joined). The residuals the least-squares model fits have J as
+  // their norm, experiment by experiment.
+  for (auto method : {TunerSettings::Refinement::nelder_mead, TunerSettings::Refinement::bobyqa,
+                      TunerSettings::Refinement::least_squares}) {
     TunerSettings t = settings(60);
     t.refinement = method;
     auto env = g1_environment();
     const TuningResult r = tune(env, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
     int refined = 0;
-    for (const auto& c : r.history) refined += c.move == "refine";
+    for (const auto& c : r.history) {
+      refined += c.move == "refine";
+      const auto res = tuning_residuals(c.evaluation, t, 2.0, 1.0);
+      EXPECT_NEAR(std::hypot(std::hypot(res[0], res[1]), std::hypot(res[2], res[3])), c.cost,
+                  1e-12 * (1.0 + c.cost));
+    }
     EXPECT_GT(refined, 20);
     EXPECT_LT(r.best_cost, 0.3 * r.initial_cost);
     EXPECT_EQ(r.experiments, 60);
@@ -236,7 +249,9 @@ TEST(Tuner, RobustnessCheckKeepsTheLearnedLoopsMsWithinTheLimit) {
     const CaseRun run = run_case(tc, o);
     ms_by_limit[limit > 0.0] = max_sensitivity(model, run.result.best_gains, time_scale, 2000);
     for (const auto& c : run.result.history)
-      if (c.accepted && c.cycle > 0 && limit > 0.0) EXPECT_FALSE(c.too_sensitive);
+      if (c.accepted && c.cycle > 0 && limit > 0.0) {
+        EXPECT_FALSE(c.too_sensitive);
+      }
   }
   EXPECT_GT(ms_by_limit[0], 5.0);
   EXPECT_LE(ms_by_limit[1], 2.0);

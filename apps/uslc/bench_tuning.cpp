@@ -1,11 +1,13 @@
 // uslc bench tuning: every method on the Astrom-Hagglund batch (cases/ah) and the paper's cases,
 // against the best cost known for each plant (an offline optimisation with the model):
 // experiments to within 5 %, final cost, IAE, overshoot, Ms; medians per method and family;
-// figures per family. docs/BENCHMARKS.md, "Tuning".
+// figures per family. docs/BENCHMARKS.md, "Tuning". Beside it a robust view: only experiments
+// whose loop has Ms <= 2 on the model count, against the model optimisation under Ms <= 2.
 
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <filesystem>
@@ -26,10 +28,13 @@
 #include "uslc/experiment/batch.hpp"
 #include "uslc/report/files.hpp"
 #include "uslc/report/json.hpp"
+#include "uslc/metrics/evaluation.hpp"
 #include "uslc/training/expert.hpp"
+#include "uslc/tuning/ask_tell.hpp"
 #include "uslc/tuning/case_file.hpp"
 #include "uslc/training/plant_families.hpp"
 #include "uslc/tuning/case_runner.hpp"
+#include "uslc/tuning/environment.hpp"
 
 namespace uslc::cli {
 namespace {
@@ -39,6 +44,9 @@ using nlohmann::json;
 
 // Fine enough for the sharp sensitivity ripples of delayed loops (40 per decade missed Ms 22 by 25 %).
 constexpr int kMsPointsPerDecade = 2000;
+// The robust view's limit on the model's Ms: uslc's default (TunerSettings::max_sensitivity).
+constexpr double kRobustMs = 2.0;
+constexpr double kInf = std::numeric_limits<double>::infinity();
 
 struct BenchTuningOptions {
   bool json = false;
@@ -72,12 +80,28 @@ struct Outcome {
   std::optional<int> to_5pct;
   std::optional<int> to_gap;  // experiments until 95 % of the gap initial -> best known is closed
   std::optional<int> to_nm;   // experiments until Nelder-Mead's final cost is reached
+  // The robust view: best-so-far J over the experiments that did not diverge and whose loop has
+  // Ms <= kRobustMs on the model, +inf before the first; empty for a plant without a model.
+  std::vector<double> robust_trace;
+  PidGains robust_gains;  // the robust best (meaningful only if robust_trace ends finite)
+  double robust_ms = std::numeric_limits<double>::quiet_NaN();
+  std::optional<int> robust_to_5pct, robust_to_nm;
+  double robust_final_cost() const { return robust_trace.empty() ? std::numeric_limits<double>::quiet_NaN() : robust_trace.back(); }
+  bool robust_found() const { return !robust_trace.empty() && std::isfinite(robust_trace.back()); }
 };
 
 //! 1-based index of the first experiment whose best-so-far J is <= level.
 std::optional<int> first_at_or_below(const std::vector<double>& trace, double level) {
   for (std::size_t e = 0; e < trace.size(); ++e)
     if (trace[e] <= level) return static_cast<int>(e) + 1;
+  return std::nullopt;
+}
+
+//! The same on a robust trace: the first finite best-so-far J <= level (level may be +inf: then
+//! the first robust experiment).
+std::optional<int> first_robust_at_or_below(const std::vector<double>& trace, double level) {
+  for (std::size_t e = 0; e < trace.size(); ++e)
+    if (std::isfinite(trace[e]) && trace[e] <= level) return static_cast<int>(e) + 1;
   return std::nullopt;
 }
 
@@ -90,6 +114,14 @@ struct PlantRun {
   PidGains reference_gains;
   double best_known = 0.0;
   std::string best_source;
+  bool has_model = false;
+  // The robust view's reference: the model optimisation under Ms <= kRobustMs, and the minimum
+  // of it and every method's robust final J (NaN without a model).
+  double robust_reference_cost = std::numeric_limits<double>::quiet_NaN();
+  PidGains robust_reference_gains;
+  double robust_reference_ms = std::numeric_limits<double>::quiet_NaN();
+  double robust_best_known = std::numeric_limits<double>::quiet_NaN();
+  std::string robust_best_source;
 };
 
 std::vector<std::string> split(const std::string& text) {
@@ -154,7 +186,63 @@ Outcome measure(const PlantRun& p, const CaseRun& run) {
   o.ms = tf ? max_sensitivity(*tf, r.best_gains, p.time_scale, kMsPointsPerDecade)
              : std::numeric_limits<double>::quiet_NaN();
   for (const auto& c : r.history) o.trace.push_back(c.best_cost);
+  if (tf) {
+    // Ms only for the experiments that would lower the robust best: the others cannot change
+    // the trace, so the result is that of screening every experiment.
+    double best = kInf;
+    for (const auto& c : r.history) {
+      if (!c.diverged && std::isfinite(c.cost) && c.cost < best) {
+        const double ms = max_sensitivity(*tf, c.gains, p.time_scale, kMsPointsPerDecade);
+        if (ms <= kRobustMs) best = c.cost, o.robust_gains = c.gains, o.robust_ms = ms;
+      }
+      o.robust_trace.push_back(best);
+    }
+  }
   return o;
+}
+
+struct RobustOptimum {
+  double cost = kInf;
+  PidGains gains;
+  double ms = std::numeric_limits<double>::quiet_NaN();
+};
+
+//! One run of the robust model optimisation: BOBYQA over ln K from the start (the box of
+//! tune_black_box: +-2 decades inside the tuner's limits; N fixed) for at most evaluations
+//! simulated experiments, each evaluated as the tuner does, on the merit J if the loop is robust
+//! (not diverged, Ms <= kRobustMs on the model) and 1e3 (1 + Ms - kRobustMs) otherwise (above
+//! every J of the batch, falling towards the robust region). Keeps the best robust point in best.
+void robust_optimise(const PlantRun& p, const Plant& plant, const TransferFunction& tf,
+                     const TunerSettings& t, const PidGains& from, int evaluations, RobustOptimum& best) {
+  const double k0[3] = {from.kp, from.ki, from.kd};
+  const GainLimits& l = t.limits;
+  const double lo_abs[3] = {l.min.kp, l.min.ki, l.min.kd}, hi_abs[3] = {l.max.kp, l.max.ki, l.max.kd};
+  const double half = std::log(10.0) * BlackBoxOptions{}.box_decades;
+  std::array<double, 3> x0{}, lo{}, hi{};
+  double step = BlackBoxOptions{}.initial_step;
+  for (int i = 0; i < 3; ++i) {
+    x0[i] = std::log(k0[i]);
+    lo[i] = x0[i] - half, hi[i] = x0[i] + half;
+    if (lo_abs[i] > 0.0) lo[i] = std::max(lo[i], std::log(lo_abs[i]));
+    hi[i] = std::min(hi[i], std::log(hi_abs[i]));
+    if (!(lo[i] <= x0[i] && x0[i] <= hi[i])) return;  // a start outside the limits
+    step = std::min(step, 0.49 * (hi[i] - lo[i]));
+  }
+  SimulatedEnvironment env(plant, make_controller(p.tc), make_experiment(p.tc));
+  EvaluationOptions eo;
+  eo.cost = t.cost;
+  AskTellOptimiser opt(AskTellOptimiser::Algorithm::bobyqa, x0, lo, hi, step, 1e-4);
+  std::array<double, 3> x{};
+  for (int e = 0; e < evaluations && opt.ask(x); ++e) {
+    const PidGains g{std::exp(x[0]), std::exp(x[1]), std::exp(x[2]), from.n};
+    const StepResponse r = env.run(g);
+    StepEvaluation ev = evaluate_response({r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, eo);
+    const double j = tuning_cost(ev, t, r.duration - r.t0, r.amplitude);
+    const double ms = max_sensitivity(tf, g, p.time_scale, kMsPointsPerDecade);
+    const bool robust = !r.diverged && std::isfinite(j) && ms <= kRobustMs;
+    if (robust && j < best.cost) best = {j, g, ms};
+    opt.tell(robust ? j : 1e3 * (1.0 + std::max(0.0, std::min(ms, 1e6) - kRobustMs)));
+  }
 }
 
 double median(std::vector<double> v) {
@@ -166,6 +254,33 @@ double median(std::vector<double> v) {
 }
 
 json number_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+//! The robust view's medians over the plants with a model (the others have no Ms): as medians(),
+//! a plant that never gets there (or never has a robust experiment) counts as infinitely many.
+json robust_medians(const std::vector<const PlantRun*>& plants, std::size_t m) {
+  std::vector<double> e, nm, c, ms;
+  int reached = 0, reached_nm = 0, found = 0, with_model = 0;
+  const auto count = [](const std::optional<int>& v) { return v ? double(*v) : kInf; };
+  for (const auto* p : plants) {
+    if (!p->has_model) continue;
+    const Outcome& o = p->outcomes[m];
+    ++with_model;
+    e.push_back(count(o.robust_to_5pct)), nm.push_back(count(o.robust_to_nm));
+    reached += o.robust_to_5pct.has_value(), reached_nm += o.robust_to_nm.has_value();
+    found += o.robust_found();
+    c.push_back(o.robust_final_cost());
+    if (o.robust_found()) ms.push_back(o.robust_ms);
+  }
+  return {{"plants", with_model},
+          {"plants_with_robust_experiment", found},
+          {"experiments_to_5pct", number_or_null(median(e))},
+          {"reached_5pct", reached},
+          {"experiments_to_nelder_mead_final", number_or_null(median(nm))},
+          {"reached_nelder_mead_final", reached_nm},
+          {"final_cost", number_or_null(median(c))},
+          {"ms", number_or_null(median(ms))},
+          {"max_ms", number_or_null(ms.empty() ? NAN : *std::max_element(ms.begin(), ms.end()))}};
+}
 
 //! Medians over a set of plants for one method: experiments to 5 % counts a plant that never got
 //! there as infinitely many (so the median is null if most did not).
@@ -181,6 +296,7 @@ json medians(const std::vector<const PlantRun*>& plants, std::size_t m) {
     reached += o.to_5pct.has_value();
     c.push_back(o.final_cost), iae.push_back(o.iae_per_t), os.push_back(o.overshoot), ms.push_back(o.ms);
   }
+  json robust = robust_medians(plants, m);
   return {{"experiments_to_5pct", number_or_null(median(e))},
           {"reached_5pct", reached},
           {"experiments_to_95pct_gap", number_or_null(median(gap))},
@@ -190,7 +306,8 @@ json medians(const std::vector<const PlantRun*>& plants, std::size_t m) {
           {"iae", number_or_null(median(iae))},
           {"overshoot", number_or_null(median(os))},
           {"ms", number_or_null(median(ms))},
-          {"max_ms", number_or_null(ms.empty() ? NAN : *std::max_element(ms.begin(), ms.end()))}};
+          {"max_ms", number_or_null(ms.empty() ? NAN : *std::max_element(ms.begin(), ms.end()))},
+          {"robust", robust}};
 }
 
 //! gnuplot: median over the family's plants of best-so-far J / best known J against experiments.
@@ -328,7 +445,8 @@ int bench_tuning(const BenchTuningOptions& o) {
     const auto best_method = std::min_element(p.outcomes.begin(), p.outcomes.end(),
                                               [](const Outcome& a, const Outcome& b) { return a.final_cost < b.final_cost; });
     if (best_method != p.outcomes.end()) starts.push_back(best_method->gains);
-    if (const auto k_ref = expert_reference(p, plant, o.quick)) starts.push_back(*k_ref);
+    const auto k_ref = expert_reference(p, plant, o.quick);
+    if (k_ref) starts.push_back(*k_ref);
     PidGains best = starts[0];
     double best_cost = std::numeric_limits<double>::infinity();
     const auto optimise = [&](BlackBoxMethod m, const PidGains& from) {
@@ -345,6 +463,40 @@ int bench_tuning(const BenchTuningOptions& o) {
     p.best_source = "model optimisation";
     for (std::size_t m = 0; m < methods.size(); ++m)
       if (p.outcomes[m].final_cost < p.best_known) p.best_known = p.outcomes[m].final_cost, p.best_source = methods[m].first;
+
+    // The robust view's reference: BOBYQA with the model on J under Ms <= kRobustMs, from the
+    // initial gains, every method's robust best and K_ref (each distinct start once); then the
+    // minimum of it and every method's robust final J.
+    const auto& tf = plant.transfer_function();
+    p.has_model = tf.has_value();
+    if (tf) {
+      std::vector<PidGains> robust_starts = {make_controller(tc).gains};
+      for (const auto& out : p.outcomes)
+        if (out.robust_found()) robust_starts.push_back(out.robust_gains);
+      if (k_ref) robust_starts.push_back(*k_ref);
+      RobustOptimum robust;
+      std::vector<PidGains> tried;
+      for (const auto& s : robust_starts) {
+        if (!(s.kp > 0 && s.ki > 0 && s.kd > 0)) continue;  // a PI from a rule: no log of 0
+        if (std::any_of(tried.begin(), tried.end(), [&](const PidGains& g) {
+              return g.kp == s.kp && g.ki == s.ki && g.kd == s.kd && g.n == s.n;
+            }))
+          continue;  // deterministic: the same start gives the same run
+        tried.push_back(s);
+        robust_optimise(p, plant, *tf, t, s, ref_evals, robust);
+      }
+      p.robust_reference_cost = robust.cost;
+      p.robust_reference_gains = robust.gains;
+      p.robust_reference_ms = robust.ms;
+      p.robust_best_known = robust.cost;
+      p.robust_best_source = "model optimisation (Ms <= 2)";
+      for (std::size_t m = 0; m < methods.size(); ++m)
+        if (p.outcomes[m].robust_final_cost() < p.robust_best_known)
+          p.robust_best_known = p.outcomes[m].robust_final_cost(), p.robust_best_source = methods[m].first;
+      // A robust loop is a loop: if the constrained optimisation beat the unconstrained one,
+      // its J is the best known (so robust best known >= best known always).
+      if (p.robust_best_known < p.best_known) p.best_known = p.robust_best_known, p.best_source = p.robust_best_source;
+    }
     const auto nm = std::find(method_names.begin(), method_names.end(), "nelder-mead");
     for (auto& out : p.outcomes) {
       if (out.trace.empty()) continue;
@@ -352,9 +504,15 @@ int bench_tuning(const BenchTuningOptions& o) {
       out.to_gap = first_at_or_below(out.trace, p.best_known + 0.05 * (out.trace.front() - p.best_known));
       if (nm != method_names.end())
         out.to_nm = first_at_or_below(out.trace, p.outcomes[nm - method_names.begin()].final_cost);
+      if (!p.has_model) continue;
+      out.robust_to_5pct = first_robust_at_or_below(out.robust_trace, 1.05 * p.robust_best_known);
+      // Nelder-Mead without a robust experiment: its robust final is +inf, any robust one reaches it.
+      if (nm != method_names.end())
+        out.robust_to_nm = first_robust_at_or_below(out.robust_trace, p.outcomes[nm - method_names.begin()].robust_final_cost());
     }
     const std::lock_guard lock(progress);
-    std::cerr << fmt::format("{:18s} best known J {:.4g} ({})\n", p.name, p.best_known, p.best_source);
+    std::cerr << fmt::format("{:18s} best known J {:.4g} ({}), robust (Ms <= {}) {:.4g} ({})\n", p.name, p.best_known,
+                             p.best_source, kRobustMs, p.robust_best_known, p.robust_best_source);
   }, o.threads);
 
   // JSON: plants, medians per method and per family, the targets.
@@ -376,11 +534,30 @@ int bench_tuning(const BenchTuningOptions& o) {
                               {"gains", to_json(out.gains)},
                               {"stop_reason", out.stop},
                               {"trace", out.trace}};
+      json robust = nullptr;  // a plant without a model has no Ms
+      if (p.has_model) {
+        json trace = json::array();
+        for (double j : out.robust_trace) trace.push_back(number_or_null(j));
+        robust = {{"experiments_to_5pct", opt(out.robust_to_5pct)},
+                  {"experiments_to_nelder_mead_final", opt(out.robust_to_nm)},
+                  {"final_cost", number_or_null(out.robust_final_cost())},
+                  {"ms", out.robust_found() ? json(out.robust_ms) : json(nullptr)},
+                  {"gains", out.robust_found() ? to_json(out.robust_gains) : json(nullptr)},
+                  {"trace", trace}};
+      }
+      jm[methods[m].first]["robust"] = robust;
     }
     jplants.push_back({{"name", p.name}, {"family", p.family}, {"description", p.description},
                        {"case", p.source}, {"time_scale", p.time_scale}, {"best_known_cost", p.best_known},
                        {"best_known_source", p.best_source}, {"model_optimisation_cost", number_or_null(p.reference_cost)},
-                       {"model_optimisation_gains", to_json(p.reference_gains)}, {"methods", jm}});
+                       {"model_optimisation_gains", to_json(p.reference_gains)},
+                       {"robust_best_known_cost", number_or_null(p.robust_best_known)},
+                       {"robust_best_known_source", p.has_model ? json(p.robust_best_source) : json(nullptr)},
+                       {"robust_model_optimisation_cost", number_or_null(p.robust_reference_cost)},
+                       {"robust_model_optimisation_gains",
+                        std::isfinite(p.robust_reference_cost) ? to_json(p.robust_reference_gains) : json(nullptr)},
+                       {"robust_model_optimisation_ms", number_or_null(p.robust_reference_ms)},
+                       {"methods", jm}});
   }
   std::vector<const PlantRun*> all;
   std::map<std::string, std::vector<const PlantRun*>> by_family;
@@ -418,6 +595,19 @@ int bench_tuning(const BenchTuningOptions& o) {
       const double share = double(better) / double(plants.size());
       targets["final_cost_vs_" + rule] = {{"plants_at_or_below", better}, {"plants", plants.size()},
                                           {"share", share}, {"required_share", 0.8}, {"met", share >= 0.8}};
+    }
+    // The robust view's targets: the same ratios, on the robust counts.
+    const auto r5 = [&](const std::string& m) { return jmed[m]["robust"]["experiments_to_5pct"]; };
+    for (const auto& [peer, fraction] : {std::pair<std::string, double>{"nelder-mead", 1.0 / 3}, {"bobyqa", 0.5}}) {
+      if (!index_of(peer)) continue;
+      const json a = r5("uslc"), b = r5(peer);
+      const bool met = !a.is_null() && (b.is_null() || a.get<double>() <= fraction * b.get<double>());
+      targets["robust_experiments_to_5pct_vs_" + peer] = {{"uslc", a}, {peer, b}, {"required_ratio", fraction}, {"met", met}};
+    }
+    if (index_of("nelder-mead")) {
+      const json a = jmed["uslc"]["robust"]["experiments_to_nelder_mead_final"];
+      targets["robust_reaches_nelder_mead_final_in_a_third"] = {
+          {"uslc", a}, {"limit", budget / 3.0}, {"met", !a.is_null() && a.get<double>() <= budget / 3.0}};
     }
     int ms_ok = 0;
     double ms_max = 0.0;
@@ -457,6 +647,21 @@ int bench_tuning(const BenchTuningOptions& o) {
                              f(j["experiments_to_95pct_gap"], "{:.0f}"), f(j["experiments_to_nelder_mead_final"], "{:.0f}"),
                              f(j["final_cost"], "{:.4g}"), f(j["iae"], "{:.3g}"), f(j["overshoot"], "{:.2f}"),
                              f(j["ms"], "{:.2f}"));
+  }
+  std::cout << fmt::format("robust view (only experiments with Ms <= {} on the model count):\n", kRobustMs);
+  std::cout << fmt::format("{:16s} {:>10s} {:>8s} {:>9s} {:>8s} {:>10s} {:>7s}\n", "method", "exp-to-5%", "reached",
+                           "exp-to-NM", "reached", "final J", "Ms");
+  for (const auto& name : method_names) {
+    const json& j = jmed[name]["robust"];
+    const auto f = [](const json& v, const char* spec) {
+      return v.is_null() ? std::string("-") : fmt::format(fmt::runtime(spec), v.get<double>());
+    };
+    std::cout << fmt::format("{:16s} {:>10s} {:>8s} {:>9s} {:>8s} {:>10s} {:>7s}\n", name,
+                             f(j["experiments_to_5pct"], "{:.0f}"),
+                             fmt::format("{}/{}", j["reached_5pct"].get<int>(), j["plants"].get<int>()),
+                             f(j["experiments_to_nelder_mead_final"], "{:.0f}"),
+                             fmt::format("{}/{}", j["reached_nelder_mead_final"].get<int>(), j["plants"].get<int>()),
+                             f(j["final_cost"], "{:.4g}"), f(j["ms"], "{:.2f}"));
   }
   for (const auto& [k, v] : targets.items())
     std::cout << fmt::format("target {}: {}\n", k, v["met"].get<bool>() ? "met" : "MISSED");

@@ -32,6 +32,47 @@ for rule in ["ziegler-nichols", "simc", "amigo"]:
     assert p["methods"][rule]["experiments"] == 2, rule
 assert j["settings"]["budget"] == 12
 PY
+check "bench tuning --json robust view" $py - "$work/bench.json" <<'PY'
+import json, sys, math
+j = json.load(open(sys.argv[1]))
+methods = ["uslc", "nelder-mead", "bobyqa", "random", "ziegler-nichols", "simc", "amigo", "mrac"]
+p = j["plants"][0]
+best, rbest = p["best_known_cost"], p["robust_best_known_cost"]
+# The plant has a model and its initial gains are robust: every robust field is a number.
+assert rbest is not None and rbest >= best - 1e-15, (rbest, best)  # best known includes the robust optimum
+assert p["robust_model_optimisation_cost"] >= rbest - 1e-15
+assert 1.0 <= p["robust_model_optimisation_ms"] <= 2.0
+inf = math.inf
+nm = p["methods"]["nelder-mead"]["robust"]["final_cost"]
+for m in methods:
+    r, q = p["methods"][m], p["methods"][m]["robust"]
+    t = [inf if x is None else x for x in q["trace"]]
+    assert len(t) == r["experiments"], m
+    assert all(a >= b for a, b in zip(t, t[1:])), m                     # best so far
+    assert q["final_cost"] == t[-1] and q["final_cost"] >= rbest - 1e-15, m
+    assert all(x >= rbest - 1e-15 for x in t), m
+    assert 1.0 <= q["ms"] <= 2.0 and q["gains"] is not None, m
+    # Every method but uslc keeps the least J of its non-diverged experiments, and the robust
+    # ones are a subset; uslc also rejects candidates by its model-free Ms estimate.
+    if m != "uslc":
+        assert q["final_cost"] >= r["final_cost"] - 1e-15, m
+    e = q["experiments_to_5pct"]
+    first = next((i + 1 for i, x in enumerate(t) if x <= 1.05 * rbest), None)
+    assert e == first, (m, e, first)
+    e = q["experiments_to_nelder_mead_final"]
+    first = next((i + 1 for i, x in enumerate(t) if x < inf and x <= nm), None)
+    assert e == first, (m, e, first)
+for m in methods:
+    d = j["medians"][m]["robust"]
+    assert d["plants"] == 1 and d["plants_with_robust_experiment"] == 1, m
+    assert d["final_cost"] == p["methods"][m]["robust"]["final_cost"], m
+    assert d["reached_5pct"] == (p["methods"][m]["robust"]["experiments_to_5pct"] is not None), m
+    assert set(j["families"]["lags"][m]["robust"]) == set(d), m
+t = j["targets"]
+for k in ["robust_experiments_to_5pct_vs_nelder-mead", "robust_experiments_to_5pct_vs_bobyqa",
+          "robust_reaches_nelder_mead_final_in_a_third", "experiments_to_5pct_vs_nelder-mead"]:
+    assert isinstance(t[k]["met"], bool), k
+PY
 check "figure per family" test -s "$work/out/family-lags.svg"
 check "json file" test -s "$work/out/bench-tuning.json"
 check "no temporary files left" test -z "$(find "$work/out" -name '*.tmp*')"

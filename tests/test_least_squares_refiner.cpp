@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cmath>
+#include <algorithm>
 #include <functional>
 #include <random>
 #include <stdexcept>
@@ -154,11 +155,41 @@ TEST(LeastSquaresRefiner, StopsAtACliffItCannotSee) {
   EXPECT_LT(norm(run.best.r), 1.2 * 0.4);
 }
 
+TEST(LeastSquaresRefiner, StretchesAlongAFlatDirectionWithinTheStepLimit) {
+  // The residuals feel x1 a hundred times less than x0, and x1's minimum lies 4 units away. The
+  // trust region (radius at most twice the first, 2 x 0.5) stretches along x1, so a step moves x1
+  // by more than a round region allows; and no step moves a coordinate by more than the step
+  // limit from the best it started from.
+  const Function f = [](const Point& x) { return Residual{x[0] - 0.2, 0.01 * (x[1] - 4.0), x[2], 0.0}; };
+  for (const double max_step : {0.7, 3.0}) {
+    LeastSquaresRefiner refiner(kLo, kHi, 0.5, 1e-6, max_step);
+    Trace run;
+    run.best = {{0, 0, 0}, f({0, 0, 0}), true};
+    run.samples.push_back(run.best);
+    double longest = 0.0;  // the longest move of x1 in one step
+    for (; run.asks < 40; ++run.asks) {
+      Point x{};
+      if (!refiner.ask(run.best, run.samples, x)) break;
+      for (std::size_t i = 0; i < 3; ++i) EXPECT_LE(std::abs(x[i] - run.best.x[i]), max_step + 1e-12);
+      longest = std::max(longest, std::abs(x[1] - run.best.x[1]));
+      const Sample s{x, f(x), true};
+      const bool improved = norm(s.r) < norm(run.best.r);
+      run.samples.push_back(s);
+      if (improved) run.best = s;
+      refiner.tell(s, improved);
+    }
+    EXPECT_LT(norm(run.best.r), 1e-6) << "max step " << max_step;
+    EXPECT_NEAR(run.best.x[1], 4.0, 1e-4) << "max step " << max_step;
+    if (max_step > 1.0) EXPECT_GT(longest, 1.0);
+  }
+}
+
 TEST(LeastSquaresRefiner, RefusesBadRadiiAndBoxes) {
   EXPECT_THROW(LeastSquaresRefiner(kLo, kHi, 0.5, 0.0), std::invalid_argument);
   EXPECT_THROW(LeastSquaresRefiner(kLo, kHi, 0.1, 0.2), std::invalid_argument);
   EXPECT_THROW(LeastSquaresRefiner(kLo, kHi, NAN, 0.1), std::invalid_argument);
   EXPECT_THROW(LeastSquaresRefiner({1, 0, 0}, {0, 1, 1}, 0.5, 0.1), std::invalid_argument);
+  EXPECT_THROW(LeastSquaresRefiner(kLo, kHi, 0.5, 0.1, 0.0), std::invalid_argument);
   // Every coordinate fixed: nothing to ask.
   LeastSquaresRefiner fixed({1, 2, 3}, {1, 2, 3}, 0.5, 0.1);
   Point x{};

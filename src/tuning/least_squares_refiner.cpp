@@ -13,6 +13,7 @@ constexpr double kReach = 2.0;            // samples within this many radii of t
 constexpr double kPoised = 0.3;           // smallest singular value of the scaled displacements
 constexpr double kGrowBelow = 0.7;        // reduction ratio to grow a step that reached the radius
 constexpr double kShrinkBelow = 0.1;      // ... and below which the radius halves
+constexpr double kMaxStretch = 10.0;      // the trust region's longest axis over its shortest
 
 double norm2(const LeastSquaresRefiner::Residual& r) {
   return r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3];
@@ -30,8 +31,10 @@ bool usable(const LeastSquaresRefiner::Sample& s) {
 }  // namespace
 
 LeastSquaresRefiner::LeastSquaresRefiner(const Point& lo, const Point& hi, double radius,
-                                         double min_radius)
-    : lo_(lo), hi_(hi), radius_(radius), max_radius_(2.0 * radius), min_radius_(min_radius) {
+                                         double min_radius, double max_step)
+    : lo_(lo), hi_(hi), radius_(radius), max_radius_(2.0 * radius), min_radius_(min_radius),
+      max_step_(max_step) {
+  if (!(max_step > 0.0)) throw std::invalid_argument("least-squares refiner: max step must be > 0");
   if (!(min_radius > 0.0 && radius > min_radius && std::isfinite(radius)))
     throw std::invalid_argument("least-squares refiner: radii must satisfy 0 < min < initial");
   for (std::size_t i = 0; i < 3; ++i)
@@ -44,30 +47,31 @@ bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& sam
   for (std::size_t i = 0; i < 3; ++i)
     if (hi_[i] > lo_[i]) free[static_cast<std::size_t>(nf++)] = i;
   if (nf == 0) return false;
-  const auto clamp_to_box = [&](const Eigen::VectorXd& step) {
+  // Displacements are measured in radii, each coordinate stretched by its stretch_ (the trust
+  // region is an ellipse, longer along the gains the residuals are less sensitive to).
+  const auto scaled = [&](const Point& p, const Point& from) {
+    Eigen::VectorXd d(nf);
+    for (Eigen::Index j = 0; j < nf; ++j) {
+      const std::size_t i = free[static_cast<std::size_t>(j)];
+      d(j) = (p[i] - from[i]) / (radius_ * stretch_[i]);
+    }
+    return d;
+  };
+  // The point a scaled step from the best leads to, inside the box and the step limit.
+  const auto point_at = [&](const Eigen::VectorXd& step) {
     Point p = best.x;
     for (Eigen::Index j = 0; j < nf; ++j) {
       const std::size_t i = free[static_cast<std::size_t>(j)];
-      p[i] = std::clamp(best.x[i] + step(j), lo_[i], hi_[i]);
+      const double move = std::clamp(radius_ * stretch_[i] * step(j), -max_step_, max_step_);
+      p[i] = std::clamp(best.x[i] + move, lo_[i], hi_[i]);
     }
     return p;
   };
-  const auto length = [&](const Point& p) {
-    double s = 0.0;
-    for (Eigen::Index j = 0; j < nf; ++j) {
-      const std::size_t i = free[static_cast<std::size_t>(j)];
-      s += (p[i] - best.x[i]) * (p[i] - best.x[i]);
-    }
-    return std::sqrt(s);
-  };
-
+  const auto length = [&](const Point& p) { return scaled(p, best.x).norm(); };
   // A point (nearly) run before: its outcome is known.
   const auto asked_before = [&](const Point& p) {
-    for (const Sample& q : samples) {
-      double d2 = 0.0;
-      for (std::size_t i = 0; i < 3; ++i) d2 += (p[i] - q.x[i]) * (p[i] - q.x[i]);
-      if (d2 < 0.01 * radius_ * radius_) return true;
-    }
+    for (const Sample& q : samples)
+      if (scaled(p, q.x).norm() < 0.1) return true;
     return false;
   };
   while (radius_ >= min_radius_) {
@@ -76,26 +80,19 @@ bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& sam
     for (const Sample& s : samples) {
       if (!usable(s)) continue;
       const double d = length(s.x);
-      if (d > 1e-12 * radius_ && d <= kReach * radius_) near.emplace_back(d, &s);
+      if (d > 1e-12 && d <= kReach) near.emplace_back(d, &s);
     }
     const auto m = static_cast<Eigen::Index>(near.size());
     std::vector<Eigen::VectorXd> cliffs;  // displacements in radii to the points past a cliff
     for (const Sample& q : samples) {
-      if (q.smooth || !(length(q.x) <= kReach * radius_)) continue;
-      Eigen::VectorXd d(nf);
-      for (Eigen::Index j = 0; j < nf; ++j) {
-        const std::size_t i = free[static_cast<std::size_t>(j)];
-        d(j) = (q.x[i] - best.x[i]) / radius_;
-      }
+      if (q.smooth || !(length(q.x) <= kReach)) continue;
+      const Eigen::VectorXd d = scaled(q.x, best.x);
       if (d.norm() > 1e-12) cliffs.push_back(d);
     }
     Eigen::MatrixXd d(m, nf), dr(m, 4);
     for (Eigen::Index k = 0; k < m; ++k) {
       const Sample& s = *near[static_cast<std::size_t>(k)].second;
-      for (Eigen::Index j = 0; j < nf; ++j) {
-        const std::size_t i = free[static_cast<std::size_t>(j)];
-        d(k, j) = (s.x[i] - best.x[i]) / radius_;
-      }
+      d.row(k) = scaled(s.x, best.x).transpose();
       for (Eigen::Index q = 0; q < 4; ++q)
         dr(k, q) = s.r[static_cast<std::size_t>(q)] - best.r[static_cast<std::size_t>(q)];
     }
@@ -112,9 +109,9 @@ bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& sam
         v = full.matrixV().col(nf - 1);  // with fewer samples than dimensions, a null direction
         if ((d * v).sum() > 0.0) v = -v;
       }
-      next = clamp_to_box(radius_ * v);
-      if (length(next) < 0.5 * radius_ || asked_before(next)) next = clamp_to_box(-radius_ * v);
-      if (length(next) < 0.5 * radius_ || asked_before(next)) {  // boxed in: a smaller radius
+      next = point_at(v);
+      if (length(next) < 0.5 || asked_before(next)) next = point_at(-v);
+      if (length(next) < 0.5 || asked_before(next)) {  // boxed in: a smaller radius
         radius_ *= 0.5;
         continue;
       }
@@ -124,6 +121,22 @@ bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& sam
 
     // The model r(c + radius s) ≈ r0 + a s; minimise |r0 + a s| over |s| <= 1 (Levenberg–Marquardt).
     const Eigen::MatrixXd a = svd.solve(dr).transpose();  // 4 x nf
+    // Next time, stretch each gain by how much less sensitive the residuals are to it than to
+    // the most sensitive one (per unit of ln K), at most kMaxStretch: on a long flat valley
+    // (a gain with little effect that must still move far) the steps can follow it.
+    Point sensitivity{};
+    double most = 0.0;
+    for (Eigen::Index j = 0; j < nf; ++j) {
+      const std::size_t i = free[static_cast<std::size_t>(j)];
+      sensitivity[i] = a.col(j).norm() / stretch_[i];
+      most = std::max(most, sensitivity[i]);
+    }
+    Point stretch_next = stretch_;
+    if (most > 0.0)
+      for (Eigen::Index j = 0; j < nf; ++j) {
+        const std::size_t i = free[static_cast<std::size_t>(j)];
+        stretch_next[i] = std::clamp(most / std::max(sensitivity[i], 1e-300), 1.0, kMaxStretch);
+      }
     Eigen::Vector4d r0;
     for (Eigen::Index q = 0; q < 4; ++q) r0(q) = best.r[static_cast<std::size_t>(q)];
     const Eigen::MatrixXd h = a.transpose() * a;
@@ -164,12 +177,8 @@ bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& sam
       if (!violated) break;
     }
     if (s.norm() > 1.0) s /= s.norm();
-    next = clamp_to_box(radius_ * s);
-    Eigen::VectorXd taken(nf);
-    for (Eigen::Index j = 0; j < nf; ++j) {
-      const std::size_t i = free[static_cast<std::size_t>(j)];
-      taken(j) = (next[i] - best.x[i]) / radius_;
-    }
+    next = point_at(s);
+    const Eigen::VectorXd taken = scaled(next, best.x);
     predicted_ = r0.squaredNorm() - (r0 + a * taken).squaredNorm();
     at_radius_ = taken.norm() >= 0.9;  // after the cliffs and the box: may the radius grow?
     if (!(taken.norm() >= 0.05 && predicted_ > 1e-12 * r0.squaredNorm()) || asked_before(next)) {
@@ -178,6 +187,7 @@ bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& sam
     }
     best_norm2_ = norm2(best.r);
     model_step_ = true;
+    stretch_ = stretch_next;
     return true;
   }
   return false;

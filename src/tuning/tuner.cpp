@@ -132,8 +132,9 @@ class NloptRefiner final : public Refiner {
 class ResidualRefiner final : public Refiner {
  public:
   ResidualRefiner(const std::array<double, 3>& lo, const std::array<double, 3>& hi, double radius,
-                  double min_radius, const Sample& best, const std::vector<Sample>& samples)
-      : refiner_(lo, hi, radius, min_radius), best_(best), samples_(samples) {}
+                  double min_radius, double max_step, const Sample& best,
+                  const std::vector<Sample>& samples)
+      : refiner_(lo, hi, radius, min_radius, max_step), best_(best), samples_(samples) {}
   bool ask(std::array<double, 3>& x) override { return refiner_.ask(best_, samples_, x); }
   void tell(double, const Sample& evaluated, bool improved) override {
     refiner_.tell(evaluated, improved);
@@ -172,7 +173,8 @@ std::unique_ptr<Refiner> start_refinement(const PidGains& gains, const Sample& b
                                               ? TunerSettings::Refinement::bobyqa
                                               : TunerSettings::Refinement::nelder_mead) {
     case TunerSettings::Refinement::least_squares:
-      return std::make_unique<ResidualRefiner>(lo, hi, step, s.min_explore_scale, best, samples);
+      return std::make_unique<ResidualRefiner>(lo, hi, step, s.min_explore_scale,
+                                               std::log(s.limits.max_change_factor), best, samples);
     case TunerSettings::Refinement::bobyqa:
       return std::make_unique<NloptRefiner>(AskTellOptimiser::Algorithm::bobyqa, x0, lo, hi, step,
                                             s.min_explore_scale, best_merit);

@@ -9,6 +9,7 @@
 //! one evaluation at a time (NLopt minimises a scalar only), hence this file.
 
 #include <array>
+#include <limits>
 #include <vector>
 
 namespace uslc {
@@ -26,9 +27,12 @@ class LeastSquaresRefiner {
   };
 
   //! Refines inside [lo, hi] (lo[i] == hi[i] fixes coordinate i) from the trust radius `radius`;
-  //! converged once the radius falls below `min_radius`. Throws std::invalid_argument for
-  //! radii that are not 0 < min_radius < radius or a box with lo > hi.
-  LeastSquaresRefiner(const Point& lo, const Point& hi, double radius, double min_radius);
+  //! converged once the radius falls below `min_radius`; no coordinate moves by more than
+  //! `max_step` from the best in one step (the tuner's per-cycle change limit). Throws
+  //! std::invalid_argument for radii that are not 0 < min_radius < radius, a box with lo > hi or
+  //! a max step that is not > 0.
+  LeastSquaresRefiner(const Point& lo, const Point& hi, double radius, double min_radius,
+                      double max_step = std::numeric_limits<double>::infinity());
 
   //! The next point to evaluate from the best sample so far, fitting the model to the smooth
   //! `samples` (the run's experiments) and never asking a point near one of them again. False
@@ -43,6 +47,8 @@ class LeastSquaresRefiner {
  private:
   Point lo_, hi_;
   double radius_, max_radius_, min_radius_;  // the radius grows to at most twice the first
+  double max_step_;
+  Point stretch_{1.0, 1.0, 1.0};  //!< the trust region's semi-axes, in radii
   // The last asked step, for the trust-region update: a model step (with the reduction of |r|²
   // its model predicted and whether it reached the radius) or a geometry step.
   bool model_step_ = false, at_radius_ = false;

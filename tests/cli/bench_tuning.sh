@@ -88,5 +88,17 @@ expect_error() {
 }
 expect_error "no plant matches" "plants" bench tuning --plants no-such-plant
 expect_error "unknown method" "methods" bench tuning --plants lags-n2 --methods simplex
+expect_error "unknown refinement" "refinement" bench tuning --plants lags-n2 --refinement newton
+
+# The ablation switch: uslc alone with the Nelder-Mead refinement, the same shape.
+"$uslc" bench tuning --quick --budget 12 --reference-evaluations 20 --plants lags-n2 --methods uslc \
+  --refinement nelder-mead --json > "$work/nm.json" 2> /dev/null
+check "bench tuning --refinement exits 0" test $? -eq 0
+check "bench tuning --refinement runs uslc alone" $py - "$work/nm.json" <<'PY'
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert list(j["medians"]) == ["uslc"], list(j["medians"])
+assert j["plants"][0]["methods"]["uslc"]["experiments"] <= 12
+PY
 
 finish "bench tuning CLI"

@@ -75,12 +75,11 @@ bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& sam
     return false;
   };
   while (radius_ >= min_radius_) {
-    // The usable samples within reach, as displacements in radii.
-    std::vector<std::pair<double, const Sample*>> near;
+    // The usable samples within reach.
+    std::vector<const Sample*> near;
     for (const Sample& s : samples) {
-      if (!usable(s)) continue;
       const double d = length(s.x);
-      if (d > 1e-12 && d <= kReach) near.emplace_back(d, &s);
+      if (usable(s) && d > 1e-12 && d <= kReach) near.push_back(&s);
     }
     const auto m = static_cast<Eigen::Index>(near.size());
     std::vector<Eigen::VectorXd> cliffs;  // displacements in radii to the points past a cliff
@@ -91,22 +90,20 @@ bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& sam
     }
     Eigen::MatrixXd d(m, nf), dr(m, 4);
     for (Eigen::Index k = 0; k < m; ++k) {
-      const Sample& s = *near[static_cast<std::size_t>(k)].second;
+      const Sample& s = *near[static_cast<std::size_t>(k)];
       d.row(k) = scaled(s.x, best.x).transpose();
       for (Eigen::Index q = 0; q < 4; ++q)
         dr(k, q) = s.r[static_cast<std::size_t>(q)] - best.r[static_cast<std::size_t>(q)];
     }
 
     Eigen::JacobiSVD<Eigen::MatrixXd> svd;
-    if (m >= nf) svd.compute(d, Eigen::ComputeThinU | Eigen::ComputeFullV);
+    if (m > 0) svd.compute(d, Eigen::ComputeThinU | Eigen::ComputeFullV);
     if (m < nf || svd.singularValues()(nf - 1) < kPoised) {
-      // Geometry: explore the direction the samples span least, away from them.
-      Eigen::VectorXd v = Eigen::VectorXd::Zero(nf);
-      if (m == 0) {
-        v(0) = 1.0;
-      } else {
-        Eigen::JacobiSVD<Eigen::MatrixXd> full(d, Eigen::ComputeFullV);
-        v = full.matrixV().col(nf - 1);  // with fewer samples than dimensions, a null direction
+      // Geometry: explore the direction the samples span least (with fewer samples than
+      // dimensions, one they do not span), away from them.
+      Eigen::VectorXd v = Eigen::VectorXd::Unit(nf, 0);
+      if (m > 0) {
+        v = svd.matrixV().col(nf - 1);
         if ((d * v).sum() > 0.0) v = -v;
       }
       next = point_at(v);
@@ -119,7 +116,8 @@ bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& sam
       return true;
     }
 
-    // The model r(c + radius s) ≈ r0 + a s; minimise |r0 + a s| over |s| <= 1 (Levenberg–Marquardt).
+    // The model r ≈ r0 + a s over the scaled step s; minimise |r0 + a s| over |s| <= 1
+    // (Levenberg–Marquardt: the smallest damping mu that keeps the step inside).
     const Eigen::MatrixXd a = svd.solve(dr).transpose();  // 4 x nf
     // Next time, stretch each gain by how much less sensitive the residuals are to it than to
     // the most sensitive one (per unit of ln K), at most kMaxStretch: on a long flat valley
@@ -148,8 +146,7 @@ bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& sam
     const double tiny = 1e-12 * (h.trace() + 1e-300);
     double mu = tiny;
     Eigen::VectorXd s = solve(mu);
-    at_radius_ = !(s.allFinite() && s.norm() <= 1.0);
-    if (at_radius_) {
+    if (!(s.allFinite() && s.norm() <= 1.0)) {
       double lo = std::log(tiny), hi = std::log(std::max(g.norm(), 2.0 * tiny));
       for (int it = 0; it < 60; ++it) {
         const double mid = 0.5 * (lo + hi);

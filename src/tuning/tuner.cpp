@@ -212,20 +212,23 @@ void TunerSettings::validate() const {
       : throw std::invalid_argument("tuner: target times must be > 0");
 }
 
-double tuning_cost(const StepEvaluation& e, const TunerSettings& s, double window,
-                   double amplitude) {
+namespace {
+CostOptions cost_options(const TunerSettings& s, double window, double amplitude) {
   CostOptions options = s.cost;
   options.window = window;
   options.amplitude = amplitude;
-  return paper_cost(cost_indicators(e, s.indicators), options);
+  return options;
+}
+}  // namespace
+
+double tuning_cost(const StepEvaluation& e, const TunerSettings& s, double window,
+                   double amplitude) {
+  return paper_cost(cost_indicators(e, s.indicators), cost_options(s, window, amplitude));
 }
 
 std::array<double, 4> tuning_residuals(const StepEvaluation& e, const TunerSettings& s,
                                        double window, double amplitude) {
-  CostOptions options = s.cost;
-  options.window = window;
-  options.amplitude = amplitude;
-  return paper_cost_residuals(cost_indicators(e, s.indicators), options);
+  return paper_cost_residuals(cost_indicators(e, s.indicators), cost_options(s, window, amplitude));
 }
 
 bool target_met(const StepEvaluation& e, const TunerSettings& s, double amplitude) {

@@ -148,15 +148,12 @@ class ResidualRefiner final : public Refiner {
 };
 
 //! A refinement over ln K from the best gains, in a box of two decades around them inside the
-//! bounds (a gain that is not positive stays fixed), first step or trust radius explore_scale,
-//! doubled at each restart.
+//! bounds (a gain that is not positive stays fixed), first step or trust radius explore_scale
+//! times 2^restart.
 std::unique_ptr<Refiner> start_refinement(const PidGains& gains, const Sample& best,
                                           double best_merit, int restart, const TunerSettings& s,
                                           const std::vector<Sample>& samples) {
-  // After a least-squares refinement the first Nelder–Mead restart is Nelder–Mead's first start.
-  const int doublings =
-      s.refinement == TunerSettings::Refinement::least_squares ? std::max(0, restart - 1) : restart;
-  const double step = s.explore_scale * std::pow(2.0, doublings);
+  const double step = s.explore_scale * std::pow(2.0, restart);
   const double b[3] = {gains.kp, gains.ki, gains.kd};
   const double lo_bound[3] = {s.limits.min.kp, s.limits.min.ki, s.limits.min.kd};
   const double hi_bound[3] = {s.limits.max.kp, s.limits.max.ki, s.limits.max.kd};

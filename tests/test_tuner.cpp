@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "uslc/training/expert.hpp"
@@ -162,11 +163,26 @@ TEST(Tuner, RefinesWithALocalOptimiserWhenThePolicyFails) {
     int refined = 0;
     for (const auto& c : r.history) {
       refined += c.move == "refine";
+      // Each refinement record names its refiner: least-squares starts, its restarts are
+      // Nelder-Mead; the NLopt refinements name themselves.
+      if (c.move == "refine") {
+        if (method == TunerSettings::Refinement::bobyqa) EXPECT_EQ(c.refiner, "bobyqa");
+        else if (method == TunerSettings::Refinement::nelder_mead) EXPECT_EQ(c.refiner, "nelder-mead");
+        else EXPECT_TRUE(c.refiner == "least-squares" || c.refiner == "nelder-mead") << c.refiner;
+      } else {
+        EXPECT_EQ(c.refiner, "");
+      }
       const auto res = tuning_residuals(c.evaluation, t, 2.0, 1.0);
       EXPECT_NEAR(std::hypot(std::hypot(res[0], res[1]), std::hypot(res[2], res[3])), c.cost,
                   1e-12 * (1.0 + c.cost));
     }
     EXPECT_GT(refined, 20);
+    if (method == TunerSettings::Refinement::least_squares) {
+      const auto first = std::find_if(r.history.begin(), r.history.end(),
+                                      [](const CycleRecord& c) { return c.move == "refine"; });
+      ASSERT_NE(first, r.history.end());
+      EXPECT_EQ(first->refiner, "least-squares");
+    }
     EXPECT_LT(r.best_cost, 0.3 * r.initial_cost);
     EXPECT_EQ(r.experiments, 60);
     auto again = g1_environment();

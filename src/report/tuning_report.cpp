@@ -110,6 +110,7 @@ nlohmann::json tuning_json(const TuningResult& r) {
                        {"predicted", c.predicted},
                        {"step", c.step},
                        {"move", c.move},
+                       {"refiner", c.refiner},
                        {"next", to_json(c.next)},
                        {"indicators", to_json(c.evaluation)}});
   }
@@ -127,7 +128,7 @@ nlohmann::json tuning_json(const TuningResult& r) {
 std::string cycles_csv(const TuningResult& r) {
   std::string out =
       "cycle,phase,kp,ki,kd,cost,best_cost,accepted,diverged,overshoot,rise_time,settling_time,"
-      "paper_overshoot,paper_error,paper_rise_time,paper_settling_time,d1,d2,d3,step\n";
+      "paper_overshoot,paper_error,paper_rise_time,paper_settling_time,d1,d2,d3,step,move,refiner\n";
   for (const auto& c : r.history) {
     const auto& s = c.evaluation.standard;
     const auto& p = c.evaluation.paper;
@@ -137,7 +138,8 @@ std::string cycles_csv(const TuningResult& r) {
            "," + number(s.overshoot) + "," + number(s.rise_time) + "," + number(s.settling_time) +
            "," + number(p.overshoot) + "," + number(p.error) + "," + number(p.rise_time) + "," +
            number(p.settling_time) + "," + number(c.predicted[0]) + "," + number(c.predicted[1]) +
-           "," + number(c.predicted[2]) + "," + number(c.step) + "\n";
+           "," + number(c.predicted[2]) + "," + number(c.step) + "," + c.move + "," + c.refiner +
+           "\n";
   }
   return out;
 }

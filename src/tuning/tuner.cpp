@@ -108,6 +108,8 @@ class Refiner {
   virtual bool ask(std::array<double, 3>& x) = 0;
   //! The last point's merit, its sample (as run) and whether it became the best.
   virtual void tell(double merit, const Sample& evaluated, bool improved) = 0;
+  //! As in CycleRecord::refiner.
+  virtual const char* name() const = 0;
 };
 
 //! NLopt's Nelder–Mead or BOBYQA on the merit. Its first point is the best itself, whose merit
@@ -117,15 +119,18 @@ class NloptRefiner final : public Refiner {
   NloptRefiner(AskTellOptimiser::Algorithm algorithm, const std::array<double, 3>& x0,
                const std::array<double, 3>& lo, const std::array<double, 3>& hi, double step,
                double xtol, double best_merit)
-      : optimiser_(algorithm, x0, lo, hi, step, xtol) {
+      : optimiser_(algorithm, x0, lo, hi, step, xtol),
+        name_(algorithm == AskTellOptimiser::Algorithm::bobyqa ? "bobyqa" : "nelder-mead") {
     std::array<double, 3> first{};
     if (optimiser_.ask(first) && first == x0) optimiser_.tell(best_merit);
   }
   bool ask(std::array<double, 3>& x) override { return optimiser_.ask(x); }
   void tell(double merit, const Sample&, bool) override { optimiser_.tell(merit); }
+  const char* name() const override { return name_; }
 
  private:
   AskTellOptimiser optimiser_;
+  const char* name_;
 };
 
 //! The Gauss–Newton trust region on the residuals, fitted to every experiment of the run.
@@ -140,6 +145,7 @@ class ResidualRefiner final : public Refiner {
     refiner_.tell(evaluated, improved);
     if (improved) best_ = evaluated;
   }
+  const char* name() const override { return "least-squares"; }
 
  private:
   LeastSquaresRefiner refiner_;
@@ -434,6 +440,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         proposal = project_into_omega_theta(best_gains, proposal, *s.omega_theta, s.input_gain);
       rec.step = refiner ? 0.0 : exploring ? scale : step;
       rec.move = refiner ? "refine" : exploring ? "explore" : "policy";
+      if (refiner) rec.refiner = refiner->name();
       candidate = proposal;
     } else {
       candidate = best_gains;

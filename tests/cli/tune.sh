@@ -42,6 +42,17 @@ for f in cycles.csv responses.csv report.json index.html responses.svg cost.svg 
   check "report has $f" test -s "$work/report/$f"
 done
 check "no temporary files left" test -z "$(find "$work/report" -name '*.tmp*')"
+check "cycles.csv names each cycle's move and refiner" $py - "$work/report/cycles.csv" <<'PY'
+import csv, sys
+rows = list(csv.DictReader(open(sys.argv[1])))
+assert len(rows) == 100 and rows[0]["move"] == "policy", (len(rows), rows[0]["move"])
+moves = {r["move"] for r in rows}
+assert moves <= {"policy", "explore", "refine"}, moves
+for r in rows:
+    assert (r["refiner"] != "") == (r["move"] == "refine"), r
+    assert r["refiner"] in ("", "least-squares", "nelder-mead", "bobyqa"), r["refiner"]
+assert any(r["refiner"] == "least-squares" for r in rows)  # g1-paper refines by default
+PY
 
 # Errors: one line, exit 2.
 expect_error() {

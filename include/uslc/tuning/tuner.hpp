@@ -80,6 +80,7 @@ struct CycleRecord {
   std::array<double, 3> predicted{};  //!< the policy's output from the best's features
   double step = 0.0;                //!< fraction of the predicted move (policy) or ln factor (explore)
   std::string move = "policy";      //!< how the next gains were chosen: "policy", "explore" or "refine"
+  std::string refiner;              //!< for "refine": "least-squares", "nelder-mead" or "bobyqa"
   PidGains next;                    //!< the next candidate (after limiting)
   std::string phase = "learn";      //!< "learn", "monitor" or "relearn"
 };

@@ -335,6 +335,23 @@ TEST(Sensitivity, FlagsDivergedSaturatedAndNotAtRest) {
   EXPECT_TRUE(estimate_sensitivity_peak(view(ok)).reliable);
 }
 
+// An unsettled window either creeps towards its end value (a sluggish PI loop: y - y_end keeps
+// one sign) or rings about it (a lightly damped loop): the tuner trusts only the first's estimate.
+TEST(Sensitivity, UnsettledTailCreepsOrRings) {
+  const TransferFunction lag = parse_transfer_function("1/(s+1)");
+  const StepResponse creeping = run(lag, with_gains(0.5, 0.02, 0.0, 100.0), 10.0, 1001);
+  const SensitivityEstimate c = estimate_sensitivity_peak(view(creeping));
+  EXPECT_EQ(c.issue, SensitivityIssue::not_settled);
+  EXPECT_TRUE(c.tail_creeping);
+  const TransferFunction resonant = parse_transfer_function("1/(s^2+0.05*s+1)");
+  const StepResponse ringing = run(resonant, with_gains(0.2, 0.2, 0.0, 100.0), 60.0, 3001);
+  const SensitivityEstimate r = estimate_sensitivity_peak(view(ringing));
+  EXPECT_EQ(r.issue, SensitivityIssue::not_settled);
+  EXPECT_FALSE(r.tail_creeping);
+  const StepResponse settled = run(lag, with_gains(1.0, 1.0, 0.0, 100.0), 20.0, 1001);
+  EXPECT_TRUE(estimate_sensitivity_peak(view(settled)).reliable);
+}
+
 TEST(Sensitivity, StepTimeAndNonUniformSamples) {
   // The same loop with the step at t0 = 2 s, and resampled on a jittered grid: same Ms.
   const TransferFunction g = parse_transfer_function("1/(s+1)^2");

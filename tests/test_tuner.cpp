@@ -193,6 +193,46 @@ TEST(Tuner, RefinesWithALocalOptimiserWhenThePolicyFails) {
   }
 }
 
+// After the first refinement has converged the tuner starts once more from the best with Kd
+// times the factor (within the per-cycle change limit), then goes on from the better of the two
+// descents: the record of that start says "restart", the best so far never rises, the result is
+// the lowest eligible cost of the run, and without a factor (or without D) there is no restart.
+TEST(Tuner, SecondDescentStartsFromTheBestWithMoreDerivative) {
+  for (const double factor : {0.0, 4.0, 10.0}) {
+    for (const double kd : {0.0, 1.0}) {
+      TunerSettings t = settings(100);
+      t.second_start_kd_factor = factor;
+      auto env = g1_environment();
+      const TuningResult r =
+          tune(env, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, kd, 100}, t);
+      int restarts = 0;
+      double lowest = INFINITY;
+      for (std::size_t i = 0; i < r.history.size(); ++i) {
+        const CycleRecord& c = r.history[i];
+        if (!c.diverged && !c.too_sensitive) lowest = std::min(lowest, c.cost);
+        EXPECT_DOUBLE_EQ(c.best_cost, lowest) << "cycle " << i;
+        if (c.move != "restart") continue;
+        ++restarts;
+        // From the best so far: P and I kept, D raised by the factor up to the change limit.
+        const auto best = std::find_if(r.history.begin(), r.history.begin() + static_cast<long>(i) + 1,
+                                       [&](const CycleRecord& h) { return h.accepted && h.cost == c.best_cost; });
+        ASSERT_NE(best, r.history.end());
+        EXPECT_DOUBLE_EQ(c.next.kp, best->gains.kp);
+        EXPECT_DOUBLE_EQ(c.next.ki, best->gains.ki);
+        EXPECT_NEAR(c.next.kd / best->gains.kd, std::min(factor, t.limits.max_change_factor), 1e-12);
+        ASSERT_LT(i + 1, r.history.size());
+        EXPECT_EQ(r.history[i + 1].gains.kd, c.next.kd);  // the next experiment runs it
+      }
+      EXPECT_EQ(restarts, factor > 0.0 && kd > 0.0 ? 1 : 0) << "factor " << factor << ", Kd " << kd;
+      EXPECT_DOUBLE_EQ(r.best_cost, lowest);
+    }
+  }
+  TunerSettings bad = settings(10);
+  bad.second_start_kd_factor = -1.0;
+  auto env = g1_environment();
+  EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, bad), std::invalid_argument);
+}
+
 TEST(Tuner, DivergingCandidatesAreFailedCycles) {
   // 1/(s+1)^3 under P control is unstable beyond Kp = 8: pushing Kp up from 2 by e^5 (then
   // e^2.5, ...) gives diverging experiments, which must never be accepted.

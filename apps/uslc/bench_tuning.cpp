@@ -59,6 +59,7 @@ struct BenchTuningOptions {
   std::string policy = "models/uslc-policy.json";
   std::string methods;  // comma-separated subset
   std::string refinement;  // uslc's refinement instead of the cases' (an ablation)
+  std::optional<double> second_start;  // uslc's second-descent Kd factor (an ablation)
 };
 
 const std::vector<std::pair<std::string, LearningMethod>>& all_methods() {
@@ -419,7 +420,10 @@ int bench_tuning(const BenchTuningOptions& o) {
     RunCaseOptions ro;
     ro.method = methods[m].second;
     ro.policy = policy;
-    ro.adjust_tuner = [budget](TunerSettings& t) { full_budget(t, budget); };
+    ro.adjust_tuner = [budget, &o](TunerSettings& t) {
+      full_budget(t, budget);
+      if (o.second_start) t.second_start_kd_factor = *o.second_start;
+    };
     TuningCase tc = p.tc;
     tc.learning.cycles = budget;
     if (refinement) tc.learning.refinement = *refinement;
@@ -689,6 +693,9 @@ Action add_bench_tuning_command(CLI::App& bench) {
   cmd->add_option("--methods", opt->methods, "Only these methods (comma-separated)");
   cmd->add_option("--refinement", opt->refinement,
                   "uslc's refinement for every plant: least-squares, nelder-mead, bobyqa or probes");
+  cmd->add_option("--second-start", opt->second_start,
+                  "uslc's second descent from the best with Kd times this (default 4; 0 turns it off)")
+      ->check(CLI::Range(0.0, 1000.0));
   return [cmd, opt] { return cmd->parsed() ? bench_tuning(*opt) : 2; };
 }
 

@@ -301,6 +301,21 @@ SensitivityEstimate estimate_sensitivity_peak(const SampledResponse& response,
   }
   out.tail_deviation = dev / std::abs(a);
   out.noise = std::sqrt(dd2 / (6.0 * static_cast<double>(m - first_tail - 2)));
+  // Creeping: y never turns back by more than a tenth of the deviation (or the noise) from its
+  // running extreme over the tail.
+  const double turn = std::max(0.1 * dev, 4.0 * out.noise);
+  int direction = 0;
+  double extreme = p.y[first_tail];
+  for (std::size_t k = first_tail + 1; k < m && out.tail_creeping; ++k) {
+    const double v = p.y[k];
+    if (direction == 0) {
+      if (std::abs(v - extreme) > turn) direction = v > extreme ? 1 : -1, extreme = v;
+    } else if ((v - extreme) * direction > 0.0) {
+      extreme = v;
+    } else {
+      out.tail_creeping = std::abs(v - extreme) <= turn;
+    }
+  }
 
   // The band.
   const double h = p.mean_h;

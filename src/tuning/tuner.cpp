@@ -36,15 +36,20 @@ std::optional<SensitivityOptions> sensitivity_options(const Environment& env, co
 
 //! How far the response's estimated Ms exceeds the limit (0: within it, or no estimate): a
 //! reliable estimate, a lower bound (peak above the band), or an unsettled window's
-//! approximation less its tail deviation (a loop still creeping is overstated by about that
-//! much; one still ringing reads as a resonance and is rejected).
+//! approximation less its tail deviation if the tail creeps (such a loop is overstated by about
+//! that much); an unsettled window whose tail rings exceeds by at least its tail deviation.
 double sensitivity_excess(const StepEvaluation& e, const TunerSettings& s) {
   if (s.max_sensitivity == 0.0 || !e.sensitivity) return 0.0;
   const SensitivityEstimate& m = *e.sensitivity;
-  const double margin = m.issue == SensitivityIssue::not_settled ? m.tail_deviation : 0.0;
+  const bool unsettled = m.issue == SensitivityIssue::not_settled;
+  const double margin = unsettled && m.tail_creeping ? m.tail_deviation : 0.0;
   // 1 %: the estimator's accuracy against the model (docs/SENSITIVITY.md), so that the true Ms
   // of an accepted loop stays within the limit.
-  return std::isfinite(m.peak) ? std::max(0.0, 1.01 * m.peak - margin - s.max_sensitivity) : 0.0;
+  const double excess =
+      std::isfinite(m.peak) ? std::max(0.0, 1.01 * m.peak - margin - s.max_sensitivity) : 0.0;
+  // Still ringing at the window's end: too lightly damped, whatever the estimate says (it read
+  // 1.83 for a loop of ah-resonant-w1 with Ms 2.04).
+  return unsettled && !m.tail_creeping ? excess + m.tail_deviation : excess;
 }
 
 //! What the evaluator ranks: the cost of a robust candidate; behind every robust one (whose cost
@@ -209,6 +214,8 @@ void TunerSettings::validate() const {
   require(input_gain > 0.0 && std::isfinite(input_gain), "input gain w must be > 0");
   require(monitor_experiments >= 0, "monitor experiments must be >= 0");
   require(refine_restarts >= 0, "refine restarts must be >= 0");
+  require(std::isfinite(second_start_kd_factor) && second_start_kd_factor >= 0.0,
+          "second start Kd factor must be finite and >= 0");
   require(relearn_tolerance >= 0.0, "relearn tolerance must be >= 0");
   require(max_sensitivity == 0.0 || (std::isfinite(max_sensitivity) && max_sensitivity > 1.0),
           "max sensitivity must be 0 (off) or a finite value > 1");
@@ -276,6 +283,20 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   Sample best_sample{};
   std::array<double, 3> refine_point{};       // its next point, ln K
   int restarts = 0;
+  // The second descent: 0 not started, 1 its start is the next experiment, 2 running, 3 done.
+  // Meanwhile best_* describe the descent's own best and global_* the best of all experiments.
+  int descent = 0;
+  PidGains global_gains = initial;
+  StepEvaluation global_eval;
+  double global_cost = 0.0, global_merit = 0.0;
+  bool global_diverged = false;
+  Sample global_sample{};
+  const bool second_start = s.second_start_kd_factor > 0.0 && s.second_start_kd_factor != 1.0 &&
+                            initial.kd > 0.0;
+  const auto return_to_global_best = [&] {
+    best_gains = global_gains, best_eval = global_eval, best_cost = global_cost;
+    best_merit = global_merit, best_diverged = global_diverged, best_sample = global_sample;
+  };
   bool learning = true;
   int learn_cycles = 0, episode_cycles = 0, monitored = 0;
   std::array<double, kFeatureCount> features{};
@@ -326,6 +347,9 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         best_diverged = rec.diverged;
         best_sample = sample;
         samples.assign(1, sample);  // the old plant's experiments no longer describe it
+        global_gains = candidate, global_eval = best_eval, global_cost = best_cost;
+        global_merit = best_merit, global_diverged = best_diverged, global_sample = sample;
+        descent = 0;
         step = s.initial_step;
         exploring = policy_on_trial = false;
         refiner.reset();
@@ -337,7 +361,18 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
     } else {
       ++learn_cycles;
       ++episode_cycles;
-      rec.accepted = first || (!rec.diverged && rec_merit < best_merit);
+      const bool descent_start = descent == 1;
+      if (descent_start) {
+        // A diverged start ends the second descent at once: back to the best of the first.
+        descent = rec.diverged ? 3 : 2;
+        step = s.initial_step;
+        exploring = policy_on_trial = false;
+        scale = s.explore_scale;
+        good_move = failed_probes = probe_wins = 0;
+        policy_interval = 1;
+        restarts = 0;
+      }
+      rec.accepted = first || (!rec.diverged && (descent_start || rec_merit < best_merit));
       if (rec.accepted) best_merit = rec_merit, best_sample = sample;
       if (refiner) {
         refiner->tell(rec_merit, sample, rec.accepted);
@@ -389,7 +424,12 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         }
       }
     }
-    rec.best_cost = best_cost;
+    if (learning && rec.accepted && (first || best_merit < global_merit)) {
+      global_gains = best_gains, global_eval = best_eval, global_cost = best_cost;
+      global_merit = best_merit, global_diverged = best_diverged, global_sample = best_sample;
+    }
+    rec.accepted = rec.accepted && best_merit <= global_merit;
+    rec.best_cost = global_cost;
 
     // Stop tests on the best so far; max_cycles bounds each learning episode.
     if (learning) {
@@ -403,6 +443,15 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       else if (refiner) {
         // Converged: start again from the best with a bolder step, a few times.
         while (!refiner->ask(refine_point)) {
+          if (restarts == 0 && second_start && descent == 0) {
+            descent = 1;  // the next experiment starts the second descent
+            refiner.reset();
+            break;
+          }
+          if (restarts == 0 && descent == 2) {
+            descent = 3;  // the restarts go on from the better descent
+            return_to_global_best();
+          }
           if (restarts == s.refine_restarts) {
             reason = "stalled";
             break;
@@ -413,6 +462,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       }
       if (!reason.empty()) {
         refiner.reset();
+        return_to_global_best();
         result.stop_reason = reason;
         result.converged = reason == "threshold" || reason == "target";
         learning = false;
@@ -424,7 +474,9 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       policy(features, prediction);
       rec.predicted = prediction;
       PidGains proposal = best_gains;
-      if (refiner) {
+      if (descent == 1) {
+        proposal.kd *= s.second_start_kd_factor;
+      } else if (refiner) {
         double* gain[3] = {&proposal.kp, &proposal.ki, &proposal.kd};
         for (int i = 0; i < 3; ++i)
           if (*gain[i] > 0.0) *gain[i] = std::exp(refine_point[static_cast<std::size_t>(i)]);
@@ -438,8 +490,8 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       proposal = limit_gains(best_gains, proposal, s.limits);
       if (s.omega_theta)
         proposal = project_into_omega_theta(best_gains, proposal, *s.omega_theta, s.input_gain);
-      rec.step = refiner ? 0.0 : exploring ? scale : step;
-      rec.move = refiner ? "refine" : exploring ? "explore" : "policy";
+      rec.step = descent == 1 ? 0.0 : refiner ? 0.0 : exploring ? scale : step;
+      rec.move = descent == 1 ? "restart" : refiner ? "refine" : exploring ? "explore" : "policy";
       if (refiner) rec.refiner = refiner->name();
       candidate = proposal;
     } else {
@@ -453,9 +505,9 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   }
   result.cycles = learn_cycles;
   result.experiments = static_cast<int>(result.history.size());
-  result.best_gains = best_gains;
-  result.best = best_eval;
-  result.best_cost = best_cost;
+  result.best_gains = global_gains;
+  result.best = global_eval;
+  result.best_cost = global_cost;
   return result;
 }
 

@@ -82,6 +82,9 @@ struct SensitivityEstimate {
   SensitivityIssue issue = SensitivityIssue::none;
   double w_min = 0.0, w_max = 0.0;  //!< the band searched [rad/s]
   double tail_deviation = 0.0;      //!< max |y - y_end| over the tail, / |A|
+  //! y moves one way over the tail (it never turns back by more than a tenth of the deviation
+  //! or 4 noise stds): the loop creeps towards its end value rather than rings about it.
+  bool tail_creeping = true;
   double noise = 0.0;               //!< estimated measurement noise std [output units]
 };
 

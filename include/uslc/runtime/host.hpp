@@ -38,7 +38,7 @@ PidConfig<Scalar> pid_config(const PidSettings& pid);
 //! step control, exploration, gain limits). Throws std::invalid_argument for settings the
 //! runtime does not implement: Theorem 1 projection (omega_theta), monitoring and BOBYQA refinement.
 //! The least_squares refinement (the tuner's default) runs as Nelder–Mead, as its restarts do;
-//! max_sensitivity is not checked (docs/RUNTIME.md).
+//! max_sensitivity is not checked and there is no second descent (docs/RUNTIME.md).
 template <class Scalar>
 Learning<Scalar> learning(const TunerSettings& tuner);
 //! uslc::LabelSpace -> runtime::LabelSpace.

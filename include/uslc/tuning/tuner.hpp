@@ -46,6 +46,13 @@ struct TunerSettings {
   enum class Refinement { nelder_mead, bobyqa, probes, least_squares };
   Refinement refinement = Refinement::least_squares;
   int refine_restarts = 3;
+  //! A second descent: once the first refinement from the policy's result has converged, the
+  //! tuner starts again from the best with Kd times this factor (within limits' per-cycle
+  //! change), runs the policy and the refinement from there, and goes on (Nelder–Mead
+  //! restarts) from the better of the two. J has many local minima at the edge where the
+  //! response stops reaching y*, and they differ most in Kd (docs/TUNING.md). 0 or 1 turns it
+  //! off; a controller without D (Kd = 0) never does it. The real-time runtime does not.
+  double second_start_kd_factor = 4.0;
   double explore_below = 1.0 / 8;
   double explore_scale = 0.5;
   double min_explore_scale = 0.01;
@@ -79,7 +86,8 @@ struct CycleRecord {
   double best_cost = 0.0;           //!< J of the best after this cycle
   std::array<double, 3> predicted{};  //!< the policy's output from the best's features
   double step = 0.0;                //!< fraction of the predicted move (policy) or ln factor (explore)
-  std::string move = "policy";      //!< how the next gains were chosen: "policy", "explore" or "refine"
+  std::string move = "policy";      //!< how the next gains were chosen: "policy", "explore",
+                                    //!< "refine" or "restart" (the second descent's start)
   std::string refiner;              //!< for "refine": "least-squares", "nelder-mead" or "bobyqa"
   PidGains next;                    //!< the next candidate (after limiting)
   std::string phase = "learn";      //!< "learn", "monitor" or "relearn"

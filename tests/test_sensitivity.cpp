@@ -194,7 +194,8 @@ RandomLoop random_loop(std::mt19937_64& rng) {
 // exact simulation without delay, the ODE loop with one.
 TEST(Sensitivity, RandomLoopsMatchTheModel) {
   std::mt19937_64 rng(20240606);
-  int reliable_long = 0, reliable_short = 0, loops = 0, flagged_short = 0;
+  int reliable_long = 0, reliable_short = 0, loops = 0, flagged_short = 0, extrapolated = 0,
+      close = 0;
   double worst = 0.0;
   for (int i = 0; i < 40; ++i) {
     const RandomLoop l = random_loop(rng);
@@ -209,9 +210,15 @@ TEST(Sensitivity, RandomLoopsMatchTheModel) {
                     e.issue == SensitivityIssue::noise_limited ||
                     e.issue == SensitivityIssue::not_settled);
         // On these loops (no lightly damped modes of their own) an unsettled window's
-        // approximation overstates Ms by at most its tail deviation; a plant's own ringing mode
-        // can read as a resonance instead (docs/SENSITIVITY.md).
-        if (e.issue == SensitivityIssue::not_settled) {
+        // approximation with y held overstates Ms by at most its tail deviation; a plant's own
+        // ringing mode can read as a resonance instead (docs/SENSITIVITY.md).
+        if (e.issue == SensitivityIssue::not_settled && e.tail_extrapolated) {
+          // Continued by its tail's modes: close to the model, and never much below it.
+          ++extrapolated;
+          const double rel = (e.peak - ms) / ms;
+          close += std::abs(rel) < 0.005;
+          EXPECT_GT(rel, -0.01) << "loop " << i << " est " << e.peak << " model " << ms;
+        } else if (e.issue == SensitivityIssue::not_settled) {
           EXPECT_LE(e.peak, ms + e.tail_deviation + 0.01) << "loop " << i << " window " << windows;
         }
         continue;
@@ -225,9 +232,13 @@ TEST(Sensitivity, RandomLoopsMatchTheModel) {
     }
   }
   std::cout << "reliable " << reliable_long << "/" << loops << " long windows, " << reliable_short
-            << " short; flagged short " << flagged_short << "; worst relative error " << worst << "\n";
+            << " short; flagged short " << flagged_short << ", " << extrapolated
+            << " extrapolated, " << close << " of them within 0.5 %; worst relative error "
+            << worst << "\n";
   EXPECT_GE(reliable_long, loops * 3 / 4);  // the property is not vacuous
   EXPECT_GE(flagged_short, loops / 2);
+  EXPECT_GE(extrapolated, loops / 2);
+  EXPECT_GE(close, extrapolated * 4 / 5);
 }
 
 // The digital loop: S_d(e^{jwh}) is exact on the samples, so the estimate matches the model's
@@ -316,6 +327,8 @@ TEST(Sensitivity, FlagsDivergedSaturatedAndNotAtRest) {
   const SensitivityEstimate g_est = estimate_sensitivity_peak(view(growing));
   EXPECT_EQ(g_est.issue, SensitivityIssue::not_settled);
   EXPECT_GT(g_est.peak, 10.0);  // its approximation shows the resonance
+  EXPECT_TRUE(g_est.tail_growing);  // and its tail's modes include one that grows
+  EXPECT_FALSE(g_est.tail_extrapolated);
 
   PidSettings limited = with_gains(3.0, 1.0, 0.0, 100.0);
   limited.u_max = 2.0;

@@ -7,6 +7,9 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Dense>
+#include <Eigen/Eigenvalues>
+
 #include "uslc/metrics/evaluation.hpp"
 #include "uslc/metrics/step_info.hpp"
 
@@ -145,6 +148,83 @@ Complex pid_path(const PidGains& g, double b, double c, double w, double h, bool
          g.kd * g.n * c * (1.0 - zinv) / (1.0 + g.n * h - zinv);
 }
 
+//! The increments of y past the window, modelled on its tail as d[k] = sum_i c_i z_i^(k -
+//! origin) (k = increment index; the modes come in conjugate pairs, so the sum is real).
+struct TailModel {
+  std::vector<std::pair<Complex, Complex>> modes;  //!< (c_i, z_i), |z_i| < 1
+  std::size_t origin = 0;                          //!< the first fitted increment
+  std::size_t from = 0;                            //!< the first increment past the window
+  bool empty() const noexcept { return modes.empty(); }
+  //! sum_{k >= from} d[k] e^{-j w k h}: a geometric series per mode.
+  Complex extension(double w, double h) const {
+    const Complex q = std::polar(1.0, -w * h);
+    const double len = static_cast<double>(from - origin);
+    Complex sum = 0.0;
+    for (const auto& [c, z] : modes)
+      sum += c * std::polar(std::pow(std::abs(z), len), len * std::arg(z)) / (1.0 - z * q);
+    return sum * std::polar(1.0, -w * h * static_cast<double>(from));
+  }
+};
+
+//! Fits `order` decaying modes to the increments d[first, n) (Prony: linear prediction by least
+//! squares, the roots of its polynomial, then the amplitudes). Empty unless every root decays
+//! (|z| < 1) and the modes explain the increments to 10 % rms.
+TailModel fit_modes(const std::vector<double>& d, std::size_t first, int order, bool& growing) {
+  TailModel model;
+  const std::size_t n = d.size();
+  const auto p = static_cast<Eigen::Index>(order);
+  if (n < first + 8 * static_cast<std::size_t>(order)) return model;
+  const auto rows = static_cast<Eigen::Index>(n - first) - p;
+  Eigen::MatrixXd lag(rows, p);
+  Eigen::VectorXd next(rows);
+  for (Eigen::Index r = 0; r < rows; ++r) {
+    const std::size_t k = first + static_cast<std::size_t>(r + p);
+    next(r) = -d[k];
+    for (Eigen::Index j = 0; j < p; ++j) lag(r, j) = d[k - 1 - static_cast<std::size_t>(j)];
+  }
+  const Eigen::VectorXd a = lag.colPivHouseholderQr().solve(next);
+  if (!a.allFinite()) return model;
+  Eigen::MatrixXd companion = Eigen::MatrixXd::Zero(p, p);
+  companion.row(0) = -a.transpose();
+  for (Eigen::Index j = 1; j < p; ++j) companion(j, j - 1) = 1.0;
+  const Eigen::VectorXcd z = Eigen::EigenSolver<Eigen::MatrixXd>(companion, false).eigenvalues();
+  bool decaying = z.allFinite();
+  for (Eigen::Index i = 0; i < p && decaying; ++i) decaying = std::abs(z(i)) < 1.0 - 1e-9;
+  const auto samples = static_cast<Eigen::Index>(n - first);
+  Eigen::MatrixXcd vandermonde(samples, p);
+  Eigen::VectorXcd data(samples);
+  for (Eigen::Index k = 0; k < samples; ++k) {
+    data(k) = d[first + static_cast<std::size_t>(k)];
+    for (Eigen::Index i = 0; i < p; ++i)
+      vandermonde(k, i) = std::polar(std::pow(std::abs(z(i)), static_cast<double>(k)),
+                                     static_cast<double>(k) * std::arg(z(i)));
+  }
+  if (!decaying) {
+    // Does the growing mode explain the tail? Then the loop is not stable over the window.
+    for (Eigen::Index k = 0; k < samples; ++k)
+      for (Eigen::Index i = 0; i < p; ++i)
+        if (!std::isfinite(std::abs(vandermonde(k, i)))) return model;
+  }
+  const Eigen::VectorXcd c = vandermonde.colPivHouseholderQr().solve(data);
+  if (!c.allFinite() || !((vandermonde * c - data).squaredNorm() <= 0.01 * data.squaredNorm()))
+    return model;
+  if (!decaying) {
+    growing = true;
+    return model;
+  }
+  for (Eigen::Index i = 0; i < p; ++i) model.modes.emplace_back(c(i), z(i));
+  model.origin = first;
+  model.from = n;
+  return model;
+}
+
+//! Four modes where they fit (two resonances, or one and a creep), else two. growing: the
+//! modes that fit include one that does not decay.
+TailModel fit_tail(const std::vector<double>& d, std::size_t first, bool& growing) {
+  TailModel model = fit_modes(d, first, 4, growing);
+  return model.empty() ? fit_modes(d, first, 2, growing) : model;
+}
+
 struct Evaluator {
   const Prepared& p;
   const SensitivityOptions& o;
@@ -152,6 +232,7 @@ struct Evaluator {
   bool discrete;
   bool weighted;
   std::vector<double> ar, ai, zr, zi, rr, ri;
+  TailModel tail = {};  //!< y past the window (empty: held at its last sample)
 
   //! S at the frequencies w (> 0).
   void evaluate(std::span<const double> w, std::span<Complex> out) {
@@ -172,6 +253,7 @@ struct Evaluator {
     for (std::size_t i = 0; i < f; ++i) {
       const double x = w[i] * p.h;
       Complex acc(ar[i], ai[i]);
+      if (!tail.empty()) acc += tail.extension(w[i], p.h);
       // Kernel of the k-th increment relative to e^{-jwkh}: linear interpolation integrates
       // to e^{-jx/2} sinc(x/2); the discrete sequence puts it one sample later, e^{-jx}.
       if (p.h > 0.0) acc *= discrete ? std::polar(1.0, -x) : sinc(0.5 * x) * std::polar(1.0, -0.5 * x);
@@ -356,6 +438,15 @@ SensitivityEstimate estimate_sensitivity_peak(const SampledResponse& response,
     w[static_cast<std::size_t>(i)] = w_lo * std::pow(w_hi / w_lo, static_cast<double>(i) / (points - 1));
   std::vector<Complex> s(w.size());
   Evaluator ev{p, options, a, discrete, weighted_setpoint(options), {}, {}, {}, {}, {}, {}};
+  if (out.tail_deviation > options.settle_tolerance && p.h > 0.0) {
+    // Unsettled: continue y past the window with the modes of its last two fifths.
+    const double fit_start = p.window * (1.0 - 2.0 * options.settle_fraction);
+    std::size_t k = p.dy.size();
+    while (k > 0 && p.t[k - 1] >= fit_start) --k;
+    ev.tail = fit_tail(p.dy, k, out.tail_growing);
+    out.tail_extrapolated = !ev.tail.empty();
+    if (out.tail_extrapolated) out.tail_growing = false;
+  }
   ev.evaluate(w, s);
   std::size_t best = 0;
   for (std::size_t i = 0; i < s.size(); ++i) {
@@ -376,6 +467,11 @@ SensitivityEstimate estimate_sensitivity_peak(const SampledResponse& response,
   std::vector<double> centre, fine;
   std::vector<Complex> fine_s;
   for (const std::size_t i : local) centre.push_back(w[i]);
+  // A continued tail's slowly decaying mode is a resonance sharper than the grid: look there.
+  for (const auto& [c, z] : ev.tail.modes) {
+    const double wz = std::abs(std::arg(z)) / p.h;
+    if (wz > w_lo && wz < w_hi && std::arg(z) > 0.0) centre.push_back(wz);
+  }
   double half = std::log(w[1] / w[0]);  // bracket half-width in log w: one grid step
   for (int pass = 0; pass < 3 && !centre.empty(); ++pass) {
     constexpr int kFine = 8;
@@ -405,8 +501,9 @@ SensitivityEstimate estimate_sensitivity_peak(const SampledResponse& response,
   if (std::abs(p.y0) > tol * std::abs(a)) return refuse(SensitivityIssue::not_at_rest);
   out.peak = peak;
   if (out.tail_deviation > tol) {
-    // The window's transform with y held from its end: an approximation (a ringing tail's
-    // resonance shows, a creeping one changes |S| little), never a reliable number.
+    // The window's transform with y continued by its tail's modes, or held from its end: an
+    // approximation (a ringing tail's resonance shows, a creeping one changes |S| little),
+    // never a reliable number.
     out.issue = SensitivityIssue::not_settled;
     out.reliable = false;
     return out;

@@ -41,7 +41,11 @@ nlohmann::json to_json(const StepEvaluation& e) {
     out["sensitivity"] = {{"peak", number(e.sensitivity->peak)},
                           {"frequency", number(e.sensitivity->frequency)},
                           {"reliable", e.sensitivity->reliable},
-                          {"issue", std::string(to_string(e.sensitivity->issue))}};
+                          {"issue", std::string(to_string(e.sensitivity->issue))},
+                          {"tail_deviation", number(e.sensitivity->tail_deviation)},
+                          {"tail_creeping", e.sensitivity->tail_creeping},
+                          {"tail_extrapolated", e.sensitivity->tail_extrapolated},
+                          {"tail_growing", e.sensitivity->tail_growing}};
   }
   return out;
 }

@@ -35,21 +35,24 @@ std::optional<SensitivityOptions> sensitivity_options(const Environment& env, co
 }
 
 //! How far the response's estimated Ms exceeds the limit (0: within it, or no estimate): a
-//! reliable estimate, a lower bound (peak above the band), or an unsettled window's
-//! approximation less its tail deviation if the tail creeps (such a loop is overstated by about
-//! that much); an unsettled window whose tail rings exceeds by at least its tail deviation.
+//! reliable estimate, a lower bound (peak above the band), an unsettled window continued by its
+//! tail's modes (as accurate, docs/SENSITIVITY.md), or else an unsettled window's approximation
+//! with y held: less its tail deviation if the tail creeps (such a loop is overstated by about
+//! that much), at least its tail deviation above the limit if it rings.
 double sensitivity_excess(const StepEvaluation& e, const TunerSettings& s) {
   if (s.max_sensitivity == 0.0 || !e.sensitivity) return 0.0;
   const SensitivityEstimate& m = *e.sensitivity;
-  const bool unsettled = m.issue == SensitivityIssue::not_settled;
+  const bool unsettled = m.issue == SensitivityIssue::not_settled && !m.tail_extrapolated;
   const double margin = unsettled && m.tail_creeping ? m.tail_deviation : 0.0;
   // 1 %: the estimator's accuracy against the model (docs/SENSITIVITY.md), so that the true Ms
   // of an accepted loop stays within the limit.
   const double excess =
       std::isfinite(m.peak) ? std::max(0.0, 1.01 * m.peak - margin - s.max_sensitivity) : 0.0;
-  // Still ringing at the window's end: too lightly damped, whatever the estimate says (it read
-  // 1.83 for a loop of ah-resonant-w1 with Ms 2.04).
-  return unsettled && !m.tail_creeping ? excess + m.tail_deviation : excess;
+  // Held and still ringing at the window's end: that approximation can be low (1.83 for a loop
+  // of ah-resonant-w1 with Ms 2.04), so the loop counts as too lightly damped.
+  const double ringing = unsettled && !m.tail_creeping ? excess + m.tail_deviation : excess;
+  // Behind every loop that decays; among such loops, the held approximation still ranks them.
+  return m.tail_growing ? 1e3 + ringing : ringing;
 }
 
 //! What the evaluator ranks: the cost of a robust candidate; behind every robust one (whose cost

@@ -85,6 +85,13 @@ struct SensitivityEstimate {
   //! y moves one way over the tail (it never turns back by more than a tenth of the deviation
   //! or 4 noise stds): the loop creeps towards its end value rather than rings about it.
   bool tail_creeping = true;
+  //! not_settled and uniform samples: y was continued past the window by two decaying modes
+  //! fitted to the increments of its last two fifths (to 10 % rms) before the transform, rather
+  //! than held at its last sample.
+  bool tail_extrapolated = false;
+  //! not_settled and not extrapolated because the modes that fit the tail include one that does
+  //! not decay: the loop is not stable over the window (Ms unbounded as far as it shows).
+  bool tail_growing = false;
   double noise = 0.0;               //!< estimated measurement noise std [output units]
 };
 

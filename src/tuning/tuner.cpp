@@ -286,9 +286,9 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   Sample best_sample{};
   std::array<double, 3> refine_point{};       // its next point, ln K
   int restarts = 0;
-  // The second descent: 0 not started, 1 its start is the next experiment, 2 running, 3 done.
-  // Meanwhile best_* describe the descent's own best and global_* the best of all experiments.
-  int descent = 0;
+  // The second descent. While it runs, best_* describe its own best and global_* the best of
+  // all experiments.
+  enum class Descent { first, start_next, second, done } descent = Descent::first;
   PidGains global_gains = initial;
   StepEvaluation global_eval;
   double global_cost = 0.0, global_merit = 0.0;
@@ -352,7 +352,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         samples.assign(1, sample);  // the old plant's experiments no longer describe it
         global_gains = candidate, global_eval = best_eval, global_cost = best_cost;
         global_merit = best_merit, global_diverged = best_diverged, global_sample = sample;
-        descent = 0;
+        descent = Descent::first;
         step = s.initial_step;
         exploring = policy_on_trial = false;
         refiner.reset();
@@ -364,10 +364,10 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
     } else {
       ++learn_cycles;
       ++episode_cycles;
-      const bool descent_start = descent == 1;
+      const bool descent_start = descent == Descent::start_next;
       if (descent_start) {
         // A diverged start ends the second descent at once: back to the best of the first.
-        descent = rec.diverged ? 3 : 2;
+        descent = rec.diverged ? Descent::done : Descent::second;
         step = s.initial_step;
         exploring = policy_on_trial = false;
         scale = s.explore_scale;
@@ -446,13 +446,13 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       else if (refiner) {
         // Converged: start again from the best with a bolder step, a few times.
         while (!refiner->ask(refine_point)) {
-          if (restarts == 0 && second_start && descent == 0) {
-            descent = 1;  // the next experiment starts the second descent
+          if (restarts == 0 && second_start && descent == Descent::first) {
+            descent = Descent::start_next;
             refiner.reset();
             break;
           }
-          if (restarts == 0 && descent == 2) {
-            descent = 3;  // the restarts go on from the better descent
+          if (restarts == 0 && descent == Descent::second) {
+            descent = Descent::done;  // the restarts go on from the better descent
             return_to_global_best();
           }
           if (restarts == s.refine_restarts) {
@@ -477,7 +477,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       policy(features, prediction);
       rec.predicted = prediction;
       PidGains proposal = best_gains;
-      if (descent == 1) {
+      if (descent == Descent::start_next) {
         proposal.kd *= s.second_start_kd_factor;
       } else if (refiner) {
         double* gain[3] = {&proposal.kp, &proposal.ki, &proposal.kd};
@@ -493,8 +493,9 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       proposal = limit_gains(best_gains, proposal, s.limits);
       if (s.omega_theta)
         proposal = project_into_omega_theta(best_gains, proposal, *s.omega_theta, s.input_gain);
-      rec.step = descent == 1 ? 0.0 : refiner ? 0.0 : exploring ? scale : step;
-      rec.move = descent == 1 ? "restart" : refiner ? "refine" : exploring ? "explore" : "policy";
+      const bool restart = descent == Descent::start_next;
+      rec.step = restart || refiner ? 0.0 : exploring ? scale : step;
+      rec.move = restart ? "restart" : refiner ? "refine" : exploring ? "explore" : "policy";
       if (refiner) rec.refiner = refiner->name();
       candidate = proposal;
     } else {

@@ -176,6 +176,7 @@ TEST(CaseFile, Defaults) {
   EXPECT_EQ(c.learning.threshold, 0.01);
   EXPECT_EQ(c.learning.policy, fs::path("models/uslc-policy.json"));
   EXPECT_EQ(c.learning.refinement, uslc::CaseRefinement::least_squares);
+  EXPECT_EQ(c.learning.second_start, 4.0);
   EXPECT_EQ(c.plant.uncertainty, 0.0);
   EXPECT_EQ(c.plant.seed, 0u);
   EXPECT_TRUE(c.morphing.empty());
@@ -235,6 +236,7 @@ alpha = 0.2
 threshold = 0.05
 policy = "/tmp/p.json"
 refinement = "probes"
+second_start = 0
 [morphing]
 schedule = [{at_experiment = 10, transfer_function = "2/(s+1)^2"},
             {at_experiment = 20, nonlinear = {f = "-x1 - x2", w = 2}, uncertainty = 0.0}]
@@ -271,6 +273,7 @@ schedule = [{at_experiment = 10, transfer_function = "2/(s+1)^2"},
   EXPECT_EQ(c.learning.policy, fs::path("/tmp/p.json"));
   EXPECT_EQ(c.learning.refinement, uslc::CaseRefinement::probes);
   EXPECT_EQ(uslc::make_tuner_settings(c).refinement, uslc::TunerSettings::Refinement::probes);
+  EXPECT_EQ(uslc::make_tuner_settings(c).second_start_kd_factor, 0.0);
   ASSERT_EQ(c.morphing.size(), 2u);
   EXPECT_EQ(c.morphing[0].at_experiment, 10);
   EXPECT_EQ(c.morphing[0].plant.uncertainty, 0.1);  // inherited from [plant]
@@ -419,6 +422,8 @@ TEST(CaseFile, InvalidValues) {
   EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\nrefinement = \"newton\"\n"),
                   "[learning] refinement: expected one of \"least-squares\", \"nelder-mead\", "
                   "\"bobyqa\", \"probes\", got \"newton\"");
+  EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\nsecond_start = -4\n"),
+                  "[learning] second_start: must be finite and >= 0");
   EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\npolicy = \"\"\n"),
                   "[learning] policy: must not be empty");
 }

@@ -352,6 +352,7 @@ CaseLearning read_learning(Section& s) {
   if (!(l.max_sensitivity == 0.0 || (std::isfinite(l.max_sensitivity) && l.max_sensitivity > 1.0)))
     s.fail("max_sensitivity", "must be 0 (no robustness check) or > 1, got " +
                                   std::to_string(l.max_sensitivity));
+  l.second_start = s.non_negative("second_start", s.number("second_start", l.second_start));
   l.refinement = s.choice("refinement",
                           {{"least-squares", CaseRefinement::least_squares},
                            {"nelder-mead", CaseRefinement::nelder_mead},

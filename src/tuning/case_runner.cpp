@@ -14,6 +14,7 @@ TunerSettings make_tuner_settings(const TuningCase& tc) {
   t.max_cycles = tc.learning.cycles;
   t.threshold = tc.learning.threshold;
   t.max_sensitivity = tc.learning.max_sensitivity;
+  t.second_start_kd_factor = tc.learning.second_start;
   switch (tc.learning.refinement) {
     case CaseRefinement::least_squares: t.refinement = TunerSettings::Refinement::least_squares; break;
     case CaseRefinement::nelder_mead: t.refinement = TunerSettings::Refinement::nelder_mead; break;

@@ -98,6 +98,9 @@ struct CaseLearning {
   //! rejected (TunerSettings::max_sensitivity); 0 turns it off.
   double max_sensitivity = 2.0;
   CaseRefinement refinement = CaseRefinement::least_squares;
+  //! uslc's second descent from the best with Kd times this (TunerSettings::
+  //! second_start_kd_factor); 0 turns it off.
+  double second_start = 4.0;
   //! The policy model file, as written; a relative path is relative to the repository root.
   std::filesystem::path policy = "models/uslc-policy.json";
 };

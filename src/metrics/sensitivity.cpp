@@ -152,16 +152,15 @@ Complex pid_path(const PidGains& g, double b, double c, double w, double h, bool
 //! origin) (k = increment index; the modes come in conjugate pairs, so the sum is real).
 struct TailModel {
   std::vector<std::pair<Complex, Complex>> modes;  //!< (c_i, z_i), |z_i| < 1
+  std::vector<Complex> at_end;                     //!< c_i z_i^(from - origin)
   std::size_t origin = 0;                          //!< the first fitted increment
   std::size_t from = 0;                            //!< the first increment past the window
   bool empty() const noexcept { return modes.empty(); }
   //! sum_{k >= from} d[k] e^{-j w k h}: a geometric series per mode.
   Complex extension(double w, double h) const {
     const Complex q = std::polar(1.0, -w * h);
-    const double len = static_cast<double>(from - origin);
     Complex sum = 0.0;
-    for (const auto& [c, z] : modes)
-      sum += c * std::polar(std::pow(std::abs(z), len), len * std::arg(z)) / (1.0 - z * q);
+    for (std::size_t i = 0; i < modes.size(); ++i) sum += at_end[i] / (1.0 - modes[i].second * q);
     return sum * std::polar(1.0, -w * h * static_cast<double>(from));
   }
 };
@@ -170,49 +169,58 @@ struct TailModel {
 //! squares, the roots of its polynomial, then the amplitudes). Empty unless every root decays
 //! (|z| < 1) and the modes explain the increments to 10 % rms.
 TailModel fit_modes(const std::vector<double>& d, std::size_t first, int order, bool& growing) {
+  // Normal equations of p unknowns, accumulated over the samples: no n x p matrices (this runs
+  // after every unsettled experiment); the fit test below catches an ill-conditioned solve.
   TailModel model;
   const std::size_t n = d.size();
   const auto p = static_cast<Eigen::Index>(order);
   if (n < first + 8 * static_cast<std::size_t>(order)) return model;
-  const auto rows = static_cast<Eigen::Index>(n - first) - p;
-  Eigen::MatrixXd lag(rows, p);
-  Eigen::VectorXd next(rows);
-  for (Eigen::Index r = 0; r < rows; ++r) {
-    const std::size_t k = first + static_cast<std::size_t>(r + p);
-    next(r) = -d[k];
-    for (Eigen::Index j = 0; j < p; ++j) lag(r, j) = d[k - 1 - static_cast<std::size_t>(j)];
+  Eigen::MatrixXd lag_gram = Eigen::MatrixXd::Zero(p, p);
+  Eigen::VectorXd lag_rhs = Eigen::VectorXd::Zero(p);
+  Eigen::VectorXd x(p);
+  for (std::size_t k = first + static_cast<std::size_t>(p); k < n; ++k) {
+    for (Eigen::Index j = 0; j < p; ++j) x(j) = d[k - 1 - static_cast<std::size_t>(j)];
+    lag_gram.noalias() += x * x.transpose();
+    lag_rhs -= d[k] * x;
   }
-  const Eigen::VectorXd a = lag.colPivHouseholderQr().solve(next);
+  const Eigen::VectorXd a = lag_gram.colPivHouseholderQr().solve(lag_rhs);
   if (!a.allFinite()) return model;
   Eigen::MatrixXd companion = Eigen::MatrixXd::Zero(p, p);
   companion.row(0) = -a.transpose();
   for (Eigen::Index j = 1; j < p; ++j) companion(j, j - 1) = 1.0;
   const Eigen::VectorXcd z = Eigen::EigenSolver<Eigen::MatrixXd>(companion, false).eigenvalues();
-  bool decaying = z.allFinite();
+  if (!z.allFinite()) return model;
+  bool decaying = true;
   for (Eigen::Index i = 0; i < p && decaying; ++i) decaying = std::abs(z(i)) < 1.0 - 1e-9;
-  const auto samples = static_cast<Eigen::Index>(n - first);
-  Eigen::MatrixXcd vandermonde(samples, p);
-  Eigen::VectorXcd data(samples);
-  for (Eigen::Index k = 0; k < samples; ++k) {
-    data(k) = d[first + static_cast<std::size_t>(k)];
-    for (Eigen::Index i = 0; i < p; ++i)
-      vandermonde(k, i) = std::polar(std::pow(std::abs(z(i)), static_cast<double>(k)),
-                                     static_cast<double>(k) * std::arg(z(i)));
+  // Amplitudes: d[first + e] ~ sum_i c_i z_i^e.
+  Eigen::MatrixXcd gram = Eigen::MatrixXcd::Zero(p, p);
+  Eigen::VectorXcd rhs = Eigen::VectorXcd::Zero(p);
+  Eigen::VectorXcd power = Eigen::VectorXcd::Ones(p);
+  double energy = 0.0;
+  for (std::size_t k = first; k < n; ++k) {
+    gram.noalias() += power.conjugate() * power.transpose();
+    rhs += power.conjugate() * d[k];
+    energy += d[k] * d[k];
+    power = power.cwiseProduct(z);
   }
+  if (!gram.allFinite()) return model;  // a mode grows beyond doubles over the window
+  const Eigen::VectorXcd c = gram.colPivHouseholderQr().solve(rhs);
+  if (!c.allFinite()) return model;
+  double residual = 0.0;
+  power.setOnes();
+  for (std::size_t k = first; k < n; ++k) {
+    residual += std::norm(d[k] - (power.transpose() * c)(0));
+    power = power.cwiseProduct(z);
+  }
+  if (!(residual <= 0.01 * energy)) return model;
   if (!decaying) {
-    // Does the growing mode explain the tail? Then the loop is not stable over the window.
-    for (Eigen::Index k = 0; k < samples; ++k)
-      for (Eigen::Index i = 0; i < p; ++i)
-        if (!std::isfinite(std::abs(vandermonde(k, i)))) return model;
-  }
-  const Eigen::VectorXcd c = vandermonde.colPivHouseholderQr().solve(data);
-  if (!c.allFinite() || !((vandermonde * c - data).squaredNorm() <= 0.01 * data.squaredNorm()))
-    return model;
-  if (!decaying) {
-    growing = true;
+    growing = true;  // a mode that does not decay explains the tail: not stable over the window
     return model;
   }
-  for (Eigen::Index i = 0; i < p; ++i) model.modes.emplace_back(c(i), z(i));
+  for (Eigen::Index i = 0; i < p; ++i) {
+    model.modes.emplace_back(c(i), z(i));
+    model.at_end.push_back(c(i) * power(i));  // power = z^(n - first)
+  }
   model.origin = first;
   model.from = n;
   return model;
@@ -467,10 +475,11 @@ SensitivityEstimate estimate_sensitivity_peak(const SampledResponse& response,
   std::vector<double> centre, fine;
   std::vector<Complex> fine_s;
   for (const std::size_t i : local) centre.push_back(w[i]);
-  // A continued tail's slowly decaying mode is a resonance sharper than the grid: look there.
+  // A continued tail's slowly decaying mode is a resonance sharper than the grid (its half-width,
+  // the decay rate, below a tenth of its frequency): look there too.
   for (const auto& [c, z] : ev.tail.modes) {
-    const double wz = std::abs(std::arg(z)) / p.h;
-    if (wz > w_lo && wz < w_hi && std::arg(z) > 0.0) centre.push_back(wz);
+    const double wz = std::arg(z) / p.h, decay = -std::log(std::abs(z)) / p.h;
+    if (wz > w_lo && wz < w_hi && decay < 0.1 * wz) centre.push_back(wz);
   }
   double half = std::log(w[1] / w[0]);  // bracket half-width in log w: one grid step
   for (int pass = 0; pass < 3 && !centre.empty(); ++pass) {

@@ -165,61 +165,70 @@ struct TailModel {
   }
 };
 
-//! Fits `order` decaying modes to the increments d[first, n) (Prony: linear prediction by least
-//! squares, the roots of its polynomial, then the amplitudes). Empty unless every root decays
-//! (|z| < 1) and the modes explain the increments to 10 % rms.
+//! Fits `order` modes to the increments d[first, n) (Prony: linear prediction by least squares,
+//! the roots of its polynomial, then the amplitudes). Empty unless the modes explain the
+//! increments to 10 % rms and every root decays (|z| < 1); growing is set when they fit but a
+//! root does not decay.
 TailModel fit_modes(const std::vector<double>& d, std::size_t first, int order, bool& growing) {
-  // Normal equations of p unknowns, accumulated over the samples: no n x p matrices (this runs
-  // after every unsettled experiment); the fit test below catches an ill-conditioned solve.
   TailModel model;
   const std::size_t n = d.size();
   const auto p = static_cast<Eigen::Index>(order);
   if (n < first + 8 * static_cast<std::size_t>(order)) return model;
-  Eigen::MatrixXd lag_gram = Eigen::MatrixXd::Zero(p, p);
-  Eigen::VectorXd lag_rhs = Eigen::VectorXd::Zero(p);
-  Eigen::VectorXd x(p);
-  for (std::size_t k = first + static_cast<std::size_t>(p); k < n; ++k) {
-    for (Eigen::Index j = 0; j < p; ++j) x(j) = d[k - 1 - static_cast<std::size_t>(j)];
-    lag_gram.noalias() += x * x.transpose();
-    lag_rhs -= d[k] * x;
+  // Least squares on at most kFitRows rows, evenly spread (each row keeps its consecutive lags):
+  // as exact for modes that fit, and it runs after every unsettled experiment.
+  constexpr std::size_t kFitRows = 256;
+  const std::size_t available = n - first - static_cast<std::size_t>(p);
+  const std::size_t stride = (available + kFitRows - 1) / kFitRows;
+  const auto rows = static_cast<Eigen::Index>((available + stride - 1) / stride);
+  Eigen::MatrixXd lag(rows, p);
+  Eigen::VectorXd next(rows);
+  for (Eigen::Index r = 0; r < rows; ++r) {
+    const std::size_t k = first + static_cast<std::size_t>(p) + static_cast<std::size_t>(r) * stride;
+    next(r) = -d[k];
+    for (Eigen::Index j = 0; j < p; ++j) lag(r, j) = d[k - 1 - static_cast<std::size_t>(j)];
   }
-  const Eigen::VectorXd a = lag_gram.colPivHouseholderQr().solve(lag_rhs);
+  const Eigen::VectorXd a = lag.householderQr().solve(next);
   if (!a.allFinite()) return model;
   Eigen::MatrixXd companion = Eigen::MatrixXd::Zero(p, p);
   companion.row(0) = -a.transpose();
   for (Eigen::Index j = 1; j < p; ++j) companion(j, j - 1) = 1.0;
   const Eigen::VectorXcd z = Eigen::EigenSolver<Eigen::MatrixXd>(companion, false).eigenvalues();
-  if (!z.allFinite()) return model;
-  bool decaying = true;
+  bool decaying = z.allFinite();
   for (Eigen::Index i = 0; i < p && decaying; ++i) decaying = std::abs(z(i)) < 1.0 - 1e-9;
-  // Amplitudes: d[first + e] ~ sum_i c_i z_i^e.
-  Eigen::MatrixXcd gram = Eigen::MatrixXcd::Zero(p, p);
-  Eigen::VectorXcd rhs = Eigen::VectorXcd::Zero(p);
-  Eigen::VectorXcd power = Eigen::VectorXcd::Ones(p);
-  double energy = 0.0;
-  for (std::size_t k = first; k < n; ++k) {
-    gram.noalias() += power.conjugate() * power.transpose();
-    rhs += power.conjugate() * d[k];
-    energy += d[k] * d[k];
-    power = power.cwiseProduct(z);
+  // Amplitudes on every stride-th increment, d[first + e] ~ sum_i c_i z_i^e; then the fit
+  // test over all of them.
+  const std::size_t samples = n - first;
+  const auto fit_rows = static_cast<Eigen::Index>((samples + stride - 1) / stride);
+  Eigen::MatrixXcd vandermonde(fit_rows, p);
+  Eigen::VectorXcd data(fit_rows);
+  Eigen::RowVectorXcd power = Eigen::RowVectorXcd::Ones(p);
+  for (std::size_t e = 0; e < samples; ++e) {
+    if (e % stride == 0) {
+      const auto r = static_cast<Eigen::Index>(e / stride);
+      data(r) = d[first + e];
+      vandermonde.row(r) = power;
+    }
+    power = power.cwiseProduct(z.transpose());
   }
-  if (!gram.allFinite()) return model;  // a mode grows beyond doubles over the window
-  const Eigen::VectorXcd c = gram.colPivHouseholderQr().solve(rhs);
+  // A mode that grows beyond doubles over the window: nothing to fit.
+  if (!vandermonde.allFinite() || !power.allFinite()) return model;
+  const Eigen::VectorXcd c = vandermonde.householderQr().solve(data);
   if (!c.allFinite()) return model;
-  double residual = 0.0;
+  double residual = 0.0, energy = 0.0;
   power.setOnes();
-  for (std::size_t k = first; k < n; ++k) {
-    residual += std::norm(d[k] - (power.transpose() * c)(0));
-    power = power.cwiseProduct(z);
+  for (std::size_t e = 0; e < samples; ++e) {
+    residual += std::norm(d[first + e] - (power * c)(0));
+    energy += d[first + e] * d[first + e];
+    power = power.cwiseProduct(z.transpose());
   }
   if (!(residual <= 0.01 * energy)) return model;
   if (!decaying) {
-    growing = true;  // a mode that does not decay explains the tail: not stable over the window
+    growing = true;
     return model;
   }
   for (Eigen::Index i = 0; i < p; ++i) {
     model.modes.emplace_back(c(i), z(i));
-    model.at_end.push_back(c(i) * power(i));  // power = z^(n - first)
+    model.at_end.push_back(c(i) * power(i));  // power = z^samples = z^(n - first)
   }
   model.origin = first;
   model.from = n;

@@ -148,12 +148,12 @@ Complex pid_path(const PidGains& g, double b, double c, double w, double h, bool
          g.kd * g.n * c * (1.0 - zinv) / (1.0 + g.n * h - zinv);
 }
 
-//! The increments of y past the window, modelled on its tail as d[k] = sum_i c_i z_i^(k -
-//! origin) (k = increment index; the modes come in conjugate pairs, so the sum is real).
+//! The increments of y past the window, modelled on its tail as d[k] = sum_i c_i z_i^(k - f)
+//! (k = increment index, f the first fitted one; the modes come in conjugate pairs, so the sum
+//! is real).
 struct TailModel {
   std::vector<std::pair<Complex, Complex>> modes;  //!< (c_i, z_i), |z_i| < 1
-  std::vector<Complex> at_end;                     //!< c_i z_i^(from - origin)
-  std::size_t origin = 0;                          //!< the first fitted increment
+  std::vector<Complex> at_end;                     //!< c_i z_i^(from - f)
   std::size_t from = 0;                            //!< the first increment past the window
   bool empty() const noexcept { return modes.empty(); }
   //! sum_{k >= from} d[k] e^{-j w k h}: a geometric series per mode.
@@ -230,7 +230,6 @@ TailModel fit_modes(const std::vector<double>& d, std::size_t first, int order, 
     model.modes.emplace_back(c(i), z(i));
     model.at_end.push_back(c(i) * power(i));  // power = z^samples = z^(n - first)
   }
-  model.origin = first;
   model.from = n;
   return model;
 }

@@ -246,6 +246,58 @@ void robust_optimise(const PlantRun& p, const Plant& plant, const TransferFuncti
   }
 }
 
+//! The global stage of the reference: every gain set of a log grid of kGridAxis^3 points over
+//! +-kGridDecades around a centre (K_ref, else the case's initial gains; N fixed), inside the
+//! tuner's limits, evaluated with the model; the kGridKeep lowest J and the kGridKeep lowest J
+//! among robust loops (Ms <= kRobustMs, with a transfer function) start the local optimisations.
+//! Why: J has many local minima (docs/TUNING.md, second descent), and starts taken only from
+//! the methods' results made the best known J depend on which methods and budget were run.
+constexpr int kGridAxis = 7;
+constexpr double kGridDecades = 1.5;
+constexpr int kGridKeep = 4;
+
+struct GridStarts {
+  std::vector<PidGains> any, robust;
+};
+
+GridStarts grid_starts(const PlantRun& p, const Plant& plant, const TunerSettings& t, const PidGains& centre) {
+  SimulatedEnvironment env(plant, make_controller(p.tc), make_experiment(p.tc));
+  EvaluationOptions eo;
+  eo.cost = t.cost;
+  const auto& tf = plant.transfer_function();
+  std::vector<std::pair<double, PidGains>> any;
+  const double c[3] = {centre.kp, centre.ki, centre.kd};
+  const GainLimits& l = t.limits;
+  const double lo[3] = {l.min.kp, l.min.ki, l.min.kd}, hi[3] = {l.max.kp, l.max.ki, l.max.kd};
+  for (int i = 0; i < kGridAxis * kGridAxis * kGridAxis; ++i) {
+    const int idx[3] = {i % kGridAxis, i / kGridAxis % kGridAxis, i / (kGridAxis * kGridAxis)};
+    double k[3];
+    bool inside = true;
+    for (int j = 0; j < 3; ++j) {
+      k[j] = c[j] * std::pow(10.0, kGridDecades * (2.0 * idx[j] / (kGridAxis - 1) - 1.0));
+      inside = inside && k[j] > 0.0 && k[j] >= lo[j] && k[j] <= hi[j];
+    }
+    if (!inside) continue;
+    const PidGains g{k[0], k[1], k[2], centre.n};
+    const StepResponse r = env.run(g);
+    if (r.diverged) continue;
+    StepEvaluation ev = evaluate_response({r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, eo);
+    const double j = tuning_cost(ev, t, r.duration - r.t0, r.amplitude);
+    if (!std::isfinite(j)) continue;
+    any.emplace_back(j, g);
+  }
+  std::sort(any.begin(), any.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  GridStarts out;
+  // Ms in ascending J until kGridKeep robust points: the same starts as screening every point.
+  for (const auto& [j, g] : any) {
+    if (out.any.size() < kGridKeep) out.any.push_back(g);
+    if (tf && out.robust.size() < kGridKeep && max_sensitivity(*tf, g, p.time_scale, kMsPointsPerDecade) <= kRobustMs)
+      out.robust.push_back(g);
+    if (out.any.size() == kGridKeep && (!tf || out.robust.size() == kGridKeep)) break;
+  }
+  return out;
+}
+
 double median(std::vector<double> v) {
   std::erase_if(v, [](double x) { return std::isnan(x); });
   if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
@@ -436,9 +488,9 @@ int bench_tuning(const BenchTuningOptions& o) {
   }, o.threads);
 
   // The best known cost: an offline optimisation with the model (as many experiments as it
-  // needs): BOBYQA from the initial gains, from the best gains any method found and from the
-  // expert's reference K_ref, then Nelder-Mead from the best; the minimum of these and every
-  // method's final cost.
+  // needs): BOBYQA from the initial gains, from the best gains any method found, from the
+  // expert's reference K_ref and from the grid's lowest points (not with --quick), then
+  // Nelder-Mead from the best; the minimum of these and every method's final cost.
   parallel_for(plants.size(), [&](std::size_t i) {
     PlantRun& p = plants[i];
     TuningCase tc = p.tc;
@@ -451,6 +503,8 @@ int bench_tuning(const BenchTuningOptions& o) {
     if (best_method != p.outcomes.end()) starts.push_back(best_method->gains);
     const auto k_ref = expert_reference(p, plant, o.quick);
     if (k_ref) starts.push_back(*k_ref);
+    const GridStarts grid = o.quick ? GridStarts{} : grid_starts(p, plant, t, k_ref ? *k_ref : starts[0]);
+    starts.insert(starts.end(), grid.any.begin(), grid.any.end());
     PidGains best = starts[0];
     double best_cost = std::numeric_limits<double>::infinity();
     const auto optimise = [&](BlackBoxMethod m, const PidGains& from) {
@@ -469,7 +523,8 @@ int bench_tuning(const BenchTuningOptions& o) {
       if (p.outcomes[m].final_cost < p.best_known) p.best_known = p.outcomes[m].final_cost, p.best_source = methods[m].first;
 
     // The robust view's reference: BOBYQA with the model on J under Ms <= kRobustMs, from the
-    // initial gains, every method's robust best and K_ref (each distinct start once); then the
+    // initial gains, every method's robust best, K_ref and the grid's lowest robust points (each
+    // distinct start once); then the
     // minimum of it and every method's robust final J.
     const auto& tf = plant.transfer_function();
     p.has_model = tf.has_value();
@@ -478,6 +533,7 @@ int bench_tuning(const BenchTuningOptions& o) {
       for (const auto& out : p.outcomes)
         if (out.robust_found()) robust_starts.push_back(out.robust_gains);
       if (k_ref) robust_starts.push_back(*k_ref);
+      robust_starts.insert(robust_starts.end(), grid.robust.begin(), grid.robust.end());
       RobustOptimum robust;
       std::vector<PidGains> tried;
       for (const auto& s : robust_starts) {

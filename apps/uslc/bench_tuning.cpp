@@ -111,6 +111,7 @@ struct PlantRun {
   TuningCase tc;
   double time_scale = 1.0;  // window / 15 (the cases' rule), for Ms's grid and IAE / T
   std::vector<Outcome> outcomes;  // per method, in the order of the methods run
+  double reference_grid_cost = std::numeric_limits<double>::infinity();  // its global stage's lowest J
   double reference_cost = std::numeric_limits<double>::infinity();  // the model optimisation's
   PidGains reference_gains;
   double best_known = 0.0;
@@ -246,21 +247,23 @@ void robust_optimise(const PlantRun& p, const Plant& plant, const TransferFuncti
   }
 }
 
-//! The global stage of the reference: every gain set of a log grid of kGridAxis^3 points over
+//! The global stage of the reference: every gain set of a log grid of axis^3 points over
 //! +-kGridDecades around a centre (K_ref, else the case's initial gains; N fixed), inside the
 //! tuner's limits, evaluated with the model; the kGridKeep lowest J and the kGridKeep lowest J
 //! among robust loops (Ms <= kRobustMs, with a transfer function) start the local optimisations.
 //! Why: J has many local minima (docs/TUNING.md, second descent), and starts taken only from
 //! the methods' results made the best known J depend on which methods and budget were run.
-constexpr int kGridAxis = 7;
+constexpr int kGridAxis = 7, kQuickGridAxis = 3;
 constexpr double kGridDecades = 1.5;
 constexpr int kGridKeep = 4;
 
 struct GridStarts {
   std::vector<PidGains> any, robust;
+  double lowest_cost = kInf;  //!< the grid's lowest J
 };
 
-GridStarts grid_starts(const PlantRun& p, const Plant& plant, const TunerSettings& t, const PidGains& centre) {
+GridStarts grid_starts(const PlantRun& p, const Plant& plant, const TunerSettings& t, const PidGains& centre,
+                       int axis) {
   SimulatedEnvironment env(plant, make_controller(p.tc), make_experiment(p.tc));
   EvaluationOptions eo;
   eo.cost = t.cost;
@@ -269,12 +272,12 @@ GridStarts grid_starts(const PlantRun& p, const Plant& plant, const TunerSetting
   const double c[3] = {centre.kp, centre.ki, centre.kd};
   const GainLimits& l = t.limits;
   const double lo[3] = {l.min.kp, l.min.ki, l.min.kd}, hi[3] = {l.max.kp, l.max.ki, l.max.kd};
-  for (int i = 0; i < kGridAxis * kGridAxis * kGridAxis; ++i) {
-    const int idx[3] = {i % kGridAxis, i / kGridAxis % kGridAxis, i / (kGridAxis * kGridAxis)};
+  for (int i = 0; i < axis * axis * axis; ++i) {
+    const int idx[3] = {i % axis, i / axis % axis, i / (axis * axis)};
     double k[3];
     bool inside = true;
     for (int j = 0; j < 3; ++j) {
-      k[j] = c[j] * std::pow(10.0, kGridDecades * (2.0 * idx[j] / (kGridAxis - 1) - 1.0));
+      k[j] = c[j] * std::pow(10.0, kGridDecades * (2.0 * idx[j] / (axis - 1) - 1.0));
       inside = inside && k[j] > 0.0 && k[j] >= lo[j] && k[j] <= hi[j];
     }
     if (!inside) continue;
@@ -288,6 +291,7 @@ GridStarts grid_starts(const PlantRun& p, const Plant& plant, const TunerSetting
   }
   std::sort(any.begin(), any.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
   GridStarts out;
+  if (!any.empty()) out.lowest_cost = any.front().first;
   // Ms in ascending J until kGridKeep robust points: the same starts as screening every point.
   for (const auto& [j, g] : any) {
     if (out.any.size() < kGridKeep) out.any.push_back(g);
@@ -489,7 +493,7 @@ int bench_tuning(const BenchTuningOptions& o) {
 
   // The best known cost: an offline optimisation with the model (as many experiments as it
   // needs): BOBYQA from the initial gains, from the best gains any method found, from the
-  // expert's reference K_ref and from the grid's lowest points (not with --quick), then
+  // expert's reference K_ref and from the grid's lowest points (3^3 with --quick), then
   // Nelder-Mead from the best; the minimum of these and every method's final cost.
   parallel_for(plants.size(), [&](std::size_t i) {
     PlantRun& p = plants[i];
@@ -503,8 +507,9 @@ int bench_tuning(const BenchTuningOptions& o) {
     if (best_method != p.outcomes.end()) starts.push_back(best_method->gains);
     const auto k_ref = expert_reference(p, plant, o.quick);
     if (k_ref) starts.push_back(*k_ref);
-    const GridStarts grid = o.quick ? GridStarts{} : grid_starts(p, plant, t, k_ref ? *k_ref : starts[0]);
+    const GridStarts grid = grid_starts(p, plant, t, k_ref ? *k_ref : starts[0], o.quick ? kQuickGridAxis : kGridAxis);
     starts.insert(starts.end(), grid.any.begin(), grid.any.end());
+    p.reference_grid_cost = grid.lowest_cost;
     PidGains best = starts[0];
     double best_cost = std::numeric_limits<double>::infinity();
     const auto optimise = [&](BlackBoxMethod m, const PidGains& from) {
@@ -610,6 +615,7 @@ int bench_tuning(const BenchTuningOptions& o) {
     jplants.push_back({{"name", p.name}, {"family", p.family}, {"description", p.description},
                        {"case", p.source}, {"time_scale", p.time_scale}, {"best_known_cost", p.best_known},
                        {"best_known_source", p.best_source}, {"model_optimisation_cost", number_or_null(p.reference_cost)},
+                       {"model_optimisation_grid_cost", number_or_null(p.reference_grid_cost)},
                        {"model_optimisation_gains", to_json(p.reference_gains)},
                        {"robust_best_known_cost", number_or_null(p.robust_best_known)},
                        {"robust_best_known_source", p.has_model ? json(p.robust_best_source) : json(nullptr)},

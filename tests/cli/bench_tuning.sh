@@ -20,6 +20,9 @@ assert [p["name"] for p in j["plants"]] == ["ah-lags-n2"]
 p = j["plants"][0]
 assert p["family"] == "lags" and "lags" in j["families"]
 best = p["best_known_cost"]
+# The reference's global stage ran (3^3 points with --quick) and the optimisation went on from it.
+assert p["model_optimisation_grid_cost"] is not None, p
+assert best <= p["model_optimisation_cost"] <= p["model_optimisation_grid_cost"], p
 for m in methods:
     r = p["methods"][m]
     assert r["experiments"] <= 12 and len(r["trace"]) == r["experiments"], (m, r["experiments"])

@@ -494,7 +494,7 @@ int bench_tuning(const BenchTuningOptions& o) {
   // The best known cost: an offline optimisation with the model (as many experiments as it
   // needs): BOBYQA from the initial gains, from the best gains any method found, from the
   // expert's reference K_ref and from the grid's lowest points (3^3 with --quick), then
-  // Nelder-Mead from the best; the minimum of these and every method's final cost.
+  // Nelder-Mead from each of their ends; the minimum of these and every method's final cost.
   parallel_for(plants.size(), [&](std::size_t i) {
     PlantRun& p = plants[i];
     TuningCase tc = p.tc;
@@ -512,14 +512,17 @@ int bench_tuning(const BenchTuningOptions& o) {
     p.reference_grid_cost = grid.lowest_cost;
     PidGains best = starts[0];
     double best_cost = std::numeric_limits<double>::infinity();
+    std::vector<PidGains> ends;
     const auto optimise = [&](BlackBoxMethod m, const PidGains& from) {
       if (!(from.kp > 0 && from.ki > 0 && from.kd > 0)) return;  // a PI from a rule: no log of 0
       SimulatedEnvironment env(plant, make_controller(tc), make_experiment(tc));
       const TuningResult r = tune_black_box(env, m, from, t);
       if (r.best_cost < best_cost) best_cost = r.best_cost, best = r.best_gains;
+      ends.push_back(r.best_gains);
     };
     for (const auto& s : starts) optimise(BlackBoxMethod::bobyqa, s);
-    optimise(BlackBoxMethod::nelder_mead, best);
+    // From every end, not only the best: more starts then never give a higher J.
+    for (const PidGains& e : std::vector<PidGains>(ends)) optimise(BlackBoxMethod::nelder_mead, e);
     p.reference_cost = best_cost;
     p.reference_gains = best;
     p.best_known = best_cost;

@@ -177,6 +177,7 @@ TEST(CaseFile, Defaults) {
   EXPECT_EQ(c.learning.policy, fs::path("models/uslc-policy.json"));
   EXPECT_EQ(c.learning.refinement, uslc::CaseRefinement::least_squares);
   EXPECT_EQ(c.learning.second_start, 4.0);
+  EXPECT_EQ(c.learning.second_start_pi, 1.5);
   EXPECT_EQ(c.plant.uncertainty, 0.0);
   EXPECT_EQ(c.plant.seed, 0u);
   EXPECT_TRUE(c.morphing.empty());
@@ -237,6 +238,7 @@ threshold = 0.05
 policy = "/tmp/p.json"
 refinement = "probes"
 second_start = 0
+second_start_pi = 2
 [morphing]
 schedule = [{at_experiment = 10, transfer_function = "2/(s+1)^2"},
             {at_experiment = 20, nonlinear = {f = "-x1 - x2", w = 2}, uncertainty = 0.0}]
@@ -274,6 +276,7 @@ schedule = [{at_experiment = 10, transfer_function = "2/(s+1)^2"},
   EXPECT_EQ(c.learning.refinement, uslc::CaseRefinement::probes);
   EXPECT_EQ(uslc::make_tuner_settings(c).refinement, uslc::TunerSettings::Refinement::probes);
   EXPECT_EQ(uslc::make_tuner_settings(c).second_start_kd_factor, 0.0);
+  EXPECT_EQ(uslc::make_tuner_settings(c).second_start_pi_factor, 2.0);
   ASSERT_EQ(c.morphing.size(), 2u);
   EXPECT_EQ(c.morphing[0].at_experiment, 10);
   EXPECT_EQ(c.morphing[0].plant.uncertainty, 0.1);  // inherited from [plant]
@@ -424,6 +427,8 @@ TEST(CaseFile, InvalidValues) {
                   "\"bobyqa\", \"probes\", got \"newton\"");
   EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\nsecond_start = -4\n"),
                   "[learning] second_start: must be finite and >= 0");
+  EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\nsecond_start_pi = 0\n"),
+                  "[learning] second_start_pi: must be finite and > 0");
   EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\npolicy = \"\"\n"),
                   "[learning] policy: must not be empty");
 }

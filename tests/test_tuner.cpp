@@ -194,7 +194,8 @@ TEST(Tuner, RefinesWithALocalOptimiserWhenThePolicyFails) {
 }
 
 // After the first refinement has converged the tuner starts once more from the best with Kd
-// times the factor (within the per-cycle change limit), then goes on from the better of the two
+// times the factor and Kp, Ki times theirs (within the per-cycle change limit), then goes on
+// from the better of the two
 // descents: the record of that start says "restart", the best so far never rises, the result is
 // the lowest eligible cost of the run, and without a factor (or without D) there is no restart.
 TEST(Tuner, SecondDescentStartsFromTheBestWithMoreDerivative) {
@@ -202,6 +203,8 @@ TEST(Tuner, SecondDescentStartsFromTheBestWithMoreDerivative) {
     for (const double kd : {0.0, 1.0}) {
       TunerSettings t = settings(100);
       t.second_start_kd_factor = factor;
+      const double pi_factor = factor == 10.0 ? 1.0 : 1.5;
+      t.second_start_pi_factor = pi_factor;
       auto env = g1_environment();
       const TuningResult r =
           tune(env, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, kd, 100}, t);
@@ -213,12 +216,12 @@ TEST(Tuner, SecondDescentStartsFromTheBestWithMoreDerivative) {
         EXPECT_DOUBLE_EQ(c.best_cost, lowest) << "cycle " << i;
         if (c.move != "restart") continue;
         ++restarts;
-        // From the best so far: P and I kept, D raised by the factor up to the change limit.
+        // From the best so far: P, I and D raised by their factors up to the change limit.
         const auto best = std::find_if(r.history.begin(), r.history.begin() + static_cast<long>(i) + 1,
                                        [&](const CycleRecord& h) { return h.accepted && h.cost == c.best_cost; });
         ASSERT_NE(best, r.history.end());
-        EXPECT_DOUBLE_EQ(c.next.kp, best->gains.kp);
-        EXPECT_DOUBLE_EQ(c.next.ki, best->gains.ki);
+        EXPECT_NEAR(c.next.kp / best->gains.kp, pi_factor, 1e-12);
+        EXPECT_NEAR(c.next.ki / best->gains.ki, pi_factor, 1e-12);
         EXPECT_NEAR(c.next.kd / best->gains.kd, std::min(factor, t.limits.max_change_factor), 1e-12);
         ASSERT_LT(i + 1, r.history.size());
         EXPECT_EQ(r.history[i + 1].gains.kd, c.next.kd);  // the next experiment runs it
@@ -230,6 +233,9 @@ TEST(Tuner, SecondDescentStartsFromTheBestWithMoreDerivative) {
   TunerSettings bad = settings(10);
   bad.second_start_kd_factor = -1.0;
   auto env = g1_environment();
+  EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, bad), std::invalid_argument);
+  bad.second_start_kd_factor = 4.0;
+  bad.second_start_pi_factor = 0.0;
   EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, bad), std::invalid_argument);
 }
 

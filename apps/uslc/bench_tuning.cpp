@@ -60,6 +60,7 @@ struct BenchTuningOptions {
   std::string methods;  // comma-separated subset
   std::string refinement;  // uslc's refinement instead of the cases' (an ablation)
   std::optional<double> second_start;  // uslc's second-descent Kd factor (an ablation)
+  std::optional<double> second_start_pi;  // and its Kp/Ki factor
 };
 
 const std::vector<std::pair<std::string, LearningMethod>>& all_methods() {
@@ -479,6 +480,7 @@ int bench_tuning(const BenchTuningOptions& o) {
     ro.adjust_tuner = [budget, &o](TunerSettings& t) {
       full_budget(t, budget);
       if (o.second_start) t.second_start_kd_factor = *o.second_start;
+      if (o.second_start_pi) t.second_start_pi_factor = *o.second_start_pi;
     };
     TuningCase tc = p.tc;
     tc.learning.cycles = budget;
@@ -761,6 +763,9 @@ Action add_bench_tuning_command(CLI::App& bench) {
   cmd->add_option("--second-start", opt->second_start,
                   "uslc's second descent from the best with Kd times this (default 4; 0 turns it off)")
       ->check(CLI::Range(0.0, 1000.0));
+  cmd->add_option("--second-start-pi", opt->second_start_pi,
+                  "uslc's second descent with Kp and Ki times this (default 1.5; 1 keeps them)")
+      ->check(CLI::Range(0.01, 100.0));
   return [cmd, opt] { return cmd->parsed() ? bench_tuning(*opt) : 2; };
 }
 

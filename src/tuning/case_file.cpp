@@ -353,6 +353,9 @@ CaseLearning read_learning(Section& s) {
     s.fail("max_sensitivity", "must be 0 (no robustness check) or > 1, got " +
                                   std::to_string(l.max_sensitivity));
   l.second_start = s.non_negative("second_start", s.number("second_start", l.second_start));
+  l.second_start_pi = s.number("second_start_pi", l.second_start_pi);
+  if (!(std::isfinite(l.second_start_pi) && l.second_start_pi > 0.0))
+    s.fail("second_start_pi", "must be finite and > 0, got " + std::to_string(l.second_start_pi));
   l.refinement = s.choice("refinement",
                           {{"least-squares", CaseRefinement::least_squares},
                            {"nelder-mead", CaseRefinement::nelder_mead},

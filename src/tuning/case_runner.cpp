@@ -15,6 +15,7 @@ TunerSettings make_tuner_settings(const TuningCase& tc) {
   t.threshold = tc.learning.threshold;
   t.max_sensitivity = tc.learning.max_sensitivity;
   t.second_start_kd_factor = tc.learning.second_start;
+  t.second_start_pi_factor = tc.learning.second_start_pi;
   switch (tc.learning.refinement) {
     case CaseRefinement::least_squares: t.refinement = TunerSettings::Refinement::least_squares; break;
     case CaseRefinement::nelder_mead: t.refinement = TunerSettings::Refinement::nelder_mead; break;

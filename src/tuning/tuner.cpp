@@ -219,6 +219,8 @@ void TunerSettings::validate() const {
   require(refine_restarts >= 0, "refine restarts must be >= 0");
   require(std::isfinite(second_start_kd_factor) && second_start_kd_factor >= 0.0,
           "second start Kd factor must be finite and >= 0");
+  require(std::isfinite(second_start_pi_factor) && second_start_pi_factor > 0.0,
+          "second start Kp/Ki factor must be finite and > 0");
   require(relearn_tolerance >= 0.0, "relearn tolerance must be >= 0");
   require(max_sensitivity == 0.0 || (std::isfinite(max_sensitivity) && max_sensitivity > 1.0),
           "max sensitivity must be 0 (off) or a finite value > 1");
@@ -479,6 +481,8 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       PidGains proposal = best_gains;
       if (descent == Descent::start_next) {
         proposal.kd *= s.second_start_kd_factor;
+        proposal.kp *= s.second_start_pi_factor;
+        proposal.ki *= s.second_start_pi_factor;
       } else if (refiner) {
         double* gain[3] = {&proposal.kp, &proposal.ki, &proposal.kd};
         for (int i = 0; i < 3; ++i)

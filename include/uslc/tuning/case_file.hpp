@@ -101,6 +101,8 @@ struct CaseLearning {
   //! uslc's second descent from the best with Kd times this (TunerSettings::
   //! second_start_kd_factor); 0 turns it off.
   double second_start = 4.0;
+  //! Kp and Ki times this at that start (TunerSettings::second_start_pi_factor), > 0.
+  double second_start_pi = 1.5;
   //! The policy model file, as written; a relative path is relative to the repository root.
   std::filesystem::path policy = "models/uslc-policy.json";
 };

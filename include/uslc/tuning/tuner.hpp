@@ -53,6 +53,10 @@ struct TunerSettings {
   //! response stops reaching y*, and they differ most in Kd (docs/TUNING.md). 0 or 1 turns it
   //! off; a controller without D (Kd = 0) never does it. The real-time runtime does not.
   double second_start_kd_factor = 4.0;
+  //! Kp and Ki times this at the second descent's start (within the change limit): more D alone
+  //! damps the loop until its response no longer reaches y* (the cliff of J); a little more P
+  //! and I keep its speed. Must be > 0; 1 keeps them.
+  double second_start_pi_factor = 1.5;
   double explore_below = 1.0 / 8;
   double explore_scale = 0.5;
   double min_explore_scale = 0.01;

@@ -644,12 +644,19 @@ int bench_tuning(const BenchTuningOptions& o) {
     const auto it = std::find(method_names.begin(), method_names.end(), name);
     return it == method_names.end() ? std::nullopt : std::optional<std::size_t>(it - method_names.begin());
   };
+  // uslc's median within the fraction of the peer's. A peer that never got there (null) took
+  // more than the budget, by how much is unknown: then uslc's must be within the fraction of
+  // the budget itself.
+  const auto ratio_met = [budget](const json& a, const json& b, double fraction) {
+    if (a.is_null()) return false;
+    return a.get<double>() <= fraction * (b.is_null() ? double(budget) : b.get<double>());
+  };
   if (const auto u = index_of("uslc")) {
     const auto e5 = [&](const std::string& m) { return jmed[m]["experiments_to_5pct"]; };
     for (const auto& [peer, fraction] : {std::pair<std::string, double>{"nelder-mead", 1.0 / 3}, {"bobyqa", 0.5}}) {
       if (!index_of(peer)) continue;
       const json a = e5("uslc"), b = e5(peer);
-      const bool met = !a.is_null() && (b.is_null() || a.get<double>() <= fraction * b.get<double>());
+      const bool met = ratio_met(a, b, fraction);
       targets["experiments_to_5pct_vs_" + peer] = {{"uslc", a}, {peer, b}, {"required_ratio", fraction}, {"met", met}};
     }
     if (index_of("nelder-mead")) {
@@ -672,7 +679,7 @@ int bench_tuning(const BenchTuningOptions& o) {
     for (const auto& [peer, fraction] : {std::pair<std::string, double>{"nelder-mead", 1.0 / 3}, {"bobyqa", 0.5}}) {
       if (!index_of(peer)) continue;
       const json a = r5("uslc"), b = r5(peer);
-      const bool met = !a.is_null() && (b.is_null() || a.get<double>() <= fraction * b.get<double>());
+      const bool met = ratio_met(a, b, fraction);
       targets["robust_experiments_to_5pct_vs_" + peer] = {{"uslc", a}, {peer, b}, {"required_ratio", fraction}, {"met", met}};
     }
     if (index_of("nelder-mead")) {

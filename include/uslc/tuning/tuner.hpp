@@ -47,11 +47,12 @@ struct TunerSettings {
   Refinement refinement = Refinement::least_squares;
   int refine_restarts = 3;
   //! A second descent: once the first refinement from the policy's result has converged, the
-  //! tuner starts again from the best with Kd times this factor (within limits' per-cycle
-  //! change), runs the policy and the refinement from there, and goes on (Nelder–Mead
-  //! restarts) from the better of the two. J has many local minima at the edge where the
-  //! response stops reaching y*, and they differ most in Kd (docs/TUNING.md). 0 or 1 turns it
-  //! off; a controller without D (Kd = 0) never does it. The real-time runtime does not.
+  //! tuner starts again from the best with Kd times this factor and Kp, Ki times
+  //! second_start_pi_factor (within limits' per-cycle change), runs the policy and the
+  //! refinement from there, and goes on (Nelder–Mead restarts) from the better of the two.
+  //! J has many local minima at the edge where the response stops reaching y*, and they differ
+  //! most in Kd (docs/TUNING.md). 0 or 1 turns it off; a controller without D (Kd = 0) never
+  //! does it. The real-time runtime does not.
   double second_start_kd_factor = 4.0;
   //! Kp and Ki times this at the second descent's start (within the change limit): more D alone
   //! damps the loop until its response no longer reaches y* (the cliff of J); a little more P

@@ -534,8 +534,7 @@ int bench_tuning(const BenchTuningOptions& o) {
 
     // The robust view's reference: BOBYQA with the model on J under Ms <= kRobustMs, from the
     // initial gains, every method's robust best, K_ref and the grid's lowest robust points (each
-    // distinct start once); then the
-    // minimum of it and every method's robust final J.
+    // distinct start once); then the minimum of it and every method's robust final J.
     const auto& tf = plant.transfer_function();
     p.has_model = tf.has_value();
     if (tf) {

@@ -178,6 +178,9 @@ TEST(CaseFile, Defaults) {
   EXPECT_EQ(c.learning.refinement, uslc::CaseRefinement::least_squares);
   EXPECT_EQ(c.learning.second_start, 4.0);
   EXPECT_EQ(c.learning.second_start_pi, 1.5);
+  EXPECT_EQ(c.learning.descents, 4);
+  EXPECT_TRUE(c.learning.stop_at_target);
+  EXPECT_TRUE(uslc::make_tuner_settings(c).stop_when_target_met);
   EXPECT_EQ(c.plant.uncertainty, 0.0);
   EXPECT_EQ(c.plant.seed, 0u);
   EXPECT_TRUE(c.morphing.empty());
@@ -239,6 +242,8 @@ policy = "/tmp/p.json"
 refinement = "probes"
 second_start = 0
 second_start_pi = 2
+descents = 2
+stop_at_target = false
 [morphing]
 schedule = [{at_experiment = 10, transfer_function = "2/(s+1)^2"},
             {at_experiment = 20, nonlinear = {f = "-x1 - x2", w = 2}, uncertainty = 0.0}]
@@ -277,6 +282,8 @@ schedule = [{at_experiment = 10, transfer_function = "2/(s+1)^2"},
   EXPECT_EQ(uslc::make_tuner_settings(c).refinement, uslc::TunerSettings::Refinement::probes);
   EXPECT_EQ(uslc::make_tuner_settings(c).second_start_kd_factor, 0.0);
   EXPECT_EQ(uslc::make_tuner_settings(c).second_start_pi_factor, 2.0);
+  EXPECT_EQ(uslc::make_tuner_settings(c).descents, 2);
+  EXPECT_FALSE(uslc::make_tuner_settings(c).stop_when_target_met);
   ASSERT_EQ(c.morphing.size(), 2u);
   EXPECT_EQ(c.morphing[0].at_experiment, 10);
   EXPECT_EQ(c.morphing[0].plant.uncertainty, 0.1);  // inherited from [plant]
@@ -429,6 +436,12 @@ TEST(CaseFile, InvalidValues) {
                   "[learning] second_start: must be finite and >= 0");
   EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\nsecond_start_pi = 0\n"),
                   "[learning] second_start_pi: must be finite and > 0");
+  EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\ndescents = 0\n"),
+                  "[learning] descents: must be in [1, 1000], got 0");
+  EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\ndescents = 2.5\n"),
+                  "[learning] descents: expected an integer");
+  EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\nstop_at_target = 1\n"),
+                  "[learning] stop_at_target: expected true or false, got integer");
   EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\npolicy = \"\"\n"),
                   "[learning] policy: must not be empty");
 }

@@ -202,6 +202,7 @@ TEST(Tuner, SecondDescentStartsFromTheBestWithMoreDerivative) {
   for (const double factor : {0.0, 4.0, 10.0}) {
     for (const double kd : {0.0, 1.0}) {
       TunerSettings t = settings(100);
+      t.descents = 2;  // the later descents: Tuner.LaterDescentsStartFromTheBestSoFar
       t.second_start_kd_factor = factor;
       const double pi_factor = factor == 10.0 ? 1.0 : 1.5;
       t.second_start_pi_factor = pi_factor;
@@ -237,6 +238,36 @@ TEST(Tuner, SecondDescentStartsFromTheBestWithMoreDerivative) {
   bad.second_start_kd_factor = 4.0;
   bad.second_start_pi_factor = 0.0;
   EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, bad), std::invalid_argument);
+  bad.second_start_pi_factor = 1.5;
+  bad.descents = 0;
+  EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, bad), std::invalid_argument);
+}
+
+TEST(Tuner, LaterDescentsStartFromTheBestSoFar) {
+  // descents - 1 restarts at most, each from the best of all experiments so far (not the last
+  // descent's own best), once the previous descent's refinement has converged; 1 turns them off.
+  for (const int descents : {1, 2, 4, 6}) {
+    TunerSettings t = settings(300);
+    t.descents = descents;
+    auto env = g1_environment();
+    const TuningResult r = tune(env, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
+    int restarts = 0;
+    for (std::size_t i = 0; i < r.history.size(); ++i) {
+      const CycleRecord& c = r.history[i];
+      if (c.move != "restart") continue;
+      ++restarts;
+      const auto best = std::find_if(r.history.begin(), r.history.begin() + static_cast<long>(i) + 1,
+                                     [&](const CycleRecord& h) { return h.accepted && h.cost == c.best_cost; });
+      ASSERT_NE(best, r.history.begin() + static_cast<long>(i) + 1) << "descents " << descents;
+      EXPECT_NEAR(c.next.kd / best->gains.kd, t.second_start_kd_factor, 1e-12);
+      EXPECT_NEAR(c.next.kp / best->gains.kp, t.second_start_pi_factor, 1e-12);
+      // Not before the previous descent's refinement: the cycle before chose a refinement step.
+      ASSERT_GT(i, 0u);
+      EXPECT_EQ(r.history[i - 1].move, "refine") << "descents " << descents << ", cycle " << i;
+    }
+    // On G1 every descent converges well within 300 experiments: all of them run.
+    EXPECT_EQ(restarts, descents - 1) << "descents " << descents;
+  }
 }
 
 TEST(Tuner, DivergingCandidatesAreFailedCycles) {

@@ -11,6 +11,7 @@
 #include <atomic>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <limits>
 #include <map>
@@ -61,6 +62,8 @@ struct BenchTuningOptions {
   std::string refinement;  // uslc's refinement instead of the cases' (an ablation)
   std::optional<double> second_start;  // uslc's second-descent Kd factor (an ablation)
   std::optional<double> second_start_pi;  // and its Kp/Ki factor
+  std::optional<int> descents;  // uslc's descents in all
+  std::string reference;  // an earlier run's JSON: its model optimisations instead of new ones
 };
 
 const std::vector<std::pair<std::string, LearningMethod>>& all_methods() {
@@ -435,6 +438,110 @@ std::optional<PidGains> expert_reference(const PlantRun& p, const Plant& plant, 
   }
 }
 
+//! The model optimisation of one plant (the best known J's offline part), into p's reference
+//! fields: BOBYQA from the initial gains, from the best gains any method found, from the
+//! expert's reference K_ref and from the grid's lowest points (3^3 with --quick), then
+//! Nelder-Mead from each of their ends. The robust view's: BOBYQA with the model on J under
+//! Ms <= kRobustMs, from the initial gains, every method's robust best, K_ref and the grid's
+//! lowest robust points (each distinct start once).
+void optimise_reference(PlantRun& p, const Plant& plant, const BenchTuningOptions& o, int ref_evals) {
+  const TuningCase& tc = p.tc;
+  TunerSettings t = make_tuner_settings(tc);
+  full_budget(t, ref_evals);
+  std::vector<PidGains> starts = {make_controller(tc).gains};
+  const auto best_method = std::min_element(p.outcomes.begin(), p.outcomes.end(),
+                                            [](const Outcome& a, const Outcome& b) { return a.final_cost < b.final_cost; });
+  if (best_method != p.outcomes.end()) starts.push_back(best_method->gains);
+  const auto k_ref = expert_reference(p, plant, o.quick);
+  if (k_ref) starts.push_back(*k_ref);
+  const GridStarts grid = grid_starts(p, plant, t, k_ref ? *k_ref : starts[0], o.quick ? kQuickGridAxis : kGridAxis);
+  starts.insert(starts.end(), grid.any.begin(), grid.any.end());
+  p.reference_grid_cost = grid.lowest_cost;
+  PidGains best = starts[0];
+  double best_cost = kInf;
+  std::vector<PidGains> ends;
+  const auto optimise = [&](BlackBoxMethod m, const PidGains& from) {
+    if (!(from.kp > 0 && from.ki > 0 && from.kd > 0)) return;  // a PI from a rule: no log of 0
+    SimulatedEnvironment env(plant, make_controller(tc), make_experiment(tc));
+    const TuningResult r = tune_black_box(env, m, from, t);
+    if (r.best_cost < best_cost) best_cost = r.best_cost, best = r.best_gains;
+    ends.push_back(r.best_gains);
+  };
+  for (const auto& s : starts) optimise(BlackBoxMethod::bobyqa, s);
+  // From every end, not only the best: more starts then never give a higher J.
+  for (const PidGains& e : std::vector<PidGains>(ends)) optimise(BlackBoxMethod::nelder_mead, e);
+  p.reference_cost = best_cost;
+  p.reference_gains = best;
+
+  const auto& tf = plant.transfer_function();
+  if (!tf) return;
+  std::vector<PidGains> robust_starts = {make_controller(tc).gains};
+  for (const auto& out : p.outcomes)
+    if (out.robust_found()) robust_starts.push_back(out.robust_gains);
+  if (k_ref) robust_starts.push_back(*k_ref);
+  robust_starts.insert(robust_starts.end(), grid.robust.begin(), grid.robust.end());
+  RobustOptimum robust;
+  std::vector<PidGains> tried;
+  for (const auto& s : robust_starts) {
+    if (!(s.kp > 0 && s.ki > 0 && s.kd > 0)) continue;  // a PI from a rule: no log of 0
+    if (std::any_of(tried.begin(), tried.end(), [&](const PidGains& g) {
+          return g.kp == s.kp && g.ki == s.ki && g.kd == s.kd && g.n == s.n;
+        }))
+      continue;  // deterministic: the same start gives the same run
+    tried.push_back(s);
+    robust_optimise(p, plant, *tf, t, s, ref_evals, robust);
+  }
+  p.robust_reference_cost = robust.cost;
+  p.robust_reference_gains = robust.gains;
+  p.robust_reference_ms = robust.ms;
+}
+
+//! The model optimisations of an earlier run (its --json or --out JSON), by plant name: to
+//! score tuner variants against the same references in a fraction of the time. A plant missing
+//! from it, or a file that is not such a run, is an error.
+struct SavedReference {
+  double grid_cost = kInf, cost = kInf, robust_cost = std::numeric_limits<double>::quiet_NaN();
+  double robust_ms = std::numeric_limits<double>::quiet_NaN();
+  PidGains gains, robust_gains;
+};
+
+std::map<std::string, SavedReference> load_references(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw UsageError("--reference: cannot read " + path);
+  const json j = [&] {
+    try {
+      return json::parse(in);
+    } catch (const json::exception& e) {
+      throw UsageError("--reference: " + path + " is not JSON: " + e.what());
+    }
+  }();
+  if (!j.is_object() || !j.contains("plants") || !j["plants"].is_array())
+    throw UsageError("--reference: " + path + " is not the JSON of uslc bench tuning (no \"plants\" array)");
+  const auto number = [](const json& v) { return v.is_number() ? v.get<double>() : std::numeric_limits<double>::quiet_NaN(); };
+  const auto gains = [](const json& v) {
+    return v.is_object() ? PidGains{v.at("kp").get<double>(), v.at("ki").get<double>(), v.at("kd").get<double>(),
+                                    v.at("n").get<double>()}
+                         : PidGains{};
+  };
+  std::map<std::string, SavedReference> out;
+  try {
+    for (const json& p : j["plants"]) {
+      SavedReference r;
+      r.grid_cost = number(p.at("model_optimisation_grid_cost"));
+      r.cost = number(p.at("model_optimisation_cost"));
+      r.gains = gains(p.at("model_optimisation_gains"));
+      r.robust_cost = number(p.at("robust_model_optimisation_cost"));
+      r.robust_gains = gains(p.at("robust_model_optimisation_gains"));
+      r.robust_ms = number(p.at("robust_model_optimisation_ms"));
+      if (std::isnan(r.cost)) r.cost = kInf;
+      out[p.at("name").get<std::string>()] = r;
+    }
+  } catch (const json::exception& e) {
+    throw UsageError("--reference: " + path + ": a plant lacks a reference field: " + e.what());
+  }
+  return out;
+}
+
 int bench_tuning(const BenchTuningOptions& o) {
   const int budget = o.budget > 0 ? o.budget : (o.quick ? 20 : 100);
   const int ref_evals = o.reference_evaluations > 0 ? o.reference_evaluations : (o.quick ? 60 : 300);
@@ -466,6 +573,12 @@ int bench_tuning(const BenchTuningOptions& o) {
     policy = Policy::load(find_data_file(o.policy));
   if (!o.out.empty()) fs::create_directories(o.out);
 
+  const std::map<std::string, SavedReference> saved =
+      o.reference.empty() ? std::map<std::string, SavedReference>{} : load_references(o.reference);
+  for (const auto& p : plants)
+    if (!o.reference.empty() && !saved.count(p.name))
+      throw UsageError("--reference: " + o.reference + " has no plant " + p.name);
+
   // Every (plant, method) run is independent: one task each.
   for (auto& p : plants) p.outcomes.resize(methods.size());
   std::mutex progress;
@@ -481,6 +594,7 @@ int bench_tuning(const BenchTuningOptions& o) {
       full_budget(t, budget);
       if (o.second_start) t.second_start_kd_factor = *o.second_start;
       if (o.second_start_pi) t.second_start_pi_factor = *o.second_start_pi;
+      if (o.descents) t.descents = *o.descents;
     };
     TuningCase tc = p.tc;
     tc.learning.cycles = budget;
@@ -493,71 +607,28 @@ int bench_tuning(const BenchTuningOptions& o) {
                              p.outcomes[m].experiments, p.outcomes[m].ms);
   }, o.threads);
 
-  // The best known cost: an offline optimisation with the model (as many experiments as it
-  // needs): BOBYQA from the initial gains, from the best gains any method found, from the
-  // expert's reference K_ref and from the grid's lowest points (3^3 with --quick), then
-  // Nelder-Mead from each of their ends; the minimum of these and every method's final cost.
+  // The best known cost: the model optimisation (optimise_reference, or an earlier run's) and
+  // every method's final cost, whichever is lowest; the robust view's likewise.
   parallel_for(plants.size(), [&](std::size_t i) {
     PlantRun& p = plants[i];
     TuningCase tc = p.tc;
     const Plant plant = make_plant(tc);
-    TunerSettings t = make_tuner_settings(tc);
-    full_budget(t, ref_evals);
-    std::vector<PidGains> starts = {make_controller(tc).gains};
-    const auto best_method = std::min_element(p.outcomes.begin(), p.outcomes.end(),
-                                              [](const Outcome& a, const Outcome& b) { return a.final_cost < b.final_cost; });
-    if (best_method != p.outcomes.end()) starts.push_back(best_method->gains);
-    const auto k_ref = expert_reference(p, plant, o.quick);
-    if (k_ref) starts.push_back(*k_ref);
-    const GridStarts grid = grid_starts(p, plant, t, k_ref ? *k_ref : starts[0], o.quick ? kQuickGridAxis : kGridAxis);
-    starts.insert(starts.end(), grid.any.begin(), grid.any.end());
-    p.reference_grid_cost = grid.lowest_cost;
-    PidGains best = starts[0];
-    double best_cost = std::numeric_limits<double>::infinity();
-    std::vector<PidGains> ends;
-    const auto optimise = [&](BlackBoxMethod m, const PidGains& from) {
-      if (!(from.kp > 0 && from.ki > 0 && from.kd > 0)) return;  // a PI from a rule: no log of 0
-      SimulatedEnvironment env(plant, make_controller(tc), make_experiment(tc));
-      const TuningResult r = tune_black_box(env, m, from, t);
-      if (r.best_cost < best_cost) best_cost = r.best_cost, best = r.best_gains;
-      ends.push_back(r.best_gains);
-    };
-    for (const auto& s : starts) optimise(BlackBoxMethod::bobyqa, s);
-    // From every end, not only the best: more starts then never give a higher J.
-    for (const PidGains& e : std::vector<PidGains>(ends)) optimise(BlackBoxMethod::nelder_mead, e);
-    p.reference_cost = best_cost;
-    p.reference_gains = best;
-    p.best_known = best_cost;
+    const auto& tf = plant.transfer_function();
+    p.has_model = tf.has_value();
+    if (!o.reference.empty()) {
+      const SavedReference& r = saved.at(p.name);
+      p.reference_grid_cost = r.grid_cost, p.reference_cost = r.cost, p.reference_gains = r.gains;
+      p.robust_reference_cost = tf ? r.robust_cost : NAN;
+      p.robust_reference_gains = r.robust_gains, p.robust_reference_ms = r.robust_ms;
+    } else {
+      optimise_reference(p, plant, o, ref_evals);
+    }
+    p.best_known = p.reference_cost;
     p.best_source = "model optimisation";
     for (std::size_t m = 0; m < methods.size(); ++m)
       if (p.outcomes[m].final_cost < p.best_known) p.best_known = p.outcomes[m].final_cost, p.best_source = methods[m].first;
-
-    // The robust view's reference: BOBYQA with the model on J under Ms <= kRobustMs, from the
-    // initial gains, every method's robust best, K_ref and the grid's lowest robust points (each
-    // distinct start once); then the minimum of it and every method's robust final J.
-    const auto& tf = plant.transfer_function();
-    p.has_model = tf.has_value();
     if (tf) {
-      std::vector<PidGains> robust_starts = {make_controller(tc).gains};
-      for (const auto& out : p.outcomes)
-        if (out.robust_found()) robust_starts.push_back(out.robust_gains);
-      if (k_ref) robust_starts.push_back(*k_ref);
-      robust_starts.insert(robust_starts.end(), grid.robust.begin(), grid.robust.end());
-      RobustOptimum robust;
-      std::vector<PidGains> tried;
-      for (const auto& s : robust_starts) {
-        if (!(s.kp > 0 && s.ki > 0 && s.kd > 0)) continue;  // a PI from a rule: no log of 0
-        if (std::any_of(tried.begin(), tried.end(), [&](const PidGains& g) {
-              return g.kp == s.kp && g.ki == s.ki && g.kd == s.kd && g.n == s.n;
-            }))
-          continue;  // deterministic: the same start gives the same run
-        tried.push_back(s);
-        robust_optimise(p, plant, *tf, t, s, ref_evals, robust);
-      }
-      p.robust_reference_cost = robust.cost;
-      p.robust_reference_gains = robust.gains;
-      p.robust_reference_ms = robust.ms;
-      p.robust_best_known = robust.cost;
+      p.robust_best_known = std::isnan(p.robust_reference_cost) ? kInf : p.robust_reference_cost;
       p.robust_best_source = "model optimisation (Ms <= 2)";
       for (std::size_t m = 0; m < methods.size(); ++m)
         if (p.outcomes[m].robust_final_cost() < p.robust_best_known)
@@ -699,7 +770,8 @@ int bench_tuning(const BenchTuningOptions& o) {
                  {"families", jfam},
                  {"targets", targets},
                  {"settings", {{"budget", budget}, {"reference_evaluations", ref_evals}, {"quick", o.quick},
-                               {"policy", o.policy}, {"methods", method_names}}},
+                               {"policy", o.policy}, {"methods", method_names},
+                               {"reference", o.reference.empty() ? json(nullptr) : json(o.reference)}}},
                  {"plants", jplants}};
 
   if (!o.out.empty()) {
@@ -772,6 +844,10 @@ Action add_bench_tuning_command(CLI::App& bench) {
   cmd->add_option("--second-start-pi", opt->second_start_pi,
                   "uslc's second descent with Kp and Ki times this (default 1.5; 1 keeps them)")
       ->check(CLI::Range(0.01, 100.0));
+  cmd->add_option("--descents", opt->descents, "uslc's descents in all, the first included (default 4; 1: no restart)")
+      ->check(CLI::Range(1, 1000));
+  cmd->add_option("--reference", opt->reference,
+                  "Score against the model optimisations of an earlier run (its JSON) instead of running them");
   return [cmd, opt] { return cmd->parsed() ? bench_tuning(*opt) : 2; };
 }
 

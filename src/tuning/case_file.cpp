@@ -92,6 +92,12 @@ class Section {
     if (const auto* i = node->as_integer()) return i->get();
     fail(key, "expected an integer, got " + std::string(type_name(*node)), node);
   }
+  std::optional<bool> boolean(std::string_view key) {
+    const toml::node* node = find(key);
+    if (node == nullptr) return std::nullopt;
+    if (const auto* b = node->as_boolean()) return b->get();
+    fail(key, "expected true or false, got " + std::string(type_name(*node)), node);
+  }
   std::optional<std::string> string(std::string_view key) {
     const toml::node* node = find(key);
     if (node == nullptr) return std::nullopt;
@@ -348,6 +354,7 @@ CaseLearning read_learning(Section& s) {
   }
   l.alpha = s.positive("alpha", s.number("alpha", l.alpha));
   l.threshold = s.non_negative("threshold", s.number("threshold", l.threshold));
+  l.stop_at_target = s.boolean("stop_at_target").value_or(l.stop_at_target);
   l.max_sensitivity = s.number("max_sensitivity", l.max_sensitivity);
   if (!(l.max_sensitivity == 0.0 || (std::isfinite(l.max_sensitivity) && l.max_sensitivity > 1.0)))
     s.fail("max_sensitivity", "must be 0 (no robustness check) or > 1, got " +
@@ -356,6 +363,10 @@ CaseLearning read_learning(Section& s) {
   l.second_start_pi = s.number("second_start_pi", l.second_start_pi);
   if (!(std::isfinite(l.second_start_pi) && l.second_start_pi > 0.0))
     s.fail("second_start_pi", "must be finite and > 0, got " + std::to_string(l.second_start_pi));
+  if (const auto descents = s.integer("descents")) {
+    if (*descents < 1 || *descents > 1000) s.fail("descents", "must be in [1, 1000], got " + std::to_string(*descents));
+    l.descents = static_cast<int>(*descents);
+  }
   l.refinement = s.choice("refinement",
                           {{"least-squares", CaseRefinement::least_squares},
                            {"nelder-mead", CaseRefinement::nelder_mead},

@@ -13,9 +13,11 @@ TunerSettings make_tuner_settings(const TuningCase& tc) {
   TunerSettings t;
   t.max_cycles = tc.learning.cycles;
   t.threshold = tc.learning.threshold;
+  t.stop_when_target_met = tc.learning.stop_at_target;
   t.max_sensitivity = tc.learning.max_sensitivity;
   t.second_start_kd_factor = tc.learning.second_start;
   t.second_start_pi_factor = tc.learning.second_start_pi;
+  t.descents = tc.learning.descents;
   switch (tc.learning.refinement) {
     case CaseRefinement::least_squares: t.refinement = TunerSettings::Refinement::least_squares; break;
     case CaseRefinement::nelder_mead: t.refinement = TunerSettings::Refinement::nelder_mead; break;

@@ -221,6 +221,7 @@ void TunerSettings::validate() const {
           "second start Kd factor must be finite and >= 0");
   require(std::isfinite(second_start_pi_factor) && second_start_pi_factor > 0.0,
           "second start Kp/Ki factor must be finite and > 0");
+  require(descents >= 1, "descents must be >= 1");
   require(relearn_tolerance >= 0.0, "relearn tolerance must be >= 0");
   require(max_sensitivity == 0.0 || (std::isfinite(max_sensitivity) && max_sensitivity > 1.0),
           "max sensitivity must be 0 (off) or a finite value > 1");
@@ -291,6 +292,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   // The second descent. While it runs, best_* describe its own best and global_* the best of
   // all experiments.
   enum class Descent { first, start_next, second, done } descent = Descent::first;
+  int descents_started = 1;
   PidGains global_gains = initial;
   StepEvaluation global_eval;
   double global_cost = 0.0, global_merit = 0.0;
@@ -355,6 +357,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         global_gains = candidate, global_eval = best_eval, global_cost = best_cost;
         global_merit = best_merit, global_diverged = best_diverged, global_sample = sample;
         descent = Descent::first;
+        descents_started = 1;
         step = s.initial_step;
         exploring = policy_on_trial = false;
         refiner.reset();
@@ -448,8 +451,10 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       else if (refiner) {
         // Converged: start again from the best with a bolder step, a few times.
         while (!refiner->ask(refine_point)) {
-          if (restarts == 0 && second_start && descent == Descent::first) {
+          if (restarts == 0 && second_start && descent != Descent::done && descents_started < s.descents) {
+            return_to_global_best();  // each further descent starts from the best so far
             descent = Descent::start_next;
+            ++descents_started;
             refiner.reset();
             break;
           }

@@ -104,4 +104,25 @@ assert list(j["medians"]) == ["uslc"], list(j["medians"])
 assert j["plants"][0]["methods"]["uslc"]["experiments"] <= 12
 PY
 
+# --reference: the model optimisations of the first run, not run again; the best known J is
+# still the minimum of it and this run's methods.
+"$uslc" bench tuning --quick --budget 12 --plants lags-n2 --methods uslc --descents 1 \
+  --reference "$work/out/bench-tuning.json" --json > "$work/ref.json" 2> /dev/null
+check "bench tuning --reference exits 0" test $? -eq 0
+check "bench tuning --reference reuses the reference" $py - "$work/out/bench-tuning.json" "$work/ref.json" <<'PY'
+import json, sys
+a, b = (json.load(open(f))["plants"][0] for f in sys.argv[1:])
+for k in ["model_optimisation_cost", "model_optimisation_grid_cost", "model_optimisation_gains",
+          "robust_model_optimisation_cost", "robust_model_optimisation_gains", "robust_model_optimisation_ms"]:
+    assert a[k] == b[k], (k, a[k], b[k])
+u = b["methods"]["uslc"]
+assert b["robust_best_known_cost"] == min(b["robust_model_optimisation_cost"], u["robust"]["final_cost"])
+assert b["best_known_cost"] == min(b["model_optimisation_cost"], u["final_cost"], b["robust_best_known_cost"])
+PY
+echo '{"plants": []}' > "$work/empty.json"
+expect_error "reference without the plant" "has no plant ah-lags-n2" bench tuning --plants lags-n2 --reference "$work/empty.json"
+expect_error "reference not JSON" "is not JSON" bench tuning --plants lags-n2 --reference "$work/err"
+expect_error "reference missing" "cannot read" bench tuning --plants lags-n2 --reference "$work/no-such.json"
+expect_error "descents 0" "descents" bench tuning --plants lags-n2 --descents 0
+
 finish "bench tuning CLI"

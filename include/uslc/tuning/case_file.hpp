@@ -94,6 +94,8 @@ struct CaseLearning {
   int cycles = 100;        //!< at most this many learning cycles (experiments)
   double alpha = 0.1;      //!< step factor of Algorithm 1
   double threshold = 0.01; //!< stop once J < threshold
+  //! Stop once every indicator of the best meets its target (TunerSettings::stop_when_target_met).
+  bool stop_at_target = true;
   //! uslc's robustness bound: candidates whose Ms estimated from their response exceeds it are
   //! rejected (TunerSettings::max_sensitivity); 0 turns it off.
   double max_sensitivity = 2.0;
@@ -103,6 +105,9 @@ struct CaseLearning {
   double second_start = 4.0;
   //! Kp and Ki times this at that start (TunerSettings::second_start_pi_factor), > 0.
   double second_start_pi = 1.5;
+  //! Descents in all, the first included (TunerSettings::descents), >= 1; 1 turns the later
+  //! ones off.
+  int descents = 4;
   //! The policy model file, as written; a relative path is relative to the repository root.
   std::filesystem::path policy = "models/uslc-policy.json";
 };

@@ -58,6 +58,12 @@ struct TunerSettings {
   //! damps the loop until its response no longer reaches y* (the cliff of J); a little more P
   //! and I keep its speed. Must be > 0; 1 keeps them.
   double second_start_pi_factor = 1.5;
+  //! Descents in all, the first included: each further one starts once the last one's
+  //! refinement has converged, from the best so far, with the factors above. The Nelder–Mead
+  //! restarts follow the last. 1 turns them off (as a Kd factor of 0 does). Why 4: on the
+  //! benchmark batch the third and fourth find better basins on 3 plants that the second missed
+  //! (docs/TUNING.md).
+  int descents = 4;
   double explore_below = 1.0 / 8;
   double explore_scale = 0.5;
   double min_explore_scale = 0.01;

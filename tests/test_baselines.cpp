@@ -132,6 +132,41 @@ TEST(BlackBox, Deterministic) {
     EXPECT_EQ(a.result.history[i].gains.kp, b.result.history[i].gains.kp);
 }
 
+//! A local optimiser that converges before the budget stops ("stalled"); with restarts it starts
+//! again from its best with the initial step until the budget is spent, and never loses the best.
+TEST(BlackBox, RestartsSpendTheBudgetFromTheBest) {
+  for (const BlackBoxMethod m : {BlackBoxMethod::nelder_mead, BlackBoxMethod::bobyqa}) {
+    TuningCase tc = g1_case(300);
+    TunerSettings t = make_tuner_settings(tc);
+    t.threshold = 0.0, t.stop_when_target_met = false;
+    const auto run = [&](int restarts) {
+      SimulatedEnvironment env(make_plant(tc), make_controller(tc), make_experiment(tc));
+      BlackBoxOptions o;
+      o.restarts = restarts;
+      return tune_black_box(env, m, make_controller(tc).gains, t, o);
+    };
+    const TuningResult once = run(0), twice = run(1), always = run(-1);
+    ASSERT_EQ(once.stop_reason, "stalled") << "G1 converges well within 300 experiments";
+    ASSERT_LT(once.experiments, 300);
+    // The first run is the same; a restart only adds experiments after it.
+    ASSERT_GT(twice.experiments, once.experiments);
+    for (int i = 0; i < once.experiments; ++i)
+      EXPECT_EQ(twice.history[static_cast<std::size_t>(i)].gains.kp, once.history[static_cast<std::size_t>(i)].gains.kp);
+    EXPECT_LE(twice.best_cost, once.best_cost);
+    EXPECT_EQ(always.experiments, 300);
+    EXPECT_EQ(always.stop_reason, "cycles");
+    EXPECT_LE(always.best_cost, twice.best_cost);
+    // The restart's first experiment is a step from the best so far, not from the initial gains.
+    const CycleRecord& next = twice.history[static_cast<std::size_t>(once.experiments)];
+    EXPECT_NEAR(std::abs(std::log(next.gains.kp / once.best_gains.kp)) + std::abs(std::log(next.gains.ki / once.best_gains.ki)) +
+                    std::abs(std::log(next.gains.kd / once.best_gains.kd)),
+                BlackBoxOptions{}.initial_step, 1e-9);
+  }
+  BlackBoxOptions bad;
+  bad.restarts = -2;
+  EXPECT_THROW(bad.validate(), std::invalid_argument);
+}
+
 TEST(BlackBox, ErrorPaths) {
   const TuningCase tc = g1_case(10);
   SimulatedEnvironment env(make_plant(tc), make_controller(tc), make_experiment(tc));

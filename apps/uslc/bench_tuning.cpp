@@ -63,6 +63,7 @@ struct BenchTuningOptions {
   std::optional<double> second_start;  // uslc's second-descent Kd factor (an ablation)
   std::optional<double> second_start_pi;  // and its Kp/Ki factor
   std::optional<int> descents;  // uslc's descents in all
+  int peer_restarts = -1;  // Nelder-Mead's and BOBYQA's restarts (-1: until the budget is spent)
   std::string reference;  // an earlier run's JSON: its model optimisations instead of new ones
 };
 
@@ -590,6 +591,7 @@ int bench_tuning(const BenchTuningOptions& o) {
     RunCaseOptions ro;
     ro.method = methods[m].second;
     ro.policy = policy;
+    ro.black_box_restarts = o.peer_restarts;
     ro.adjust_tuner = [budget, &o](TunerSettings& t) {
       full_budget(t, budget);
       if (o.second_start) t.second_start_kd_factor = *o.second_start;
@@ -846,6 +848,9 @@ Action add_bench_tuning_command(CLI::App& bench) {
       ->check(CLI::Range(0.01, 100.0));
   cmd->add_option("--descents", opt->descents, "uslc's descents in all, the first included (default 4; 1: no restart)")
       ->check(CLI::Range(1, 1000));
+  cmd->add_option("--peer-restarts", opt->peer_restarts,
+                  "Restarts of Nelder-Mead and BOBYQA when they converge early (default -1: until the budget is spent)")
+      ->check(CLI::Range(-1, 1000000));
   cmd->add_option("--reference", opt->reference,
                   "Score against the model optimisations of an earlier run (its JSON) instead of running them");
   return [cmd, opt] { return cmd->parsed() ? bench_tuning(*opt) : 2; };

@@ -2,6 +2,7 @@
 
 #include <nlopt.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <exception>
@@ -65,6 +66,7 @@ void BlackBoxOptions::validate() const {
   require(std::isfinite(initial_step) && initial_step > 0.0, "initial_step must be > 0");
   require(std::isfinite(divergence_penalty) && divergence_penalty >= 0.0,
           "divergence_penalty must be >= 0");
+  require(restarts >= -1, "restarts must be >= -1");
 }
 
 TuningResult tune_black_box(Environment& env, BlackBoxMethod method, const PidGains& initial,
@@ -111,29 +113,43 @@ TuningResult tune_black_box(Environment& env, BlackBoxMethod method, const PidGa
     return rec.finish("cycles");
   }
 
-  Search s;
-  s.recorder = &rec;
-  s.options = &options;
-  s.initial = initial;
-  s.x0 = x0;
-  s.initial_objective = objective_of(first, options);
-  s.name = name;
-  s.opt = nlopt_create(method == BlackBoxMethod::bobyqa ? NLOPT_LN_BOBYQA : NLOPT_LN_NELDERMEAD, 3);
-  if (!s.opt) throw std::runtime_error("black-box tuning: NLopt could not create the optimiser");
-  nlopt_set_lower_bounds(s.opt, lo.data());
-  nlopt_set_upper_bounds(s.opt, hi.data());
-  double step[3];
-  for (int i = 0; i < 3; ++i) step[i] = std::min(options.initial_step, 0.49 * (hi[i] - lo[i]));
-  nlopt_set_initial_step(s.opt, step);
-  nlopt_set_min_objective(s.opt, nlopt_objective, &s);
-  // One evaluation beyond the budget is never run: the recorder stops at max_cycles.
-  nlopt_set_maxeval(s.opt, settings.max_cycles + 1);
-  nlopt_set_xtol_abs1(s.opt, 1e-4);
-  double x[3] = {x0[0], x0[1], x0[2]};
-  double fmin = 0.0;
-  const nlopt_result status = nlopt_optimize(s.opt, x, &fmin);
-  nlopt_destroy(s.opt);
-  if (s.error) std::rethrow_exception(s.error);
+  // Each run starts from the best so far (its objective known: no experiment) with the
+  // initial step; a restart follows one that converged before the budget.
+  double start_objective = objective_of(first, options);
+  nlopt_result status = NLOPT_SUCCESS;
+  for (int run = 0; rec.stop_reason().empty() && (run == 0 || options.restarts < 0 || run <= options.restarts);
+       ++run) {
+    Search s;
+    s.recorder = &rec;
+    s.options = &options;
+    s.initial = initial;
+    const PidGains& from = rec.result().best_gains;
+    s.x0 = {std::log(from.kp), std::log(from.ki), std::log(from.kd)};
+    s.initial_objective = start_objective;
+    s.name = name;
+    s.opt = nlopt_create(method == BlackBoxMethod::bobyqa ? NLOPT_LN_BOBYQA : NLOPT_LN_NELDERMEAD, 3);
+    if (!s.opt) throw std::runtime_error("black-box tuning: NLopt could not create the optimiser");
+    nlopt_set_lower_bounds(s.opt, lo.data());
+    nlopt_set_upper_bounds(s.opt, hi.data());
+    double step[3];
+    for (int i = 0; i < 3; ++i) step[i] = std::min(options.initial_step, 0.49 * (hi[i] - lo[i]));
+    nlopt_set_initial_step(s.opt, step);
+    nlopt_set_min_objective(s.opt, nlopt_objective, &s);
+    // One evaluation beyond the budget is never run: the recorder stops at max_cycles.
+    nlopt_set_maxeval(s.opt, settings.max_cycles - rec.experiments() + 1);
+    nlopt_set_xtol_abs1(s.opt, 1e-4);
+    double x[3] = {s.x0[0], s.x0[1], s.x0[2]};
+    double fmin = 0.0;
+    const int before = rec.experiments();
+    status = nlopt_optimize(s.opt, x, &fmin);
+    nlopt_destroy(s.opt);
+    if (s.error) std::rethrow_exception(s.error);
+    if (rec.experiments() == before) break;  // nothing new to try from there
+    // The best so far is the last accepted experiment.
+    const auto& h = rec.result().history;
+    start_objective = objective_of(*std::find_if(h.rbegin(), h.rend(), [](const CycleRecord& c) { return c.accepted; }),
+                                   options);
+  }
   // The optimiser converged before the budget: count it as stalled, as the tuner does.
   return rec.finish(status > 0 ? "stalled" : "cycles");
 }

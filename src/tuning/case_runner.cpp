@@ -70,6 +70,7 @@ CaseRun run_case(const TuningCase& tuning_case, const RunCaseOptions& options) {
                                                                            : BlackBoxMethod::random;
         BlackBoxOptions bo;
         bo.seed = c.plant.seed + 1;  // the random search follows --seed too
+        bo.restarts = options.black_box_restarts;
         run.result = tune_black_box(env, m, run.controller.gains, run.tuner, bo, on_cycle);
         break;
       }

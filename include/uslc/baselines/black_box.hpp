@@ -23,13 +23,18 @@ struct BlackBoxOptions {
   double initial_step = 1.0;        //!< first step in ln gain (simplex size, trust radius)
   double divergence_penalty = 1e3;  //!< added to J for the optimiser when an experiment diverges
   std::uint64_t seed = 1;           //!< random search only
+  //! Nelder-Mead and BOBYQA: when the optimiser converges before the budget, start it again from
+  //! the best point so far with the initial step, at most this many times; -1: until the budget
+  //! is spent (restarted local search, as a user with a budget would run it).
+  int restarts = 0;
   //! Throws std::invalid_argument naming the bad value.
   void validate() const;
 };
 
 //! Runs the method from the initial gains (all three > 0: the search is over ln K). Experiment 0
 //! is the initial gains; the best is never worse than it. Stops at the threshold, when the target
-//! is met, after max_cycles experiments, or when the optimiser converges ("stalled"). History
+//! is met, after max_cycles experiments, or when the optimiser has converged after its restarts
+//! ("stalled"). History
 //! records carry move = the method's name, predicted = 0 and step = 0. Throws
 //! std::invalid_argument for invalid settings or a gain <= 0; an Environment failure propagates.
 TuningResult tune_black_box(Environment& environment, BlackBoxMethod method, const PidGains& initial,

@@ -31,6 +31,9 @@ struct RunCaseOptions {
   //! Changes the tuner settings made from the case before the run (e.g. a benchmark turning
   //! the early stops off); CaseRun::tuner holds the result.
   std::function<void(TunerSettings&)> adjust_tuner;
+  //! Nelder-Mead and BOBYQA: restarts from their best when they converge before the budget
+  //! (BlackBoxOptions::restarts; -1 until the budget is spent).
+  int black_box_restarts = 0;
   //! Run the experiments in this external program (docs/PROTOCOL.md) instead of simulating the
   //! case's [plant]; the case's controller, experiment, target and learning settings still
   //! apply. A case with [morphing] is refused (a real plant changes by itself).

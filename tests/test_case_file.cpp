@@ -178,7 +178,7 @@ TEST(CaseFile, Defaults) {
   EXPECT_EQ(c.learning.refinement, uslc::CaseRefinement::least_squares);
   EXPECT_EQ(c.learning.second_start, 4.0);
   EXPECT_EQ(c.learning.second_start_pi, 1.5);
-  EXPECT_EQ(c.learning.descents, 4);
+  EXPECT_EQ(c.learning.descents, 6);
   EXPECT_TRUE(c.learning.stop_at_target);
   EXPECT_TRUE(uslc::make_tuner_settings(c).stop_when_target_met);
   EXPECT_EQ(c.plant.uncertainty, 0.0);

@@ -202,7 +202,7 @@ TEST(Tuner, SecondDescentStartsFromTheBestWithMoreDerivative) {
   for (const double factor : {0.0, 4.0, 10.0}) {
     for (const double kd : {0.0, 1.0}) {
       TunerSettings t = settings(100);
-      t.descents = 2;  // the later descents: Tuner.LaterDescentsStartFromTheBestSoFar
+      t.descents = 2;  // the later descents: Tuner.LaterDescentsStartFromThePreviousDescentsBest
       t.second_start_kd_factor = factor;
       const double pi_factor = factor == 10.0 ? 1.0 : 1.5;
       t.second_start_pi_factor = pi_factor;
@@ -243,30 +243,42 @@ TEST(Tuner, SecondDescentStartsFromTheBestWithMoreDerivative) {
   EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, bad), std::invalid_argument);
 }
 
-TEST(Tuner, LaterDescentsStartFromTheBestSoFar) {
-  // descents - 1 restarts at most, each from the best of all experiments so far (not the last
-  // descent's own best), once the previous descent's refinement has converged; 1 turns them off.
+TEST(Tuner, LaterDescentsStartFromThePreviousDescentsBest) {
+  // descents - 1 restarts, each once the previous descent's refinement has converged, from that
+  // descent's own best (its lowest robust J since its start) with the start factors; 1 turns
+  // them off. The records' best_cost stays the best of all experiments.
   for (const int descents : {1, 2, 4, 6}) {
     TunerSettings t = settings(300);
     t.descents = descents;
     auto env = g1_environment();
     const TuningResult r = tune(env, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
-    int restarts = 0;
+    int restarts = 0, losing = 0;  // losing: restarts from a descent that did not win
+    std::size_t segment = 0;  // the first experiment of the current descent
+    double lowest = INFINITY;
     for (std::size_t i = 0; i < r.history.size(); ++i) {
       const CycleRecord& c = r.history[i];
+      if (!c.diverged && !c.too_sensitive) lowest = std::min(lowest, c.cost);
+      EXPECT_DOUBLE_EQ(c.best_cost, lowest) << "cycle " << i;
       if (c.move != "restart") continue;
       ++restarts;
-      const auto best = std::find_if(r.history.begin(), r.history.begin() + static_cast<long>(i) + 1,
-                                     [&](const CycleRecord& h) { return h.accepted && h.cost == c.best_cost; });
-      ASSERT_NE(best, r.history.begin() + static_cast<long>(i) + 1) << "descents " << descents;
-      EXPECT_NEAR(c.next.kd / best->gains.kd, t.second_start_kd_factor, 1e-12);
-      EXPECT_NEAR(c.next.kp / best->gains.kp, t.second_start_pi_factor, 1e-12);
-      // Not before the previous descent's refinement: the cycle before chose a refinement step.
+      const CycleRecord* own = nullptr;
+      for (std::size_t k = segment; k <= i; ++k) {
+        const CycleRecord& h = r.history[k];
+        if (!h.diverged && !h.too_sensitive && (!own || h.cost < own->cost)) own = &h;
+      }
+      ASSERT_NE(own, nullptr);
+      EXPECT_NEAR(c.next.kd / own->gains.kd, t.second_start_kd_factor, 1e-12) << "cycle " << i;
+      EXPECT_NEAR(c.next.kp / own->gains.kp, t.second_start_pi_factor, 1e-12) << "cycle " << i;
+      EXPECT_NEAR(c.next.ki / own->gains.ki, t.second_start_pi_factor, 1e-12) << "cycle " << i;
       ASSERT_GT(i, 0u);
       EXPECT_EQ(r.history[i - 1].move, "refine") << "descents " << descents << ", cycle " << i;
+      segment = i + 1;
+      losing += own->cost > c.best_cost;
     }
-    // On G1 every descent converges well within 300 experiments: all of them run.
+    // On G1 every descent converges well within 300 experiments: all of them run; the third and
+    // later start where a losing descent ended, not from the best so far.
     EXPECT_EQ(restarts, descents - 1) << "descents " << descents;
+    EXPECT_EQ(losing, std::max(0, descents - 2)) << "descents " << descents;
   }
 }
 

@@ -846,7 +846,7 @@ Action add_bench_tuning_command(CLI::App& bench) {
   cmd->add_option("--second-start-pi", opt->second_start_pi,
                   "uslc's second descent with Kp and Ki times this (default 1.5; 1 keeps them)")
       ->check(CLI::Range(0.01, 100.0));
-  cmd->add_option("--descents", opt->descents, "uslc's descents in all, the first included (default 4; 1: no restart)")
+  cmd->add_option("--descents", opt->descents, "uslc's descents in all, the first included (default 6; 1: no restart)")
       ->check(CLI::Range(1, 1000));
   cmd->add_option("--peer-restarts", opt->peer_restarts,
                   "Restarts of Nelder-Mead and BOBYQA when they converge early (default -1: until the budget is spent)")

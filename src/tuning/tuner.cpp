@@ -452,7 +452,8 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         // Converged: start again from the best with a bolder step, a few times.
         while (!refiner->ask(refine_point)) {
           if (restarts == 0 && second_start && descent != Descent::done && descents_started < s.descents) {
-            return_to_global_best();  // each further descent starts from the best so far
+            // From this descent's own best: the best so far if it won, else further out (more D
+            // again) rather than the same start again from the best so far.
             descent = Descent::start_next;
             ++descents_started;
             refiner.reset();

@@ -48,7 +48,7 @@ rows = list(csv.DictReader(open(sys.argv[1])))
 assert len(rows) == 100 and rows[0]["move"] == "policy", (len(rows), rows[0]["move"])
 moves = {r["move"] for r in rows}
 assert moves <= {"policy", "explore", "refine", "restart"}, moves
-assert sum(r["move"] == "restart" for r in rows) <= 3  # at most descents - 1 = 3 later descents
+assert sum(r["move"] == "restart" for r in rows) <= 5  # at most descents - 1 = 5 later descents
 for r in rows:
     assert (r["refiner"] != "") == (r["move"] == "refine"), r
     assert r["refiner"] in ("", "least-squares", "nelder-mead", "bobyqa"), r["refiner"]

@@ -107,7 +107,7 @@ struct CaseLearning {
   double second_start_pi = 1.5;
   //! Descents in all, the first included (TunerSettings::descents), >= 1; 1 turns the later
   //! ones off.
-  int descents = 4;
+  int descents = 6;
   //! The policy model file, as written; a relative path is relative to the repository root.
   std::filesystem::path policy = "models/uslc-policy.json";
 };

@@ -59,11 +59,11 @@ struct TunerSettings {
   //! and I keep its speed. Must be > 0; 1 keeps them.
   double second_start_pi_factor = 1.5;
   //! Descents in all, the first included: each further one starts once the last one's
-  //! refinement has converged, from the best so far, with the factors above. The Nelder–Mead
-  //! restarts follow the last. 1 turns them off (as a Kd factor of 0 does). Why 4: on the
-  //! benchmark batch the third and fourth find better basins on 3 plants that the second missed
-  //! (docs/TUNING.md).
-  int descents = 4;
+  //! refinement has converged, from that descent's own best with the factors above (so from the
+  //! best so far where it won, and further out where it did not); the Nelder–Mead restarts
+  //! follow the last, from the best so far. 1 turns them off (as a Kd factor of 0 does). Why 6:
+  //! measured on the benchmark batch (docs/TUNING.md).
+  int descents = 6;
   double explore_below = 1.0 / 8;
   double explore_scale = 0.5;
   double min_explore_scale = 0.01;

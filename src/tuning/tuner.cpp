@@ -289,8 +289,8 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   Sample best_sample{};
   std::array<double, 3> refine_point{};       // its next point, ln K
   int restarts = 0;
-  // The second descent. While it runs, best_* describe its own best and global_* the best of
-  // all experiments.
+  // The later descents (TunerSettings::descents). While one runs (second), best_* describe its
+  // own best and global_* the best of all experiments.
   enum class Descent { first, start_next, second, done } descent = Descent::first;
   int descents_started = 1;
   PidGains global_gains = initial;

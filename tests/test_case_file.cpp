@@ -179,6 +179,7 @@ TEST(CaseFile, Defaults) {
   EXPECT_EQ(c.learning.second_start, 4.0);
   EXPECT_EQ(c.learning.second_start_pi, 1.5);
   EXPECT_EQ(c.learning.descents, 6);
+  EXPECT_EQ(c.learning.model_proposals, 8);
   EXPECT_TRUE(c.learning.stop_at_target);
   EXPECT_TRUE(uslc::make_tuner_settings(c).stop_when_target_met);
   EXPECT_EQ(c.plant.uncertainty, 0.0);
@@ -243,6 +244,7 @@ refinement = "probes"
 second_start = 0
 second_start_pi = 2
 descents = 2
+model_proposals = 0
 stop_at_target = false
 [morphing]
 schedule = [{at_experiment = 10, transfer_function = "2/(s+1)^2"},
@@ -283,6 +285,7 @@ schedule = [{at_experiment = 10, transfer_function = "2/(s+1)^2"},
   EXPECT_EQ(uslc::make_tuner_settings(c).second_start_kd_factor, 0.0);
   EXPECT_EQ(uslc::make_tuner_settings(c).second_start_pi_factor, 2.0);
   EXPECT_EQ(uslc::make_tuner_settings(c).descents, 2);
+  EXPECT_EQ(uslc::make_tuner_settings(c).model_proposals, 0);
   EXPECT_FALSE(uslc::make_tuner_settings(c).stop_when_target_met);
   ASSERT_EQ(c.morphing.size(), 2u);
   EXPECT_EQ(c.morphing[0].at_experiment, 10);
@@ -438,6 +441,8 @@ TEST(CaseFile, InvalidValues) {
                   "[learning] second_start_pi: must be finite and > 0");
   EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\ndescents = 0\n"),
                   "[learning] descents: must be in [1, 1000], got 0");
+  EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\nmodel_proposals = -1\n"),
+                  "[learning] model_proposals: must be in [0, 1000], got -1");
   EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\ndescents = 2.5\n"),
                   "[learning] descents: expected an integer");
   EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\nstop_at_target = 1\n"),

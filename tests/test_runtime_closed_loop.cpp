@@ -55,12 +55,13 @@ Outcome compare(const std::string& case_file) {
   ex.mode = ControllerMode::discrete;  // the runtime is a digital PID at 1 kHz
   ex.sample_time = kDt;
   // The offline tuner with the runtime's refinement (Nelder–Mead; the offline default, the
-  // least-squares trust region and a second descent, is compared in docs/RUNTIME.md): same
-  // algorithm, two machines.
+  // least-squares trust region, later descents and model proposals, is compared in
+  // docs/RUNTIME.md): same algorithm, two machines.
   TunerSettings ts = make_tuner_settings(tc);
   ts.refinement = TunerSettings::Refinement::nelder_mead;
   ts.second_start_kd_factor = 0.0;  // the runtime has no second descent
   ts.max_sensitivity = 0.0;         // nor a robustness check
+  ts.model_proposals = 0;           // nor model proposals
   const Policy policy = Policy::load(std::string(USLC_SOURCE_DIR) + "/models/uslc-policy.json");
 
   Outcome o;

@@ -30,6 +30,7 @@ TunerSettings settings(int cycles) {
   t.threshold = 0.0;  // run every cycle unless the target is met
   t.stop_when_target_met = false;
   t.max_sensitivity = 0.0;  // the mechanics alone; the robustness check has its own tests
+  t.model_proposals = 0;    // and so have the model proposals
   return t;
 }
 
@@ -337,6 +338,101 @@ TEST(Tuner, RejectsInvalidSettings) {
   t.alpha = 2;
   EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, t), std::invalid_argument);
   EXPECT_THROW(tune(env, Predictor{}, LabelSpace::log_gain, {1, 1, 1, 100}, TunerSettings{}), std::invalid_argument);
+  t = {};
+  t.model_proposals = -1;
+  EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, t), std::invalid_argument);
+  for (double margin : {0.0, 1.5, std::nan("")}) {
+    t = {};
+    t.model_ms_margin = margin;
+    EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, t), std::invalid_argument);
+  }
+}
+
+//! ah-lags-n2: 1/(s+1)^2, an analog PID sampled at 0.02 s, its targets and initial gains.
+SimulatedEnvironment lags_environment() {
+  PidSettings pid;
+  pid.gains.n = 10;
+  ExperimentSettings s;
+  s.sample_time = 0.02;
+  s.duration = 30.0;
+  return SimulatedEnvironment(Plant(parse_transfer_function("1/(s+1)^2")), pid, s);
+}
+const PidGains kLagsInitial{0.3, 0.3, 0.06, 10};
+
+TunerSettings lags_settings(int cycles) {
+  TunerSettings t = settings(cycles);
+  t.cost.target = {0.02, 0.01, 3.0, 2.0};
+  t.cost.scale = CostScale::relative;
+  t.max_sensitivity = 2.0;
+  t.model_proposals = TunerSettings{}.model_proposals;
+  return t;
+}
+
+// The plant is in the identified model's class: its first experiment identifies it, and the
+// model's gains, walked to within the change limit, come within 5 % of the model optimisation's
+// J (0.005481, docs/BENCHMARKS.md) in a few experiments; a constant-zero policy adds nothing.
+TEST(Tuner, ModelProposalsReachTheOptimumOfAPlantOfTheirClass) {
+  auto env = lags_environment();
+  const TunerSettings t = lags_settings(8);
+  const TuningResult r = tune(env, constant(0, 0, 0), LabelSpace::log_gain, kLagsInitial, t);
+  ASSERT_EQ(r.history.front().move, "model");
+  int first_within = -1;
+  PidGains best = kLagsInitial;
+  const double f = t.limits.max_change_factor * (1 + 1e-12);
+  for (const auto& c : r.history) {
+    if (first_within < 0 && c.cost <= 1.05 * 0.005481) first_within = c.cycle;
+    if (c.accepted) best = c.gains;
+    if (c.move != "model") continue;
+    // Each proposal is within the change limit of the best or, on the way, of the last one.
+    const auto within = [&](const PidGains& from) {
+      return c.next.kp <= f * from.kp && c.next.kp * f >= from.kp && c.next.ki <= f * from.ki &&
+             c.next.ki * f >= from.ki && c.next.kd <= f * from.kd && c.next.kd * f >= from.kd;
+    };
+    EXPECT_TRUE(within(best) || within(c.gains)) << "cycle " << c.cycle;
+  }
+  EXPECT_GE(first_within, 1);
+  EXPECT_LE(first_within, 5);
+}
+
+//! An environment without a model: the tuner must not need one.
+class ModelFreeEnvironment final : public Environment {
+ public:
+  explicit ModelFreeEnvironment(SimulatedEnvironment inner) : inner_(std::move(inner)) {}
+  StepResponse run(const PidGains& g) override { return inner_.run(g); }
+  const ExperimentSettings& settings() const override { return inner_.settings(); }
+  const PidSettings& controller() const override { return inner_.controller(); }
+  std::string describe() const override { return "model-free " + inner_.describe(); }
+
+ private:
+  SimulatedEnvironment inner_;
+};
+
+TEST(Tuner, ModelProposalsNeverReadTheEnvironmentsModel) {
+  const TunerSettings t = lags_settings(12);
+  auto simulated = lags_environment();
+  ModelFreeEnvironment model_free(lags_environment());
+  const Predictor policy = constant(0.1, 0.1, 0.2);
+  const TuningResult a = tune(simulated, policy, LabelSpace::log_gain, kLagsInitial, t);
+  const TuningResult b = tune(model_free, policy, LabelSpace::log_gain, kLagsInitial, t);
+  ASSERT_EQ(a.history.size(), b.history.size());
+  for (std::size_t i = 0; i < a.history.size(); ++i) {
+    EXPECT_EQ(a.history[i].move, b.history[i].move);
+    EXPECT_EQ(a.history[i].next.kp, b.history[i].next.kp);
+    EXPECT_EQ(a.history[i].next.kd, b.history[i].next.kd);
+  }
+}
+
+TEST(Tuner, ModelProposalsCountAndTurnOff) {
+  for (int proposals : {0, 1}) {
+    auto env = lags_environment();
+    TunerSettings t = lags_settings(10);
+    t.model_proposals = proposals;
+    const TuningResult r = tune(env, constant(0.1, 0.1, 0.2), LabelSpace::log_gain, kLagsInitial, t);
+    const auto models = std::count_if(r.history.begin(), r.history.end(),
+                                      [](const CycleRecord& c) { return c.move == "model"; });
+    EXPECT_EQ(models, proposals);
+    EXPECT_EQ(r.history.front().move, proposals ? "model" : "policy");
+  }
 }
 
 // On a delay-dominant plant the cost's minimum is a loop that still rings (Ms > 10): without the

@@ -63,6 +63,7 @@ struct BenchTuningOptions {
   std::optional<double> second_start;  // uslc's second-descent Kd factor (an ablation)
   std::optional<double> second_start_pi;  // and its Kp/Ki factor
   std::optional<int> descents;  // uslc's descents in all
+  std::optional<int> model_proposals;  // uslc's model proposals in a row at most
   int peer_restarts = -1;  // Nelder-Mead's and BOBYQA's restarts (-1: until the budget is spent)
   std::string reference;  // an earlier run's JSON: its model optimisations instead of new ones
 };
@@ -597,6 +598,7 @@ int bench_tuning(const BenchTuningOptions& o) {
       if (o.second_start) t.second_start_kd_factor = *o.second_start;
       if (o.second_start_pi) t.second_start_pi_factor = *o.second_start_pi;
       if (o.descents) t.descents = *o.descents;
+      if (o.model_proposals) t.model_proposals = *o.model_proposals;
     };
     TuningCase tc = p.tc;
     tc.learning.cycles = budget;
@@ -848,6 +850,9 @@ Action add_bench_tuning_command(CLI::App& bench) {
       ->check(CLI::Range(0.01, 100.0));
   cmd->add_option("--descents", opt->descents, "uslc's descents in all, the first included (default 6; 1: no restart)")
       ->check(CLI::Range(1, 1000));
+  cmd->add_option("--model-proposals", opt->model_proposals,
+                  "uslc's model proposals in a row at most (default 8; 0: none)")
+      ->check(CLI::Range(0, 1000));
   cmd->add_option("--peer-restarts", opt->peer_restarts,
                   "Restarts of Nelder-Mead and BOBYQA when they converge early (default -1: until the budget is spent)")
       ->check(CLI::Range(-1, 1000000));

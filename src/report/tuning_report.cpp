@@ -111,6 +111,7 @@ nlohmann::json tuning_json(const TuningResult& r) {
                        {"step", c.step},
                        {"move", c.move},
                        {"refiner", c.refiner},
+                       {"identified_model", c.identified_model},
                        {"next", to_json(c.next)},
                        {"indicators", to_json(c.evaluation)}});
   }

@@ -367,6 +367,11 @@ CaseLearning read_learning(Section& s) {
     if (*descents < 1 || *descents > 1000) s.fail("descents", "must be in [1, 1000], got " + std::to_string(*descents));
     l.descents = static_cast<int>(*descents);
   }
+  if (const auto proposals = s.integer("model_proposals")) {
+    if (*proposals < 0 || *proposals > 1000)
+      s.fail("model_proposals", "must be in [0, 1000], got " + std::to_string(*proposals));
+    l.model_proposals = static_cast<int>(*proposals);
+  }
   l.refinement = s.choice("refinement",
                           {{"least-squares", CaseRefinement::least_squares},
                            {"nelder-mead", CaseRefinement::nelder_mead},

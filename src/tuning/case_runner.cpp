@@ -18,6 +18,7 @@ TunerSettings make_tuner_settings(const TuningCase& tc) {
   t.second_start_kd_factor = tc.learning.second_start;
   t.second_start_pi_factor = tc.learning.second_start_pi;
   t.descents = tc.learning.descents;
+  t.model_proposals = tc.learning.model_proposals;
   switch (tc.learning.refinement) {
     case CaseRefinement::least_squares: t.refinement = TunerSettings::Refinement::least_squares; break;
     case CaseRefinement::nelder_mead: t.refinement = TunerSettings::Refinement::nelder_mead; break;

@@ -2,6 +2,8 @@
 
 #include "uslc/tuning/ask_tell.hpp"
 #include "uslc/tuning/least_squares_refiner.hpp"
+#include "uslc/tuning/model_proposal.hpp"
+#include "uslc/plant/identification.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -198,6 +200,42 @@ std::unique_ptr<Refiner> start_refinement(const PidGains& gains, const Sample& b
   }
 }
 
+struct ModelMove {
+  PidGains gains;
+  std::string model;  //!< the identified model, as text
+};
+
+//! The gains a model of the episode's responses proposes, searched around centre; nullopt if
+//! there are none (no usable response, no fit, no robust point on the model).
+std::optional<ModelMove> model_proposal(const Environment& env, const TunerSettings& s,
+                                       std::span<const StepResponse> earlier,
+                                       const StepResponse& latest, const PidGains& centre) {
+  const ExperimentSettings& es = env.settings();
+  std::vector<const StepResponse*> responses;
+  for (const StepResponse& r : earlier) responses.push_back(&r);
+  responses.push_back(&latest);
+  IdentificationOptions io;
+  // The plant's time scale is unknown: the window's fifteenth (the rule of the cases) only
+  // scales the fit's grid, which spans more than two decades each way.
+  io.time_scale = (es.duration - es.t0) / 15.0;
+  io.held_input = es.mode == ControllerMode::discrete;
+  const std::optional<IdentifiedModel> fit = identify_model(responses, io);
+  if (!fit) return std::nullopt;
+  const double ms_limit = s.model_ms_margin * (s.max_sensitivity > 0.0 ? s.max_sensitivity : 2.0);
+  const std::optional<ModelProposal> p =
+      propose_from_model(fit->model, env.controller(), es, s, centre, ms_limit, io.time_scale);
+  if (!p) return std::nullopt;
+  return ModelMove{p->gains, fit->model.to_string()};
+}
+
+//! True when some gain of b differs from a's by more than the fraction tolerance.
+bool gains_differ(const PidGains& a, const PidGains& b, double tolerance) {
+  const auto differ = [&](double x, double y) {
+    return x != y && !(x > 0.0 && y > 0.0 && std::abs(std::log(x / y)) <= tolerance);
+  };
+  return differ(a.kp, b.kp) || differ(a.ki, b.ki) || differ(a.kd, b.kd);
+}
+
 }  // namespace
 
 void TunerSettings::validate() const {
@@ -222,6 +260,9 @@ void TunerSettings::validate() const {
   require(std::isfinite(second_start_pi_factor) && second_start_pi_factor > 0.0,
           "second start Kp/Ki factor must be finite and > 0");
   require(descents >= 1, "descents must be >= 1");
+  require(model_proposals >= 0, "model proposals must be >= 0");
+  require(std::isfinite(model_ms_margin) && model_ms_margin > 0.0 && model_ms_margin <= 1.0,
+          "model Ms margin must be in (0, 1]");
   require(relearn_tolerance >= 0.0, "relearn tolerance must be >= 0");
   require(max_sensitivity == 0.0 || (std::isfinite(max_sensitivity) && max_sensitivity > 1.0),
           "max sensitivity must be 0 (off) or a finite value > 1");
@@ -304,6 +345,13 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
     best_gains = global_gains, best_eval = global_eval, best_cost = global_cost;
     best_merit = global_merit, best_diverged = global_diverged, best_sample = global_sample;
   };
+  // Model proposals (TunerSettings::model_proposals): the episode's responses start at
+  // result.responses[episode_start]; model_move: the candidate is one, and model_clipped: the
+  // change limit held it short of the model's gains. Then the next proposal goes on from it,
+  // accepted or not (each experiment still within the change limit of the one before).
+  bool modelling = s.model_proposals > 0, model_move = false, model_clipped = false;
+  int model_moves = 0, model_rejections = 0;
+  std::size_t episode_start = 0;
   bool learning = true;
   int learn_cycles = 0, episode_cycles = 0, monitored = 0;
   std::array<double, kFeatureCount> features{};
@@ -365,6 +413,9 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         good_move = failed_probes = probe_wins = 0;
         policy_interval = 1;
         episode_cycles = 0;
+        modelling = s.model_proposals > 0;
+        model_moves = model_rejections = 0;
+        episode_start = result.responses.size();  // this response is the episode's first
       }
     } else {
       ++learn_cycles;
@@ -382,7 +433,21 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       }
       rec.accepted = first || (!rec.diverged && (descent_start || rec_merit < best_merit));
       if (rec.accepted) best_merit = rec_merit, best_sample = sample;
-      if (refiner) {
+      if (model_move) {
+        // The evaluator alone judges a model proposal; the policy's step is left as it was.
+        if (rec.accepted) {
+          best_gains = candidate;
+          best_eval = rec.evaluation;
+          best_cost = rec.cost;
+          best_diverged = rec.diverged;
+          model_rejections = 0;
+        } else {
+          // Its response was near where the model was wrong: fitted again with it, the model
+          // gets another try, twice in a row at most. A clipped one is a step on the way.
+          if (!model_clipped) ++model_rejections;
+          modelling = !rec.diverged && !rec.too_sensitive && model_rejections <= 2;
+        }
+      } else if (refiner) {
         refiner->tell(rec_merit, sample, rec.accepted);
         if (rec.accepted) {
           best_gains = candidate;
@@ -485,7 +550,27 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       policy(features, prediction);
       rec.predicted = prediction;
       PidGains proposal = best_gains;
-      if (descent == Descent::start_next) {
+      // A model proposal goes on from the last one while the change limit held it short.
+      const PidGains model_base = model_move && model_clipped ? candidate : best_gains;
+      model_move = false;
+      if (modelling && !refiner && !exploring && descent == Descent::first) {
+        std::optional<ModelMove> from_model;
+        if (model_moves < s.model_proposals)
+          from_model = model_proposal(
+              env, s,
+              std::span<const StepResponse>(result.responses).subspan(episode_start),
+              response, model_base);
+        // One that would not move the gains ends the proposals: the model has nothing to add.
+        model_move = from_model && gains_differ(model_base, from_model->gains, 0.01);
+        if (model_move) {
+          proposal = from_model->gains;
+          rec.identified_model = from_model->model;
+        }
+        modelling = model_move;
+      }
+      if (model_move) {
+        ++model_moves;
+      } else if (descent == Descent::start_next) {
         proposal.kd *= s.second_start_kd_factor;
         proposal.kp *= s.second_start_pi_factor;
         proposal.ki *= s.second_start_pi_factor;
@@ -500,16 +585,24 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       } else {
         proposal = move(best_gains, prediction, step, labels, s.alpha);
       }
-      proposal = limit_gains(best_gains, proposal, s.limits);
+      const PidGains& from = model_move ? model_base : best_gains;
+      const PidGains target = proposal;
+      proposal = limit_gains(from, proposal, s.limits);
       if (s.omega_theta)
-        proposal = project_into_omega_theta(best_gains, proposal, *s.omega_theta, s.input_gain);
+        proposal = project_into_omega_theta(from, proposal, *s.omega_theta, s.input_gain);
+      model_clipped = model_move && gains_differ(proposal, target, 1e-9);
       const bool restart = descent == Descent::start_next;
-      rec.step = restart || refiner ? 0.0 : exploring ? scale : step;
-      rec.move = restart ? "restart" : refiner ? "refine" : exploring ? "explore" : "policy";
+      rec.step = restart || refiner || model_move ? 0.0 : exploring ? scale : step;
+      rec.move = model_move ? "model"
+                 : restart  ? "restart"
+                 : refiner  ? "refine"
+                 : exploring ? "explore"
+                             : "policy";
       if (refiner) rec.refiner = refiner->name();
       candidate = proposal;
     } else {
       candidate = best_gains;
+      model_move = false;
     }
     rec.next = candidate;
     result.history.push_back(rec);

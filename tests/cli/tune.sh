@@ -45,9 +45,10 @@ check "no temporary files left" test -z "$(find "$work/report" -name '*.tmp*')"
 check "cycles.csv names each cycle's move and refiner" $py - "$work/report/cycles.csv" <<'PY'
 import csv, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
-assert len(rows) == 100 and rows[0]["move"] == "policy", (len(rows), rows[0]["move"])
+assert len(rows) == 100 and rows[0]["move"] == "model", (len(rows), rows[0]["move"])
 moves = {r["move"] for r in rows}
-assert moves <= {"policy", "explore", "refine", "restart"}, moves
+assert moves <= {"model", "policy", "explore", "refine", "restart"}, moves
+assert sum(r["move"] == "model" for r in rows) <= 8  # model_proposals
 assert sum(r["move"] == "restart" for r in rows) <= 5  # at most descents - 1 = 5 later descents
 for r in rows:
     assert (r["refiner"] != "") == (r["move"] == "refine"), r

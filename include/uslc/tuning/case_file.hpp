@@ -108,6 +108,9 @@ struct CaseLearning {
   //! Descents in all, the first included (TunerSettings::descents), >= 1; 1 turns the later
   //! ones off.
   int descents = 6;
+  //! Model proposals in a row at most (TunerSettings::model_proposals), 0 to 1000; 0 turns
+  //! them off.
+  int model_proposals = 8;
   //! The policy model file, as written; a relative path is relative to the repository root.
   std::filesystem::path policy = "models/uslc-policy.json";
 };

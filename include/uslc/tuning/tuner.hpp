@@ -64,6 +64,16 @@ struct TunerSettings {
   //! follow the last, from the best so far. 1 turns them off (as a Kd factor of 0 does). Why 6:
   //! measured on the benchmark batch (docs/TUNING.md).
   int descents = 6;
+  //! Model proposals: after the first experiment, fit a low-order model to the episode's
+  //! responses (plant/identification.hpp), minimise J on it under a limit on the model's Ms
+  //! (tuning/model_proposal.hpp) and run those gains; again, with every response so far, after
+  //! each proposal the evaluator accepts, at most model_proposals in a row. The first one it
+  //! rejects (or one that would not move the gains) hands over to the policy's descent from the
+  //! best. 0 turns them off. The real-time runtime does not make them.
+  int model_proposals = 8;
+  //! A proposal keeps the model's Ms within this times max_sensitivity (2 when that is off): the
+  //! model is only a fit, and a loop whose estimated Ms is above the limit is rejected.
+  double model_ms_margin = 0.97;
   double explore_below = 1.0 / 8;
   double explore_scale = 0.5;
   double min_explore_scale = 0.01;
@@ -98,8 +108,10 @@ struct CycleRecord {
   std::array<double, 3> predicted{};  //!< the policy's output from the best's features
   double step = 0.0;                //!< fraction of the predicted move (policy) or ln factor (explore)
   std::string move = "policy";      //!< how the next gains were chosen: "policy", "explore",
-                                    //!< "refine" or "restart" (the second descent's start)
+                                    //!< "refine", "restart" (a later descent's start) or
+                                    //!< "model" (a model proposal)
   std::string refiner;              //!< for "refine": "least-squares", "nelder-mead" or "bobyqa"
+  std::string identified_model;     //!< for "model": the model fitted to the responses so far
   PidGains next;                    //!< the next candidate (after limiting)
   std::string phase = "learn";      //!< "learn", "monitor" or "relearn"
 };

@@ -1,0 +1,45 @@
+#pragma once
+//! A low-order model of an unknown plant, fitted to the closed-loop step experiments the tuner
+//! has already run (their sampled u and y): what a model-based tuner such as MATLAB's PID Tuner
+//! identifies first. The tuner uses it to propose gains (tuning/model_proposal.hpp); it never
+//! sees the plant's true model.
+//!
+//! The model: G(s) = (c0 + c1 s) exp(-L s) / ((s^2/w^2 + 2 zeta s/w + 1)(T3 s + 1)). Output
+//! error over every usable experiment, each simulated from rest with its recorded u: c0 and c1
+//! enter linearly and are solved for exactly (variable projection); L, w, zeta and T3 come from
+//! a log grid and NLopt's BOBYQA from its best points. docs/TUNING.md, "Model proposals".
+
+#include <optional>
+#include <span>
+
+#include "uslc/experiment/step_experiment.hpp"
+#include "uslc/plant/transfer_function.hpp"
+
+namespace uslc {
+
+struct IdentificationOptions {
+  double time_scale = 1.0;  //!< the plant's rough time scale T0 [s]: the grid is scaled by it
+  //! How u acts between samples: held (a digital controller under ZOH, ControllerMode::discrete)
+  //! or, for an analog controller sampled at t_k, the mean of u[k] and u[k+1].
+  bool held_input = false;
+  int local_starts = 3;        //!< BOBYQA runs from the grid's best points
+  int local_evaluations = 1000; //!< evaluations per BOBYQA run (at most)
+  //! Throws std::invalid_argument naming the bad value.
+  void validate() const;
+};
+
+struct IdentifiedModel {
+  TransferFunction model;  //!< strictly proper, with its delay
+  //! Root-mean-square output error over the fitted samples, as a fraction of the largest |r|.
+  double rms_error = 0.0;
+  int experiments = 0;     //!< responses used
+  int evaluations = 0;     //!< output-error evaluations of the fit
+};
+
+//! Fits the model to the responses that are usable: not diverged, at least 20 samples on a
+//! uniform grid, starting at rest (|y[0]| <= 1 % of the step). nullopt when none is, or no fit
+//! is finite. Deterministic.
+std::optional<IdentifiedModel> identify_model(std::span<const StepResponse* const> responses,
+                                              const IdentificationOptions& options);
+
+}  // namespace uslc

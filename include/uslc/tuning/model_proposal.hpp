@@ -1,0 +1,35 @@
+#pragma once
+//! Gains proposed from an identified model (plant/identification.hpp): the tuner's cost J
+//! minimised on the model's simulated step experiment, under the tuner's robustness limit on
+//! the model's Ms. One proposal costs simulations only; the tuner then runs it as one
+//! experiment, and its evaluator decides (docs/TUNING.md, "Model proposals").
+
+#include <optional>
+
+#include "uslc/control/pid.hpp"
+#include "uslc/experiment/step_experiment.hpp"
+#include "uslc/plant/transfer_function.hpp"
+#include "uslc/tuning/tuner.hpp"
+
+namespace uslc {
+
+struct ModelProposal {
+  PidGains gains;               //!< N kept from the centre
+  double predicted_cost = 0.0;  //!< J on the model
+  double predicted_ms = 0.0;    //!< Ms on the model (NaN without a limit)
+  int simulations = 0;
+};
+
+//! Minimises J on the model over ln K: a log grid of 7^3 points over +-1.5 decades around the
+//! centre (inside the limits' bounds; a gain that is 0 stays 0), then NLopt's BOBYQA from the 4
+//! lowest, each point ranked as the tuner's evaluator does (J if the model's Ms is within
+//! ms_limit, behind every such point otherwise; ms_limit 0: no limit). Time scale: Ms's
+//! frequency grid. nullopt when no point has a finite J within the limit.
+std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
+                                                const PidSettings& controller,
+                                                const ExperimentSettings& experiment,
+                                                const TunerSettings& settings,
+                                                const PidGains& centre, double ms_limit,
+                                                double time_scale);
+
+}  // namespace uslc

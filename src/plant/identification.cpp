@@ -1,0 +1,206 @@
+#include "uslc/plant/identification.hpp"
+
+#include <nlopt.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "uslc/plant/state_space.hpp"
+
+namespace uslc {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr int kShape = 4;  // L / T0, ln(w T0), ln zeta, ln(T3 / T0)
+using Shape = std::array<double, kShape>;
+// The search box of the shape; L at most two time scales (the cases' window is 15).
+constexpr Shape kLow = {0.0, -3.0, -3.5, -6.9};   // w T0 >= 0.05, zeta >= 0.03, T3 >= 1e-3 T0
+constexpr Shape kHigh = {2.0, 3.9, 2.3, 4.6};     // w T0 <= 50, zeta <= 10, T3 <= 100 T0
+
+//! One usable response: the plant input as it acts over each sample and the output.
+struct Record {
+  std::vector<double> v, y;
+  double ts = 0.0;
+};
+
+//! Denominator (s^2/w^2 + 2 zeta s/w + 1)(T3 s + 1), highest power first, in seconds.
+std::array<double, 4> denominator(const Shape& p, double t0) {
+  const double w = std::exp(p[1]) / t0, zeta = std::exp(p[2]), t3 = std::exp(p[3]) * t0;
+  const double a2 = 1.0 / (w * w), a1 = 2.0 * zeta / w;
+  return {a2 * t3, a2 + a1 * t3, a1 + t3, 1.0};
+}
+
+struct Fit {
+  const std::vector<Record>* records = nullptr;
+  double t0 = 1.0;
+  int evaluations = 0;
+  std::vector<double> out0, out1;  // the responses of 1/D and s/D, reused
+  double c0 = 0.0, c1 = 0.0;       // the last evaluation's linear coefficients
+
+  //! Sum of squared output errors of the best (c0, c1) for this shape; +inf when not finite.
+  double sse(const Shape& p) {
+    ++evaluations;
+    const std::array<double, 4> d = denominator(p, t0);
+    // 1/D in controllable canonical form: x = (z, z', z''), outputs z and z'.
+    StateSpace ss;
+    ss.a = Eigen::MatrixXd::Zero(3, 3);
+    ss.a(0, 1) = 1.0, ss.a(1, 2) = 1.0;
+    ss.a(2, 0) = -d[3] / d[0], ss.a(2, 1) = -d[2] / d[0], ss.a(2, 2) = -d[1] / d[0];
+    ss.b = Eigen::MatrixXd::Zero(3, 1);
+    ss.b(2, 0) = 1.0 / d[0];
+    ss.c = Eigen::MatrixXd::Zero(2, 3);
+    ss.c(0, 0) = 1.0, ss.c(1, 1) = 1.0;
+    ss.d = Eigen::MatrixXd::Zero(2, 1);
+    ss.delay = p[0] * t0;
+    double s00 = 0, s01 = 0, s11 = 0, s0y = 0, s1y = 0, syy = 0;
+    double last_ts = -1.0;
+    DiscreteStateSpace dss;
+    for (const Record& r : *records) {
+      if (r.ts != last_ts) dss = discretize_zoh(ss, r.ts), last_ts = r.ts;
+      const Eigen::Matrix3d phi = dss.phi;
+      const Eigen::Vector3d g0 = dss.gamma0.col(0), g1 = dss.gamma1.col(0);
+      const auto input = [&](long k) { return k >= 0 ? r.v[static_cast<std::size_t>(k)] : 0.0; };
+      Eigen::Vector3d x = Eigen::Vector3d::Zero();
+      const long n = static_cast<long>(r.y.size());
+      for (long k = 0; k < n; ++k) {
+        const double y0 = x(0), y1 = x(1), y = r.y[static_cast<std::size_t>(k)];
+        s00 += y0 * y0, s01 += y0 * y1, s11 += y1 * y1;
+        s0y += y0 * y, s1y += y1 * y, syy += y * y;
+        x = phi * x + g0 * input(k - dss.delay_samples) + g1 * input(k - dss.delay_samples - 1);
+      }
+    }
+    const double det = s00 * s11 - s01 * s01;
+    if (det > 1e-12 * s00 * s11 && det > 0.0) {
+      c0 = (s11 * s0y - s01 * s1y) / det;
+      c1 = (s00 * s1y - s01 * s0y) / det;
+    } else {
+      c0 = s00 > 0.0 ? s0y / s00 : 0.0;  // s/D adds nothing the data can tell
+      c1 = 0.0;
+    }
+    const double e = syy - 2.0 * (c0 * s0y + c1 * s1y) + c0 * c0 * s00 + 2.0 * c0 * c1 * s01 +
+                     c1 * c1 * s11;
+    return std::isfinite(e) ? std::max(0.0, e) : kInf;
+  }
+};
+
+double nlopt_sse(unsigned, const double* x, double*, void* data) {
+  Shape p;
+  std::copy(x, x + kShape, p.begin());
+  const double e = static_cast<Fit*>(data)->sse(p);
+  return std::isfinite(e) ? e : std::numeric_limits<double>::max();
+}
+
+//! The usable responses as records; the largest |r| of them in max_amplitude.
+std::vector<Record> records_of(std::span<const StepResponse* const> responses, bool held,
+                               double& max_amplitude) {
+  std::vector<Record> out;
+  for (const StepResponse* r : responses) {
+    if (r == nullptr || r->diverged || r->y.size() < 20 || r->u.size() != r->y.size() ||
+        r->t.size() != r->y.size())
+      continue;
+    const double ts = r->t[1] - r->t[0];
+    const double span = r->t.back() - r->t.front();
+    const double steps = static_cast<double>(r->t.size() - 1);
+    if (!(ts > 0.0) || std::abs(span - ts * steps) > 1e-6 * span) continue;
+    if (std::abs(r->y.front()) > 0.01 * std::abs(r->amplitude)) continue;  // not at rest
+    if (!std::all_of(r->y.begin(), r->y.end(), [](double v) { return std::isfinite(v); }) ||
+        !std::all_of(r->u.begin(), r->u.end(), [](double v) { return std::isfinite(v); }))
+      continue;
+    Record rec;
+    rec.ts = ts;
+    rec.y = r->y;
+    rec.v.resize(r->u.size());
+    for (std::size_t k = 0; k < r->u.size(); ++k)
+      rec.v[k] = held || k + 1 == r->u.size() ? r->u[k] : 0.5 * (r->u[k] + r->u[k + 1]);
+    max_amplitude = std::max(max_amplitude, std::abs(r->amplitude));
+    out.push_back(std::move(rec));
+  }
+  return out;
+}
+
+}  // namespace
+
+void IdentificationOptions::validate() const {
+  auto require = [](bool ok, const char* what) {
+    if (!ok) throw std::invalid_argument(std::string("identification: ") + what);
+  };
+  require(std::isfinite(time_scale) && time_scale > 0.0, "time_scale must be finite and > 0");
+  require(local_starts >= 1, "local_starts must be >= 1");
+  require(local_evaluations >= 1, "local_evaluations must be >= 1");
+}
+
+std::optional<IdentifiedModel> identify_model(std::span<const StepResponse* const> responses,
+                                              const IdentificationOptions& o) {
+  o.validate();
+  double amplitude = 0.0;
+  const std::vector<Record> records = records_of(responses, o.held_input, amplitude);
+  if (records.empty() || !(amplitude > 0.0)) return std::nullopt;
+  std::size_t samples = 0;
+  for (const Record& r : records) samples += r.y.size();
+
+  Fit fit;
+  fit.records = &records;
+  fit.t0 = o.time_scale;
+  // The global stage: a log grid over the shape.
+  const double delays[] = {0.0, 0.1, 0.3, 0.7, 1.5};
+  const double omegas[] = {0.3, 1.0, 3.0, 10.0};
+  const double zetas[] = {0.1, 0.3, 0.7, 1.5, 4.0};
+  const double lags[] = {0.01, 0.1, 0.5, 2.0, 10.0};
+  std::vector<std::pair<double, Shape>> grid;
+  for (double l : delays)
+    for (double w : omegas)
+      for (double z : zetas)
+        for (double t3 : lags) {
+          const Shape p{l, std::log(w), std::log(z), std::log(t3)};
+          grid.emplace_back(fit.sse(p), p);
+        }
+  std::sort(grid.begin(), grid.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+
+  double best = kInf;
+  Shape best_shape{};
+  const int starts = std::min<int>(o.local_starts, static_cast<int>(grid.size()));
+  for (int i = 0; i < starts; ++i) {
+    if (!std::isfinite(grid[static_cast<std::size_t>(i)].first)) break;
+    Shape x = grid[static_cast<std::size_t>(i)].second;
+    nlopt_opt opt = nlopt_create(NLOPT_LN_BOBYQA, kShape);
+    nlopt_set_lower_bounds(opt, kLow.data());
+    nlopt_set_upper_bounds(opt, kHigh.data());
+    const Shape step{0.05, 0.3, 0.3, 0.3};
+    nlopt_set_initial_step(opt, step.data());
+    nlopt_set_min_objective(opt, nlopt_sse, &fit);
+    nlopt_set_xtol_abs1(opt, 1e-4);
+    nlopt_set_maxeval(opt, o.local_evaluations);
+    for (int k = 0; k < kShape; ++k)
+      x[static_cast<std::size_t>(k)] = std::clamp(x[static_cast<std::size_t>(k)],
+                                                  kLow[static_cast<std::size_t>(k)],
+                                                  kHigh[static_cast<std::size_t>(k)]);
+    double value = kInf;
+    const nlopt_result status = nlopt_optimize(opt, x.data(), &value);
+    nlopt_destroy(opt);
+    if (status > 0 || status == NLOPT_ROUNDOFF_LIMITED) {
+      if (value < best) best = value, best_shape = x;
+    }
+    if (grid[static_cast<std::size_t>(i)].first < best) {
+      best = grid[static_cast<std::size_t>(i)].first, best_shape = grid[static_cast<std::size_t>(i)].second;
+    }
+  }
+  if (!std::isfinite(best)) return std::nullopt;
+  fit.sse(best_shape);  // its c0, c1
+  if (!std::isfinite(fit.c0) || !std::isfinite(fit.c1) || (fit.c0 == 0.0 && fit.c1 == 0.0))
+    return std::nullopt;
+  const std::array<double, 4> d = denominator(best_shape, o.time_scale);
+  IdentifiedModel out;
+  out.model = TransferFunction::from_coefficients({fit.c1, fit.c0}, {d[0], d[1], d[2], d[3]},
+                                                  best_shape[0] * o.time_scale);
+  out.rms_error = std::sqrt(best / static_cast<double>(samples)) / amplitude;
+  out.experiments = static_cast<int>(records.size());
+  out.evaluations = fit.evaluations;
+  return out;
+}
+
+}  // namespace uslc

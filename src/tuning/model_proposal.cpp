@@ -1,0 +1,171 @@
+#include "uslc/tuning/model_proposal.hpp"
+
+#include <nlopt.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <utility>
+#include <vector>
+
+#include "uslc/metrics/evaluation.hpp"
+#include "uslc/plant/plant.hpp"
+#include "uslc/training/expert.hpp"
+
+namespace uslc {
+namespace {
+
+constexpr double kUnusable = 1e6;      // diverged or no finite J: behind everything
+constexpr double kTooSensitive = 1e3;  // as the tuner's evaluator: behind every robust point
+constexpr int kGridAxis = 9, kIaeStarts = 3, kCostStarts = 6, kLocalEvaluations = 300;
+constexpr double kGridDecades = 2.0;
+constexpr int kMsPointsPerDecade = 100;  // a delayed loop's ripples need more than the expert's 40
+
+//! What a local search minimises: J, or the smooth IAE / (|r| T0) whose robust minimiser lies
+//! in J's good basin far more often than the grid's lowest J does (the expert's K_ref, stage 1).
+enum class Objective { cost, iae };
+
+struct Search {
+  const TransferFunction* model = nullptr;
+  Plant plant;
+  PidSettings controller;
+  ExperimentSettings experiment;
+  const TunerSettings* settings = nullptr;
+  PidGains centre;
+  double ms_limit = 0.0, time_scale = 1.0;
+  Objective objective = Objective::cost;
+  std::array<bool, 3> free{};
+  StepResponse buffer;
+  int simulations = 0;
+  ModelProposal best;  // the lowest J of a robust point so far
+  double best_cost = std::numeric_limits<double>::infinity();
+  double last_iae = kUnusable;  // the last value()'s IAE ranking
+
+  Search(const TransferFunction& m, const PidSettings& c, const ExperimentSettings& e,
+         const TunerSettings& s, const PidGains& k, double limit, double t)
+      : model(&m), plant(m), controller(c), experiment(e), settings(&s), centre(k),
+        ms_limit(limit), time_scale(t) {}
+
+  PidGains gains_at(const double* x) const {
+    PidGains g = centre;
+    double* k[3] = {&g.kp, &g.ki, &g.kd};
+    for (std::size_t i = 0; i < 3; ++i)
+      if (free[i]) *k[i] = std::exp(x[i]);
+    return g;
+  }
+
+  //! The evaluator's ranking of gains on the model by J (and by IAE into last_iae); keeps the
+  //! robust point of lowest J.
+  double value(const PidGains& g) {
+    ++simulations;
+    last_iae = kUnusable;
+    controller.gains = g;
+    run_step_experiment(plant, controller, experiment, buffer);
+    if (buffer.diverged) return kUnusable;
+    EvaluationOptions eo;
+    eo.cost = settings->cost;
+    const StepResponse& r = buffer;
+    const StepEvaluation e = evaluate_response(
+        {r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, eo);
+    double ms = std::numeric_limits<double>::quiet_NaN();
+    if (ms_limit > 0.0) {
+      ms = max_sensitivity(*model, g, time_scale, kMsPointsPerDecade);
+      if (!(ms <= ms_limit)) return last_iae = kTooSensitive * (1.0 + std::min(ms - ms_limit, 1e6));
+    }
+    const double iae = e.integral.iae / (std::abs(r.amplitude) * time_scale);
+    if (std::isfinite(iae)) last_iae = std::min(iae, 0.5 * kTooSensitive);
+    const double j = tuning_cost(e, *settings, r.duration - r.t0, r.amplitude);
+    if (!std::isfinite(j)) return kUnusable;
+    if (j < best_cost) best_cost = j, best = {g, j, ms, 0};
+    return j;
+  }
+};
+
+double nlopt_value(unsigned, const double* x, double*, void* data) {
+  auto& s = *static_cast<Search*>(data);
+  const double j = s.value(s.gains_at(x));
+  return s.objective == Objective::cost ? j : s.last_iae;
+}
+
+}  // namespace
+
+std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
+                                                const PidSettings& controller,
+                                                const ExperimentSettings& experiment,
+                                                const TunerSettings& settings,
+                                                const PidGains& centre, double ms_limit,
+                                                double time_scale) {
+  Search s(model, controller, experiment, settings, centre, ms_limit, time_scale);
+  // The model's experiment: noise-free; a delayed model in the exact sampled (digital) form,
+  // which is much faster than integrating the analog loop with its delay.
+  s.experiment.noise_std = 0.0;
+  if (model.delay > 0.0) s.experiment.mode = ControllerMode::discrete;
+  const double c[3] = {centre.kp, centre.ki, centre.kd};
+  const GainLimits& l = settings.limits;
+  const double lo_abs[3] = {l.min.kp, l.min.ki, l.min.kd}, hi_abs[3] = {l.max.kp, l.max.ki, l.max.kd};
+  std::array<double, 3> lo{}, hi{}, x0{};
+  for (std::size_t i = 0; i < 3; ++i) {
+    s.free[i] = c[i] > 0.0;
+    x0[i] = s.free[i] ? std::log(c[i]) : 0.0;
+    const double half = s.free[i] ? kGridDecades * std::log(10.0) : 0.0;
+    lo[i] = x0[i] - half, hi[i] = x0[i] + half;
+    if (s.free[i]) {
+      if (lo_abs[i] > 0.0) lo[i] = std::max(lo[i], std::log(lo_abs[i]));
+      hi[i] = std::min(hi[i], std::log(hi_abs[i]));
+      if (!(lo[i] <= hi[i])) return std::nullopt;
+    }
+  }
+  // The global stage: J has many local minima (docs/TUNING.md).
+  struct Point {
+    double cost, iae;
+    std::array<double, 3> x;
+  };
+  std::vector<Point> grid;
+  for (int i = 0; i < kGridAxis * kGridAxis * kGridAxis; ++i) {
+    const int idx[3] = {i % kGridAxis, i / kGridAxis % kGridAxis, i / (kGridAxis * kGridAxis)};
+    std::array<double, 3> x = x0;
+    bool repeat = false;
+    for (std::size_t j = 0; j < 3; ++j) {
+      if (!s.free[j]) {
+        repeat = repeat || idx[j] > 0;  // one grid line along a fixed gain
+        continue;
+      }
+      x[j] = lo[j] + (hi[j] - lo[j]) * idx[j] / (kGridAxis - 1);
+    }
+    if (repeat) continue;
+    const double j = s.value(s.gains_at(x.data()));
+    grid.push_back({j, s.last_iae, x});
+  }
+  // BOBYQA from x on the objective; returns its end.
+  const auto local = [&](std::array<double, 3> x, Objective objective) {
+    s.objective = objective;
+    std::array<double, 3> step{};
+    for (std::size_t j = 0; j < 3; ++j) step[j] = s.free[j] ? 0.3 : 1.0;
+    nlopt_opt opt = nlopt_create(NLOPT_LN_BOBYQA, 3);  // lo == hi fixes a gain that is 0
+    nlopt_set_lower_bounds(opt, lo.data());
+    nlopt_set_upper_bounds(opt, hi.data());
+    nlopt_set_initial_step(opt, step.data());
+    nlopt_set_min_objective(opt, nlopt_value, &s);
+    nlopt_set_xtol_abs1(opt, 1e-4);
+    nlopt_set_maxeval(opt, kLocalEvaluations);
+    double v = 0.0;
+    nlopt_optimize(opt, x.data(), &v);
+    nlopt_destroy(opt);
+    return x;
+  };
+  std::vector<std::array<double, 3>> starts;
+  std::sort(grid.begin(), grid.end(), [](const Point& a, const Point& b) { return a.iae < b.iae; });
+  for (int k = 0; k < kIaeStarts && k < static_cast<int>(grid.size()); ++k)
+    if (grid[static_cast<std::size_t>(k)].iae < kTooSensitive)
+      starts.push_back(local(grid[static_cast<std::size_t>(k)].x, Objective::iae));
+  std::sort(grid.begin(), grid.end(), [](const Point& a, const Point& b) { return a.cost < b.cost; });
+  for (int k = 0; k < kCostStarts && k < static_cast<int>(grid.size()); ++k)
+    if (grid[static_cast<std::size_t>(k)].cost < kTooSensitive) starts.push_back(grid[static_cast<std::size_t>(k)].x);
+  for (const auto& x : starts) local(x, Objective::cost);
+  if (!std::isfinite(s.best_cost)) return std::nullopt;
+  s.best.simulations = s.simulations;
+  return s.best;
+}
+
+}  // namespace uslc

@@ -91,6 +91,24 @@ TEST(Identification, FitsHigherOrderAnalogLoopsClosely) {
   EXPECT_LT(step_difference(g, fit->model, 120.0, 0.08), 0.03);
 }
 
+TEST(Identification, ChoosesTheIntegratingStructureForAnIntegratingPlant) {
+  // ah-integrating: a slow pole would only approach it, and get its low frequencies wrong.
+  const TransferFunction g = parse_transfer_function("(s+6)^2/(s*(s+1)^2*(s+36))");
+  const ExperimentSettings s = experiment(40.4, 0.027, ControllerMode::continuous);
+  const auto r = responses(g, {{0.3, 0.223, 0.081, 7.42}}, s);
+  IdentificationOptions o;
+  o.time_scale = 2.7;
+  const auto fit = identify_model(pointers(r), o);
+  ASSERT_TRUE(fit.has_value());
+  EXPECT_EQ(fit->model.den.back(), 0.0);  // a pole at the origin
+  EXPECT_TRUE(std::isinf(fit->model.dc_gain()));
+  EXPECT_LT(fit->rms_error, 2e-3);
+  // Its velocity gain lim s G(s) = 1, as the plant's.
+  const auto& num = fit->model.num;
+  const auto& den = fit->model.den;
+  EXPECT_NEAR(num.back() / den[den.size() - 2], 1.0, 0.02);
+}
+
 TEST(Identification, IsDeterministic) {
   const TransferFunction g = parse_transfer_function("(1-0.5*s)/(s+1)^3");
   const auto r = responses(g, {{0.3, 0.15, 0.12, 5.0}}, experiment(45.0, 0.03, ControllerMode::continuous));
@@ -169,6 +187,50 @@ TEST(ModelProposal, PredictsItsOwnCostAndKeepsTheMsLimit) {
   EXPECT_LE(p->predicted_cost, cost_on(g, centre, s, t));
   EXPECT_GT(p->simulations, 729);
   EXPECT_EQ(p->gains.n, centre.n);
+}
+
+//! The tuner's residuals of gains on the plant.
+std::array<double, 4> residuals_on(const TransferFunction& g, const PidGains& k,
+                                   const ExperimentSettings& s, const TunerSettings& t) {
+  PidSettings pid;
+  pid.gains = k;
+  const StepResponse r = run_step_experiment(Plant(g), pid, s);
+  EvaluationOptions eo;
+  eo.cost = t.cost;
+  const StepEvaluation e = evaluate_response({r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, eo);
+  return tuning_residuals(e, t, r.duration - r.t0, r.amplitude);
+}
+
+TEST(ModelProposal, CorrectsTheModelByItsErrorAtTheCentre) {
+  const TransferFunction g = parse_transfer_function("1/(s+1)^2");
+  const ExperimentSettings s = experiment(30.0, 0.02, ControllerMode::continuous);
+  const TunerSettings t = lags_settings();
+  const PidGains centre{0.8, 0.5, 0.5, 10.0};
+  PidSettings pid;
+  const auto at_centre = residuals_on(g, centre, s, t);
+  const auto plain = propose_from_model(g, pid, s, t, centre, 1.9, 2.0);
+  // Measured as the model predicts: no correction, the same search.
+  const auto same = propose_from_model(g, pid, s, t, centre, 1.9, 2.0, at_centre);
+  ASSERT_TRUE(plain && same);
+  EXPECT_EQ(plain->gains.kp, same->gains.kp);
+  EXPECT_EQ(plain->gains.kd, same->gains.kd);
+  // The plant overshoots 1 % more than the model at the centre: the proposal aims at an
+  // overshoot 1 % below the target on the model, and its J is of the corrected residuals.
+  auto measured = at_centre;
+  const double sqrt_a = std::sqrt(t.cost.weights.a);
+  measured[0] -= 0.01 * sqrt_a;  // the residual is sqrt(a) (target - overshoot)
+  const auto corrected = propose_from_model(g, pid, s, t, centre, 1.9, 2.0, measured);
+  ASSERT_TRUE(corrected.has_value());
+  auto r = residuals_on(g, corrected->gains, s, t);
+  r[0] -= 0.01 * sqrt_a;
+  EXPECT_NEAR(corrected->predicted_cost, std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3]), 1e-12);
+  EXPECT_NE(corrected->gains.kp, plain->gains.kp);
+  // The error's deviation is not corrected (the window's last sample; docs/TUNING.md).
+  auto error_only = at_centre;
+  error_only[1] += 0.005;
+  const auto uncorrected = propose_from_model(g, pid, s, t, centre, 1.9, 2.0, error_only);
+  ASSERT_TRUE(uncorrected.has_value());
+  EXPECT_EQ(uncorrected->gains.kp, plain->gains.kp);
 }
 
 TEST(ModelProposal, KeepsAZeroGainAtZero) {

@@ -28,16 +28,19 @@ struct Record {
   double ts = 0.0;
 };
 
-//! Denominator (s^2/w^2 + 2 zeta s/w + 1)(T3 s + 1), highest power first, in seconds.
-std::array<double, 4> denominator(const Shape& p, double t0) {
+//! Denominator (s^2/w^2 + 2 zeta s/w + 1)(T3 s + 1), or with s for (T3 s + 1) when
+//! integrating, highest power first, in seconds.
+std::array<double, 4> denominator(const Shape& p, double t0, bool integrating) {
   const double w = std::exp(p[1]) / t0, zeta = std::exp(p[2]), t3 = std::exp(p[3]) * t0;
   const double a2 = 1.0 / (w * w), a1 = 2.0 * zeta / w;
+  if (integrating) return {a2, a1, 1.0, 0.0};
   return {a2 * t3, a2 + a1 * t3, a1 + t3, 1.0};
 }
 
 struct Fit {
   const std::vector<Record>* records = nullptr;
   double t0 = 1.0;
+  bool integrating = false;
   int evaluations = 0;
   std::vector<double> out0, out1;  // the responses of 1/D and s/D, reused
   double c0 = 0.0, c1 = 0.0;       // the last evaluation's linear coefficients
@@ -45,7 +48,7 @@ struct Fit {
   //! Sum of squared output errors of the best (c0, c1) for this shape; +inf when not finite.
   double sse(const Shape& p) {
     ++evaluations;
-    const std::array<double, 4> d = denominator(p, t0);
+    const std::array<double, 4> d = denominator(p, t0, integrating);
     // 1/D in controllable canonical form: x = (z, z', z''), outputs z and z'.
     StateSpace ss;
     ss.a = Eigen::MatrixXd::Zero(3, 3);
@@ -123,6 +126,58 @@ std::vector<Record> records_of(std::span<const StepResponse* const> responses, b
   return out;
 }
 
+//! The lowest SSE of one structure and its shape: a log grid, then BOBYQA from its best points.
+std::pair<double, Shape> fit_structure(Fit& fit, bool integrating, const IdentificationOptions& o) {
+  fit.integrating = integrating;
+  Shape low = kLow, high = kHigh;
+  if (integrating) low[3] = high[3] = 0.0;  // T3 has no part
+  // The global stage: a log grid over the shape.
+  const double delays[] = {0.0, 0.1, 0.3, 0.7, 1.5};
+  const double omegas[] = {0.3, 1.0, 3.0, 10.0};
+  const double zetas[] = {0.1, 0.3, 0.7, 1.5, 4.0};
+  const double lags[] = {0.01, 0.1, 0.5, 2.0, 10.0};
+  std::vector<std::pair<double, Shape>> grid;
+  for (double l : delays)
+    for (double w : omegas)
+      for (double z : zetas)
+        for (double t3 : lags) {
+          const Shape p{l, std::log(w), std::log(z), integrating ? 0.0 : std::log(t3)};
+          grid.emplace_back(fit.sse(p), p);
+          if (integrating) break;
+        }
+  std::sort(grid.begin(), grid.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+
+  double best = kInf;
+  Shape best_shape{};
+  const int starts = std::min<int>(o.local_starts, static_cast<int>(grid.size()));
+  for (int i = 0; i < starts; ++i) {
+    if (!std::isfinite(grid[static_cast<std::size_t>(i)].first)) break;
+    Shape x = grid[static_cast<std::size_t>(i)].second;
+    nlopt_opt opt = nlopt_create(NLOPT_LN_BOBYQA, kShape);
+    nlopt_set_lower_bounds(opt, low.data());
+    nlopt_set_upper_bounds(opt, high.data());
+    const Shape step{0.05, 0.3, 0.3, integrating ? 1.0 : 0.3};
+    nlopt_set_initial_step(opt, step.data());
+    nlopt_set_min_objective(opt, nlopt_sse, &fit);
+    nlopt_set_xtol_abs1(opt, 1e-4);
+    nlopt_set_maxeval(opt, o.local_evaluations);
+    for (int k = 0; k < kShape; ++k)
+      x[static_cast<std::size_t>(k)] = std::clamp(x[static_cast<std::size_t>(k)],
+                                                  low[static_cast<std::size_t>(k)],
+                                                  high[static_cast<std::size_t>(k)]);
+    double value = kInf;
+    const nlopt_result status = nlopt_optimize(opt, x.data(), &value);
+    nlopt_destroy(opt);
+    if (status > 0 || status == NLOPT_ROUNDOFF_LIMITED) {
+      if (value < best) best = value, best_shape = x;
+    }
+    if (grid[static_cast<std::size_t>(i)].first < best) {
+      best = grid[static_cast<std::size_t>(i)].first, best_shape = grid[static_cast<std::size_t>(i)].second;
+    }
+  }
+  return {best, best_shape};
+}
+
 }  // namespace
 
 void IdentificationOptions::validate() const {
@@ -143,57 +198,21 @@ std::optional<IdentifiedModel> identify_model(std::span<const StepResponse* cons
   std::size_t samples = 0;
   for (const Record& r : records) samples += r.y.size();
 
+  // Both structures; an integrating plant is only approached by a very slow pole, whose Ki
+  // the model then gets wrong (it walked Ki down by decades on ah-integrating).
   Fit fit;
   fit.records = &records;
   fit.t0 = o.time_scale;
-  // The global stage: a log grid over the shape.
-  const double delays[] = {0.0, 0.1, 0.3, 0.7, 1.5};
-  const double omegas[] = {0.3, 1.0, 3.0, 10.0};
-  const double zetas[] = {0.1, 0.3, 0.7, 1.5, 4.0};
-  const double lags[] = {0.01, 0.1, 0.5, 2.0, 10.0};
-  std::vector<std::pair<double, Shape>> grid;
-  for (double l : delays)
-    for (double w : omegas)
-      for (double z : zetas)
-        for (double t3 : lags) {
-          const Shape p{l, std::log(w), std::log(z), std::log(t3)};
-          grid.emplace_back(fit.sse(p), p);
-        }
-  std::sort(grid.begin(), grid.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-
-  double best = kInf;
-  Shape best_shape{};
-  const int starts = std::min<int>(o.local_starts, static_cast<int>(grid.size()));
-  for (int i = 0; i < starts; ++i) {
-    if (!std::isfinite(grid[static_cast<std::size_t>(i)].first)) break;
-    Shape x = grid[static_cast<std::size_t>(i)].second;
-    nlopt_opt opt = nlopt_create(NLOPT_LN_BOBYQA, kShape);
-    nlopt_set_lower_bounds(opt, kLow.data());
-    nlopt_set_upper_bounds(opt, kHigh.data());
-    const Shape step{0.05, 0.3, 0.3, 0.3};
-    nlopt_set_initial_step(opt, step.data());
-    nlopt_set_min_objective(opt, nlopt_sse, &fit);
-    nlopt_set_xtol_abs1(opt, 1e-4);
-    nlopt_set_maxeval(opt, o.local_evaluations);
-    for (int k = 0; k < kShape; ++k)
-      x[static_cast<std::size_t>(k)] = std::clamp(x[static_cast<std::size_t>(k)],
-                                                  kLow[static_cast<std::size_t>(k)],
-                                                  kHigh[static_cast<std::size_t>(k)]);
-    double value = kInf;
-    const nlopt_result status = nlopt_optimize(opt, x.data(), &value);
-    nlopt_destroy(opt);
-    if (status > 0 || status == NLOPT_ROUNDOFF_LIMITED) {
-      if (value < best) best = value, best_shape = x;
-    }
-    if (grid[static_cast<std::size_t>(i)].first < best) {
-      best = grid[static_cast<std::size_t>(i)].first, best_shape = grid[static_cast<std::size_t>(i)].second;
-    }
-  }
+  const auto [lag_sse, lag_shape] = fit_structure(fit, false, o);
+  const auto [integrating_sse, integrating_shape] = fit_structure(fit, true, o);
+  fit.integrating = integrating_sse < lag_sse;
+  const double best = std::min(lag_sse, integrating_sse);
+  const Shape best_shape = fit.integrating ? integrating_shape : lag_shape;
   if (!std::isfinite(best)) return std::nullopt;
   fit.sse(best_shape);  // its c0, c1
   if (!std::isfinite(fit.c0) || !std::isfinite(fit.c1) || (fit.c0 == 0.0 && fit.c1 == 0.0))
     return std::nullopt;
-  const std::array<double, 4> d = denominator(best_shape, o.time_scale);
+  const std::array<double, 4> d = denominator(best_shape, o.time_scale, fit.integrating);
   IdentifiedModel out;
   out.model = TransferFunction::from_coefficients({fit.c1, fit.c0}, {d[0], d[1], d[2], d[3]},
                                                   best_shape[0] * o.time_scale);

@@ -41,6 +41,9 @@ struct Search {
   ModelProposal best;  // the lowest J of a robust point so far
   double best_cost = std::numeric_limits<double>::infinity();
   double last_iae = kUnusable;  // the last value()'s IAE ranking
+  std::array<double, 4> bias{};  // added to the model's residuals (the modifier)
+  bool last_smooth = false;      // the last value()'s response reached both times
+  std::array<double, 4> last_residuals{};
 
   Search(const TransferFunction& m, const PidSettings& c, const ExperimentSettings& e,
          const TunerSettings& s, const PidGains& k, double limit, double t)
@@ -75,7 +78,12 @@ struct Search {
     }
     const double iae = e.integral.iae / (std::abs(r.amplitude) * time_scale);
     if (std::isfinite(iae)) last_iae = std::min(iae, 0.5 * kTooSensitive);
-    const double j = tuning_cost(e, *settings, r.duration - r.t0, r.amplitude);
+    const PaperIndicators& p = e.paper;
+    last_smooth = p.rise_time && p.settling_time;
+    last_residuals = tuning_residuals(e, *settings, r.duration - r.t0, r.amplitude);
+    double sum = 0.0;
+    for (std::size_t i = 0; i < 4; ++i) sum += (last_residuals[i] + bias[i]) * (last_residuals[i] + bias[i]);
+    const double j = std::sqrt(sum);
     if (!std::isfinite(j)) return kUnusable;
     if (j < best_cost) best_cost = j, best = {g, j, ms, 0};
     return j;
@@ -95,7 +103,8 @@ std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
                                                 const ExperimentSettings& experiment,
                                                 const TunerSettings& settings,
                                                 const PidGains& centre, double ms_limit,
-                                                double time_scale) {
+                                                double time_scale,
+                                                const std::optional<std::array<double, 4>>& measured_at_centre) {
   Search s(model, controller, experiment, settings, centre, ms_limit, time_scale);
   // The model's experiment: noise-free; a delayed model in the exact sampled (digital) form,
   // which is much faster than integrating the analog loop with its delay.
@@ -115,6 +124,14 @@ std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
       hi[i] = std::min(hi[i], std::log(hi_abs[i]));
       if (!(lo[i] <= hi[i])) return std::nullopt;
     }
+  }
+  if (measured_at_centre) {
+    s.value(centre);
+    // Not the error's: it is the window's last sample, where a slow mode the fit replaced (an
+    // integrator by a slow pole, say) shows most; corrected, it led Ki away by decades.
+    if (s.last_smooth)
+      for (std::size_t i : {0, 2, 3}) s.bias[i] = (*measured_at_centre)[i] - s.last_residuals[i];
+    s.best_cost = std::numeric_limits<double>::infinity();  // ranked again with the bias
   }
   // The global stage: J has many local minima (docs/TUNING.md).
   struct Point {

@@ -209,7 +209,8 @@ struct ModelMove {
 //! there are none (no usable response, no fit, no robust point on the model).
 std::optional<ModelMove> model_proposal(const Environment& env, const TunerSettings& s,
                                        std::span<const StepResponse> earlier,
-                                       const StepResponse& latest, const PidGains& centre) {
+                                       const StepResponse& latest, const PidGains& centre,
+                                       const Sample& measured) {
   const ExperimentSettings& es = env.settings();
   std::vector<const StepResponse*> responses;
   for (const StepResponse& r : earlier) responses.push_back(&r);
@@ -223,7 +224,8 @@ std::optional<ModelMove> model_proposal(const Environment& env, const TunerSetti
   if (!fit) return std::nullopt;
   const double ms_limit = s.model_ms_margin * (s.max_sensitivity > 0.0 ? s.max_sensitivity : 2.0);
   const std::optional<ModelProposal> p =
-      propose_from_model(fit->model, env.controller(), es, s, centre, ms_limit, io.time_scale);
+      propose_from_model(fit->model, env.controller(), es, s, centre, ms_limit, io.time_scale,
+                         measured.smooth ? std::optional(measured.r) : std::nullopt);
   if (!p) return std::nullopt;
   return ModelMove{p->gains, fit->model.to_string()};
 }
@@ -551,7 +553,8 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       rec.predicted = prediction;
       PidGains proposal = best_gains;
       // A model proposal goes on from the last one while the change limit held it short.
-      const PidGains model_base = model_move && model_clipped ? candidate : best_gains;
+      const bool on_the_way = model_move && model_clipped;
+      const PidGains model_base = on_the_way ? candidate : best_gains;
       model_move = false;
       if (modelling && !refiner && !exploring && descent == Descent::first) {
         std::optional<ModelMove> from_model;
@@ -559,9 +562,9 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
           from_model = model_proposal(
               env, s,
               std::span<const StepResponse>(result.responses).subspan(episode_start),
-              response, model_base);
+              response, model_base, on_the_way ? sample : best_sample);
         // One that would not move the gains ends the proposals: the model has nothing to add.
-        model_move = from_model && gains_differ(model_base, from_model->gains, 0.01);
+        model_move = from_model && gains_differ(model_base, from_model->gains, 1e-3);
         if (model_move) {
           proposal = from_model->gains;
           rec.identified_model = from_model->model;

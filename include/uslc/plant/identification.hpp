@@ -4,10 +4,11 @@
 //! identifies first. The tuner uses it to propose gains (tuning/model_proposal.hpp); it never
 //! sees the plant's true model.
 //!
-//! The model: G(s) = (c0 + c1 s) exp(-L s) / ((s^2/w^2 + 2 zeta s/w + 1)(T3 s + 1)). Output
-//! error over every usable experiment, each simulated from rest with its recorded u: c0 and c1
-//! enter linearly and are solved for exactly (variable projection); L, w, zeta and T3 come from
-//! a log grid and NLopt's BOBYQA from its best points. docs/TUNING.md, "Model proposals".
+//! The model: G(s) = (c0 + c1 s) exp(-L s) / ((s^2/w^2 + 2 zeta s/w + 1)(T3 s + 1)), or with s
+//! for (T3 s + 1) (an integrating plant), whichever fits better. Output error over every usable
+//! experiment, each simulated from rest with its recorded u: c0 and c1 enter linearly and are
+//! solved for exactly (variable projection); L, w, zeta and T3 come from a log grid and NLopt's
+//! BOBYQA from its best points. docs/TUNING.md, "Model proposals".
 
 #include <optional>
 #include <span>

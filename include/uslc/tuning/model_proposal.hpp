@@ -4,6 +4,7 @@
 //! the model's Ms. One proposal costs simulations only; the tuner then runs it as one
 //! experiment, and its evaluator decides (docs/TUNING.md, "Model proposals").
 
+#include <array>
 #include <optional>
 
 #include "uslc/control/pid.hpp"
@@ -20,16 +21,25 @@ struct ModelProposal {
   int simulations = 0;
 };
 
-//! Minimises J on the model over ln K: a log grid of 7^3 points over +-1.5 decades around the
-//! centre (inside the limits' bounds; a gain that is 0 stays 0), then NLopt's BOBYQA from the 4
-//! lowest, each point ranked as the tuner's evaluator does (J if the model's Ms is within
-//! ms_limit, behind every such point otherwise; ms_limit 0: no limit). Time scale: Ms's
-//! frequency grid. nullopt when no point has a finite J within the limit.
+//! Minimises J on the model over ln K: a log grid of 9^3 points over +-2 decades around the
+//! centre (inside the limits' bounds; a gain that is 0 stays 0), BOBYQA on the IAE from the 3
+//! lowest-IAE points and on J from those ends and the 6 lowest-J points, each point ranked as
+//! the tuner's evaluator does (J if the model's Ms is within ms_limit, behind every such point
+//! otherwise; ms_limit 0: no limit). Time scale: Ms's frequency grid.
+//!
+//! measured_at_centre: the tuner's residuals (tuning_residuals) measured at the centre. Given,
+//! and both it and the model's response at the centre reach both times, J is taken of the
+//! model's residuals plus their error at the centre (measured - model): a zeroth-order modifier,
+//! so that the model's optimum moves to where the plant, not the model, meets the targets. J's
+//! minima lie where the indicators meet their targets to a fraction of a percent, finer than
+//! the fit. nullopt when no point has a finite J within the limit.
 std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
                                                 const PidSettings& controller,
                                                 const ExperimentSettings& experiment,
                                                 const TunerSettings& settings,
                                                 const PidGains& centre, double ms_limit,
-                                                double time_scale);
+                                                double time_scale,
+                                                const std::optional<std::array<double, 4>>&
+                                                    measured_at_centre = std::nullopt);
 
 }  // namespace uslc

@@ -220,11 +220,12 @@ class SampledLtiPlant {
       : d_(discretize_zoh(plant, ts)),
         fractional_(d_.fractional_delay > 0.0),
         x_(Eigen::VectorXd::Zero(plant.states())),
+        next_(Eigen::VectorXd::Zero(plant.states())),
         history_(static_cast<std::size_t>(d_.delay_samples) + 2, 0.0) {}
 
   //! Output at the current sample; u_now is needed only for a biproper plant without delay.
   double output(double u_now) const {
-    double y = (d_.c * x_)(0);
+    double y = d_.c.row(0).dot(x_);
     if (d_.d(0, 0) != 0.0) y += d_.d(0, 0) * (d_.delay_samples == 0 && !fractional_ ? u_now : delayed(fractional_ ? 1 : 0));
     return y;
   }
@@ -234,7 +235,10 @@ class SampledLtiPlant {
   void advance(double u) {
     std::rotate(history_.rbegin(), history_.rbegin() + 1, history_.rend());
     history_[0] = u;  // history_[j] = u[k - j]
-    x_ = d_.phi * x_ + d_.gamma0 * delayed(0) + d_.gamma1 * delayed(1);
+    // Into a second buffer: x_ = phi x_ + ... would allocate a temporary every sample.
+    next_.noalias() = d_.phi * x_;
+    next_ += d_.gamma0.col(0) * delayed(0) + d_.gamma1.col(0) * delayed(1);
+    x_.swap(next_);
   }
 
  private:
@@ -245,7 +249,7 @@ class SampledLtiPlant {
 
   DiscreteStateSpace d_;
   bool fractional_;
-  Eigen::VectorXd x_;
+  Eigen::VectorXd x_, next_;
   std::vector<double> history_;
 };
 

@@ -127,24 +127,29 @@ std::vector<Record> records_of(std::span<const StepResponse* const> responses, b
 }
 
 //! The lowest SSE of one structure and its shape: a log grid, then BOBYQA from its best points.
-std::pair<double, Shape> fit_structure(Fit& fit, bool integrating, const IdentificationOptions& o) {
+std::pair<double, Shape> fit_structure(Fit& fit, bool integrating, const IdentificationOptions& o,
+                                       const Shape* warm_start = nullptr) {
   fit.integrating = integrating;
   Shape low = kLow, high = kHigh;
   if (integrating) low[3] = high[3] = 0.0;  // T3 has no part
-  // The global stage: a log grid over the shape.
+  // The global stage: a log grid over the shape, or the warm start alone.
   const double delays[] = {0.0, 0.1, 0.3, 0.7, 1.5};
   const double omegas[] = {0.3, 1.0, 3.0, 10.0};
   const double zetas[] = {0.1, 0.3, 0.7, 1.5, 4.0};
   const double lags[] = {0.01, 0.1, 0.5, 2.0, 10.0};
   std::vector<std::pair<double, Shape>> grid;
-  for (double l : delays)
-    for (double w : omegas)
-      for (double z : zetas)
-        for (double t3 : lags) {
-          const Shape p{l, std::log(w), std::log(z), integrating ? 0.0 : std::log(t3)};
-          grid.emplace_back(fit.sse(p), p);
-          if (integrating) break;
-        }
+  if (warm_start) {
+    grid.emplace_back(fit.sse(*warm_start), *warm_start);
+  } else {
+    for (double l : delays)
+      for (double w : omegas)
+        for (double z : zetas)
+          for (double t3 : lags) {
+            const Shape p{l, std::log(w), std::log(z), integrating ? 0.0 : std::log(t3)};
+            grid.emplace_back(fit.sse(p), p);
+            if (integrating) break;
+          }
+  }
   std::sort(grid.begin(), grid.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
 
   double best = kInf;
@@ -203,11 +208,24 @@ std::optional<IdentifiedModel> identify_model(std::span<const StepResponse* cons
   Fit fit;
   fit.records = &records;
   fit.t0 = o.time_scale;
-  const auto [lag_sse, lag_shape] = fit_structure(fit, false, o);
-  const auto [integrating_sse, integrating_shape] = fit_structure(fit, true, o);
+  const IdentifiedModel* warm = o.warm_start;
+  const auto [lag_sse, lag_shape] =
+      warm && warm->integrating ? std::pair(kInf, Shape{})
+                                : fit_structure(fit, false, o, warm ? &warm->shape : nullptr);
+  const auto [integrating_sse, integrating_shape] =
+      warm && !warm->integrating ? std::pair(kInf, Shape{})
+                                 : fit_structure(fit, true, o, warm ? &warm->shape : nullptr);
   fit.integrating = integrating_sse < lag_sse;
-  const double best = std::min(lag_sse, integrating_sse);
-  const Shape best_shape = fit.integrating ? integrating_shape : lag_shape;
+  double best = std::min(lag_sse, integrating_sse);
+  Shape best_shape = fit.integrating ? integrating_shape : lag_shape;
+  // A delay under a tenth of a sample cannot be told from none, and none keeps the model's
+  // analog loop exact (and fast) to simulate.
+  double min_ts = kInf;
+  for (const Record& r : records) min_ts = std::min(min_ts, r.ts);
+  if (best_shape[0] * o.time_scale < 0.1 * min_ts) {
+    best_shape[0] = 0.0;
+    best = fit.sse(best_shape);
+  }
   if (!std::isfinite(best)) return std::nullopt;
   fit.sse(best_shape);  // its c0, c1
   if (!std::isfinite(fit.c0) || !std::isfinite(fit.c1) || (fit.c0 == 0.0 && fit.c1 == 0.0))
@@ -219,6 +237,8 @@ std::optional<IdentifiedModel> identify_model(std::span<const StepResponse* cons
   out.rms_error = std::sqrt(best / static_cast<double>(samples)) / amplitude;
   out.experiments = static_cast<int>(records.size());
   out.evaluations = fit.evaluations;
+  out.integrating = fit.integrating;
+  out.shape = best_shape;
   return out;
 }
 

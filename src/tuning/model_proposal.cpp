@@ -10,6 +10,8 @@
 #include <vector>
 
 #include "uslc/metrics/evaluation.hpp"
+#include "uslc/metrics/paper_indicators.hpp"
+#include "uslc/metrics/step_info.hpp"
 #include "uslc/plant/plant.hpp"
 #include "uslc/training/expert.hpp"
 
@@ -20,7 +22,8 @@ constexpr double kUnusable = 1e6;      // diverged or no finite J: behind everyt
 constexpr double kTooSensitive = 1e3;  // as the tuner's evaluator: behind every robust point
 constexpr int kGridAxis = 9, kIaeStarts = 3, kCostStarts = 6, kLocalEvaluations = 300;
 constexpr double kGridDecades = 2.0;
-constexpr int kMsPointsPerDecade = 100;  // a delayed loop's ripples need more than the expert's 40
+constexpr int kMsPointsPerDecade = 100;
+constexpr double kMaxBias = 0.05;  // of a residual: 5 % of a target time, 6.5 % of overshoot  // a delayed loop's ripples need more than the expert's 40
 
 //! What a local search minimises: J, or the smooth IAE / (|r| T0) whose robust minimiser lies
 //! in J's good basin far more often than the grid's lowest J does (the expert's K_ref, stage 1).
@@ -59,32 +62,38 @@ struct Search {
   }
 
   //! The evaluator's ranking of gains on the model by J (and by IAE into last_iae); keeps the
-  //! robust point of lowest J.
+  //! robust point of lowest J. Ms only where it can matter (two fifths of a simulation's cost):
+  //! ranking by IAE, or a J that would become the best; a J above the best is returned as it
+  //! is, robust or not, which ranks it behind the best just the same.
   double value(const PidGains& g) {
     ++simulations;
     last_iae = kUnusable;
+    last_smooth = false;
     controller.gains = g;
     run_step_experiment(plant, controller, experiment, buffer);
     if (buffer.diverged) return kUnusable;
-    EvaluationOptions eo;
-    eo.cost = settings->cost;
     const StepResponse& r = buffer;
-    const StepEvaluation e = evaluate_response(
-        {r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, eo);
-    double ms = std::numeric_limits<double>::quiet_NaN();
-    if (ms_limit > 0.0) {
-      ms = max_sensitivity(*model, g, time_scale, kMsPointsPerDecade);
-      if (!(ms <= ms_limit)) return last_iae = kTooSensitive * (1.0 + std::min(ms - ms_limit, 1e6));
-    }
-    const double iae = e.integral.iae / (std::abs(r.amplitude) * time_scale);
-    if (std::isfinite(iae)) last_iae = std::min(iae, 0.5 * kTooSensitive);
-    const PaperIndicators& p = e.paper;
-    last_smooth = p.rise_time && p.settling_time;
+    StepEvaluation e;  // what J reads, no more
+    e.paper = paper_indicators(r.t, r.y, r.t0, r.amplitude);
+    if (settings->indicators == IndicatorSet::standard) e.standard = standard_step_info(r.t, r.y, r.t0);
+    last_smooth = e.paper.rise_time && e.paper.settling_time;
     last_residuals = tuning_residuals(e, *settings, r.duration - r.t0, r.amplitude);
     double sum = 0.0;
     for (std::size_t i = 0; i < 4; ++i) sum += (last_residuals[i] + bias[i]) * (last_residuals[i] + bias[i]);
     const double j = std::sqrt(sum);
     if (!std::isfinite(j)) return kUnusable;
+    if (objective == Objective::cost && !(j < best_cost)) return j;
+    double ms = std::numeric_limits<double>::quiet_NaN();
+    if (ms_limit > 0.0) {
+      ms = max_sensitivity(*model, g, time_scale, kMsPointsPerDecade);
+      if (!(ms <= ms_limit)) return last_iae = kTooSensitive * (1.0 + std::min(ms - ms_limit, 1e6));
+    }
+    double iae = 0.0;  // trapezoidal, over the window after the step
+    for (std::size_t k = 1; k < r.t.size(); ++k)
+      if (r.t[k - 1] >= r.t0)
+        iae += 0.5 * (std::abs(r.amplitude - r.y[k]) + std::abs(r.amplitude - r.y[k - 1])) * (r.t[k] - r.t[k - 1]);
+    iae /= std::abs(r.amplitude) * time_scale;
+    if (std::isfinite(iae)) last_iae = std::min(iae, 0.5 * kTooSensitive);
     if (j < best_cost) best_cost = j, best = {g, j, ms, 0};
     return j;
   }
@@ -104,7 +113,8 @@ std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
                                                 const TunerSettings& settings,
                                                 const PidGains& centre, double ms_limit,
                                                 double time_scale,
-                                                const std::optional<std::array<double, 4>>& measured_at_centre) {
+                                                const std::optional<std::array<double, 4>>& measured_at_centre,
+                                                const std::optional<PidGains>& warm_start) {
   Search s(model, controller, experiment, settings, centre, ms_limit, time_scale);
   // The model's experiment: noise-free; a delayed model in the exact sampled (digital) form,
   // which is much faster than integrating the analog loop with its delay.
@@ -128,9 +138,14 @@ std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
   if (measured_at_centre) {
     s.value(centre);
     // Not the error's: it is the window's last sample, where a slow mode the fit replaced (an
-    // integrator by a slow pole, say) shows most; corrected, it led Ki away by decades.
+    // integrator by a slow pole, say) shows most; corrected, it led Ki away by decades. Nor a
+    // deviation larger than kMaxBias: a sluggish response's first reach of y* moves by seconds
+    // for a fit error of 1e-4, and such a shift, carried to other gains, is noise.
     if (s.last_smooth)
-      for (std::size_t i : {0, 2, 3}) s.bias[i] = (*measured_at_centre)[i] - s.last_residuals[i];
+      for (std::size_t i : {0, 2, 3}) {
+        const double b = (*measured_at_centre)[i] - s.last_residuals[i];
+        if (std::abs(b) <= kMaxBias) s.bias[i] = b;
+      }
     s.best_cost = std::numeric_limits<double>::infinity();  // ranked again with the bias
   }
   // The global stage: J has many local minima (docs/TUNING.md).
@@ -139,7 +154,7 @@ std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
     std::array<double, 3> x;
   };
   std::vector<Point> grid;
-  for (int i = 0; i < kGridAxis * kGridAxis * kGridAxis; ++i) {
+  for (int i = 0; !warm_start && i < kGridAxis * kGridAxis * kGridAxis; ++i) {
     const int idx[3] = {i % kGridAxis, i / kGridAxis % kGridAxis, i / (kGridAxis * kGridAxis)};
     std::array<double, 3> x = x0;
     bool repeat = false;
@@ -151,6 +166,7 @@ std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
       x[j] = lo[j] + (hi[j] - lo[j]) * idx[j] / (kGridAxis - 1);
     }
     if (repeat) continue;
+    s.objective = Objective::iae;  // every grid point gets its Ms and IAE
     const double j = s.value(s.gains_at(x.data()));
     grid.push_back({j, s.last_iae, x});
   }
@@ -172,6 +188,14 @@ std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
     return x;
   };
   std::vector<std::array<double, 3>> starts;
+  if (warm_start) {
+    starts.push_back(x0);
+    std::array<double, 3> x = x0;
+    const double w[3] = {warm_start->kp, warm_start->ki, warm_start->kd};
+    for (std::size_t j = 0; j < 3; ++j)
+      if (s.free[j] && w[j] > 0.0) x[j] = std::clamp(std::log(w[j]), lo[j], hi[j]);
+    starts.push_back(x);
+  }
   std::sort(grid.begin(), grid.end(), [](const Point& a, const Point& b) { return a.iae < b.iae; });
   for (int k = 0; k < kIaeStarts && k < static_cast<int>(grid.size()); ++k)
     if (grid[static_cast<std::size_t>(k)].iae < kTooSensitive)

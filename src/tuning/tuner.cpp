@@ -202,7 +202,7 @@ std::unique_ptr<Refiner> start_refinement(const PidGains& gains, const Sample& b
 
 struct ModelMove {
   PidGains gains;
-  std::string model;  //!< the identified model, as text
+  IdentifiedModel fit;
 };
 
 //! The gains a model of the episode's responses proposes, searched around centre; nullopt if
@@ -210,7 +210,9 @@ struct ModelMove {
 std::optional<ModelMove> model_proposal(const Environment& env, const TunerSettings& s,
                                        std::span<const StepResponse> earlier,
                                        const StepResponse& latest, const PidGains& centre,
-                                       const Sample& measured) {
+                                       const Sample& measured,
+                                       const std::optional<PidGains>& warm_start,
+                                       const std::optional<IdentifiedModel>& last_fit) {
   const ExperimentSettings& es = env.settings();
   std::vector<const StepResponse*> responses;
   for (const StepResponse& r : earlier) responses.push_back(&r);
@@ -220,14 +222,17 @@ std::optional<ModelMove> model_proposal(const Environment& env, const TunerSetti
   // scales the fit's grid, which spans more than two decades each way.
   io.time_scale = (es.duration - es.t0) / 15.0;
   io.held_input = es.mode == ControllerMode::discrete;
+  if (last_fit) io.warm_start = &*last_fit;
   const std::optional<IdentifiedModel> fit = identify_model(responses, io);
   if (!fit) return std::nullopt;
   const double ms_limit = s.model_ms_margin * (s.max_sensitivity > 0.0 ? s.max_sensitivity : 2.0);
   const std::optional<ModelProposal> p =
       propose_from_model(fit->model, env.controller(), es, s, centre, ms_limit, io.time_scale,
-                         measured.smooth ? std::optional(measured.r) : std::nullopt);
+                         // The correction is local: for the proposals that follow the first.
+                         warm_start && measured.smooth ? std::optional(measured.r) : std::nullopt,
+                         warm_start);
   if (!p) return std::nullopt;
-  return ModelMove{p->gains, fit->model.to_string()};
+  return ModelMove{p->gains, *fit};
 }
 
 //! True when some gain of b differs from a's by more than the fraction tolerance.
@@ -353,6 +358,8 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   // accepted or not (each experiment still within the change limit of the one before).
   bool modelling = s.model_proposals > 0, model_move = false, model_clipped = false;
   int model_moves = 0, model_rejections = 0;
+  std::optional<PidGains> model_target;  // the last proposal's gains before the change limit
+  std::optional<IdentifiedModel> model_fit;  // and its model
   std::size_t episode_start = 0;
   bool learning = true;
   int learn_cycles = 0, episode_cycles = 0, monitored = 0;
@@ -417,6 +424,8 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         episode_cycles = 0;
         modelling = s.model_proposals > 0;
         model_moves = model_rejections = 0;
+        model_target.reset();
+        model_fit.reset();
         episode_start = result.responses.size();  // this response is the episode's first
       }
     } else {
@@ -562,12 +571,17 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
           from_model = model_proposal(
               env, s,
               std::span<const StepResponse>(result.responses).subspan(episode_start),
-              response, model_base, on_the_way ? sample : best_sample);
-        // One that would not move the gains ends the proposals: the model has nothing to add.
-        model_move = from_model && gains_differ(model_base, from_model->gains, 1e-3);
+              response, model_base, on_the_way ? sample : best_sample, model_target, model_fit);
+        // One that would not move the gains ends the proposals: the model has nothing to add;
+        // so does one after a rejected target (not a step on the way) that would run it again.
+        model_move = from_model && gains_differ(model_base, from_model->gains, 1e-3) &&
+                     !(!rec.accepted && !on_the_way && model_target &&
+                       !gains_differ(*model_target, from_model->gains, 1e-3));
         if (model_move) {
+          model_target = from_model->gains;
+          model_fit = from_model->fit;
           proposal = from_model->gains;
-          rec.identified_model = from_model->model;
+          rec.identified_model = from_model->fit.model.to_string();
         }
         modelling = model_move;
       }

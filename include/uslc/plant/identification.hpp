@@ -10,6 +10,7 @@
 //! solved for exactly (variable projection); L, w, zeta and T3 come from a log grid and NLopt's
 //! BOBYQA from its best points. docs/TUNING.md, "Model proposals".
 
+#include <array>
 #include <optional>
 #include <span>
 
@@ -18,6 +19,8 @@
 
 namespace uslc {
 
+struct IdentifiedModel;
+
 struct IdentificationOptions {
   double time_scale = 1.0;  //!< the plant's rough time scale T0 [s]: the grid is scaled by it
   //! How u acts between samples: held (a digital controller under ZOH, ControllerMode::discrete)
@@ -25,6 +28,10 @@ struct IdentificationOptions {
   bool held_input = false;
   int local_starts = 3;        //!< BOBYQA runs from the grid's best points
   int local_evaluations = 1000; //!< evaluations per BOBYQA run (at most)
+  //! An earlier fit to fewer of the same responses: only BOBYQA from its shape, in its
+  //! structure (the grid and the other structure are most of a fit's cost, which grows with
+  //! every response). Must come from the same time_scale.
+  const IdentifiedModel* warm_start = nullptr;
   //! Throws std::invalid_argument naming the bad value.
   void validate() const;
 };
@@ -35,6 +42,8 @@ struct IdentifiedModel {
   double rms_error = 0.0;
   int experiments = 0;     //!< responses used
   int evaluations = 0;     //!< output-error evaluations of the fit
+  bool integrating = false;        //!< the structure with s for (T3 s + 1)
+  std::array<double, 4> shape{};   //!< L / T0, ln(w T0), ln zeta, ln(T3 / T0) (0 if integrating)
 };
 
 //! Fits the model to the responses that are usable: not diverged, at least 20 samples on a

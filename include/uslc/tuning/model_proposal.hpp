@@ -32,7 +32,12 @@ struct ModelProposal {
 //! model's residuals plus their error at the centre (measured - model): a zeroth-order modifier,
 //! so that the model's optimum moves to where the plant, not the model, meets the targets. J's
 //! minima lie where the indicators meet their targets to a fraction of a percent, finer than
-//! the fit. nullopt when no point has a finite J within the limit.
+//! the fit.
+//!
+//! warm_start: an earlier proposal of a model fitted to fewer of the same responses. Given,
+//! only BOBYQA on J from it and from the centre runs (a refitted model's optimum moves little,
+//! and the global stage is three quarters of the cost). nullopt when no point has a finite J
+//! within the limit.
 std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
                                                 const PidSettings& controller,
                                                 const ExperimentSettings& experiment,
@@ -40,6 +45,7 @@ std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
                                                 const PidGains& centre, double ms_limit,
                                                 double time_scale,
                                                 const std::optional<std::array<double, 4>>&
-                                                    measured_at_centre = std::nullopt);
+                                                    measured_at_centre = std::nullopt,
+                                                const std::optional<PidGains>& warm_start = std::nullopt);
 
 }  // namespace uslc

@@ -20,7 +20,7 @@ namespace {
 
 constexpr double kUnusable = 1e6;      // diverged or no finite J: behind everything
 constexpr double kTooSensitive = 1e3;  // as the tuner's evaluator: behind every robust point
-constexpr int kGridAxis = 9, kIaeStarts = 3, kCostStarts = 6, kLocalEvaluations = 300;
+constexpr int kGridAxis = 9, kIaeStarts = 3, kCostStarts = 12, kLocalEvaluations = 300;
 constexpr double kGridDecades = 2.0;
 constexpr int kMsPointsPerDecade = 100;
 constexpr double kMaxBias = 0.05;  // of a residual: 5 % of a target time, 6.5 % of overshoot  // a delayed loop's ripples need more than the expert's 40
@@ -171,11 +171,12 @@ std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
     grid.push_back({j, s.last_iae, x});
   }
   // BOBYQA from x on the objective; returns its end.
-  const auto local = [&](std::array<double, 3> x, Objective objective) {
+  const auto local = [&](std::array<double, 3> x, Objective objective,
+                         nlopt_algorithm algorithm = NLOPT_LN_BOBYQA, double first_step = 0.3) {
     s.objective = objective;
     std::array<double, 3> step{};
-    for (std::size_t j = 0; j < 3; ++j) step[j] = s.free[j] ? 0.3 : 1.0;
-    nlopt_opt opt = nlopt_create(NLOPT_LN_BOBYQA, 3);  // lo == hi fixes a gain that is 0
+    for (std::size_t j = 0; j < 3; ++j) step[j] = s.free[j] ? first_step : 1.0;
+    nlopt_opt opt = nlopt_create(algorithm, 3);  // lo == hi fixes a gain that is 0
     nlopt_set_lower_bounds(opt, lo.data());
     nlopt_set_upper_bounds(opt, hi.data());
     nlopt_set_initial_step(opt, step.data());
@@ -204,6 +205,16 @@ std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
   for (int k = 0; k < kCostStarts && k < static_cast<int>(grid.size()); ++k)
     if (grid[static_cast<std::size_t>(k)].cost < kTooSensitive) starts.push_back(grid[static_cast<std::size_t>(k)].x);
   for (const auto& x : starts) local(x, Objective::cost);
+  // Nelder–Mead from the best: J's basins are narrow ridges along which BOBYQA's quadratic
+  // models stall (as the benchmark's model optimisation found).
+  if (std::isfinite(s.best_cost)) {
+    const PidGains b = s.best.gains;
+    std::array<double, 3> x = x0;
+    const double k[3] = {b.kp, b.ki, b.kd};
+    for (std::size_t j = 0; j < 3; ++j)
+      if (s.free[j]) x[j] = std::log(k[j]);
+    local(x, Objective::cost, NLOPT_LN_NELDERMEAD, 0.05);
+  }
   if (!std::isfinite(s.best_cost)) return std::nullopt;
   s.best.simulations = s.simulations;
   return s.best;

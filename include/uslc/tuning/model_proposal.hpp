@@ -23,9 +23,11 @@ struct ModelProposal {
 
 //! Minimises J on the model over ln K: a log grid of 9^3 points over +-2 decades around the
 //! centre (inside the limits' bounds; a gain that is 0 stays 0), BOBYQA on the IAE from the 3
-//! lowest-IAE points and on J from those ends and the 6 lowest-J points, each point ranked as
-//! the tuner's evaluator does (J if the model's Ms is within ms_limit, behind every such point
-//! otherwise; ms_limit 0: no limit). Time scale: Ms's frequency grid.
+//! lowest-IAE points and on J from those ends and the 12 lowest-J points, then Nelder–Mead on J
+//! from the best, each point ranked as the tuner's evaluator does (J if the model's Ms is
+//! within ms_limit, behind every such point otherwise; ms_limit 0: no limit). Time scale: Ms's
+//! frequency grid. On the batch's true models this lands within 5 % of the benchmark's model
+//! optimisation on 32 of 34 plants (docs/TUNING.md).
 //!
 //! measured_at_centre: the tuner's residuals (tuning_residuals) measured at the centre. Given,
 //! and both it and the model's response at the centre reach both times, J is taken of the
@@ -35,9 +37,9 @@ struct ModelProposal {
 //! the fit.
 //!
 //! warm_start: an earlier proposal of a model fitted to fewer of the same responses. Given,
-//! only BOBYQA on J from it and from the centre runs (a refitted model's optimum moves little,
-//! and the global stage is three quarters of the cost). nullopt when no point has a finite J
-//! within the limit.
+//! only the local searches on J from it and from the centre run (a refitted model's optimum
+//! moves little, and the global stage is most of the cost). nullopt when no point has a
+//! finite J within the limit.
 std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
                                                 const PidSettings& controller,
                                                 const ExperimentSettings& experiment,

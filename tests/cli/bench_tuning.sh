@@ -124,5 +124,6 @@ expect_error "reference without the plant" "has no plant ah-lags-n2" bench tunin
 expect_error "reference not JSON" "is not JSON" bench tuning --plants lags-n2 --reference "$work/err"
 expect_error "reference missing" "cannot read" bench tuning --plants lags-n2 --reference "$work/no-such.json"
 expect_error "descents 0" "descents" bench tuning --plants lags-n2 --descents 0
+expect_error "model proposals -1" "model-proposals" bench tuning --plants lags-n2 --model-proposals -1
 
 finish "bench tuning CLI"

@@ -109,6 +109,23 @@ TEST(Identification, ChoosesTheIntegratingStructureForAnIntegratingPlant) {
   EXPECT_NEAR(num.back() / den[den.size() - 2], 1.0, 0.02);
 }
 
+TEST(Identification, FitsThroughMeasurementNoise) {
+  // Gaussian noise of 1 % of the step on every sample: the fit's error is the noise, its model
+  // the plant's (the noise averages out over 1500 samples).
+  const TransferFunction g = parse_transfer_function("1/(s+1)^2");
+  ExperimentSettings s = experiment(30.0, 0.02, ControllerMode::continuous);
+  s.noise_std = 0.01;
+  s.noise_seed = 7;
+  const auto r = responses(g, {{0.6, 0.5, 0.1, 10.0}}, s);
+  IdentificationOptions o;
+  o.time_scale = 2.0;
+  const auto fit = identify_model(pointers(r), o);
+  ASSERT_TRUE(fit.has_value());
+  EXPECT_NEAR(fit->rms_error, 0.01, 0.002);
+  EXPECT_NEAR(fit->model.dc_gain(), 1.0, 0.02);
+  EXPECT_LT(step_difference(g, fit->model, 30.0, 0.02), 0.03);
+}
+
 TEST(Identification, IsDeterministic) {
   const TransferFunction g = parse_transfer_function("(1-0.5*s)/(s+1)^3");
   const auto r = responses(g, {{0.3, 0.15, 0.12, 5.0}}, experiment(45.0, 0.03, ControllerMode::continuous));
@@ -131,7 +148,7 @@ TEST(Identification, UsesOnlyResponsesFromRest) {
   StepResponse diverged = r[0];
   diverged.diverged = true;
   StepResponse moving = r[1];
-  for (double& y : moving.y) y += 0.5;  // not at rest when the step comes
+  for (double& y : moving.y) y += 0.1;  // not at rest when the step comes
   StepResponse short_one = r[0];
   short_one.t.resize(10), short_one.y.resize(10), short_one.u.resize(10);
   EXPECT_FALSE(identify_model(std::vector<const StepResponse*>{&diverged, &moving, &short_one}, o));
@@ -210,7 +227,7 @@ TEST(ModelProposal, CorrectsTheModelByItsErrorAtTheCentre) {
   const auto at_centre = residuals_on(g, centre, s, t);
   const auto plain = propose_from_model(g, pid, s, t, centre, 1.9, 2.0);
   // Measured as the model predicts: no correction, the same search.
-  const auto same = propose_from_model(g, pid, s, t, centre, 1.9, 2.0, at_centre);
+  const auto same = propose_from_model(g, pid, s, t, centre, 1.9, 2.0, MeasuredResiduals{centre, at_centre});
   ASSERT_TRUE(plain && same);
   EXPECT_EQ(plain->gains.kp, same->gains.kp);
   EXPECT_EQ(plain->gains.kd, same->gains.kd);
@@ -219,7 +236,7 @@ TEST(ModelProposal, CorrectsTheModelByItsErrorAtTheCentre) {
   auto measured = at_centre;
   const double sqrt_a = std::sqrt(t.cost.weights.a);
   measured[0] -= 0.01 * sqrt_a;  // the residual is sqrt(a) (target - overshoot)
-  const auto corrected = propose_from_model(g, pid, s, t, centre, 1.9, 2.0, measured);
+  const auto corrected = propose_from_model(g, pid, s, t, centre, 1.9, 2.0, MeasuredResiduals{centre, measured});
   ASSERT_TRUE(corrected.has_value());
   auto r = residuals_on(g, corrected->gains, s, t);
   r[0] -= 0.01 * sqrt_a;
@@ -228,7 +245,7 @@ TEST(ModelProposal, CorrectsTheModelByItsErrorAtTheCentre) {
   // The error's deviation is not corrected (the window's last sample; docs/TUNING.md).
   auto error_only = at_centre;
   error_only[1] += 0.005;
-  const auto uncorrected = propose_from_model(g, pid, s, t, centre, 1.9, 2.0, error_only);
+  const auto uncorrected = propose_from_model(g, pid, s, t, centre, 1.9, 2.0, MeasuredResiduals{centre, error_only});
   ASSERT_TRUE(uncorrected.has_value());
   EXPECT_EQ(uncorrected->gains.kp, plain->gains.kp);
 }

@@ -124,6 +124,7 @@ TEST(Tuner, StopsAtThresholdAndOnStall) {
     EXPECT_TRUE(r.converged);
     EXPECT_EQ(r.stop_reason, "threshold");
     EXPECT_EQ(r.experiments, 1);
+    EXPECT_EQ(r.history.back().move, "hold");  // learning has stopped: no next move
   }
   {
     auto env = g1_environment();

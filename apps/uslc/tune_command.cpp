@@ -52,10 +52,11 @@ void print_cycle(const CycleRecord& c) {
   const auto& p = c.evaluation.paper;
   std::cerr << fmt::format(
       "cycle {:3d} {:7s} Kp={:<10.5g} Ki={:<10.5g} Kd={:<10.5g} os={:<8.3g}% tr={:<8s} tt={:<8s} "
-      "J={:<10.4g} {}\n",
+      "J={:<10.4g} {:8s} next: {}\n",
       c.cycle, c.phase, c.gains.kp, c.gains.ki, c.gains.kd, c.evaluation.standard.overshoot,
       optional_time(p.rise_time), optional_time(p.settling_time), c.cost,
-      c.diverged ? "diverged" : (c.accepted ? "accepted" : "rejected"));
+      c.diverged ? "diverged" : (c.accepted ? "accepted" : "rejected"),
+      c.refiner.empty() ? c.move : c.move + " (" + c.refiner + ")");
 }
 
 int run_tune(const TuneOptions& o) {

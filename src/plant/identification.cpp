@@ -42,7 +42,6 @@ struct Fit {
   double t0 = 1.0;
   bool integrating = false;
   int evaluations = 0;
-  std::vector<double> out0, out1;  // the responses of 1/D and s/D, reused
   double c0 = 0.0, c1 = 0.0;       // the last evaluation's linear coefficients
 
   //! Sum of squared output errors of the best (c0, c1) for this shape; +inf when not finite.
@@ -110,7 +109,8 @@ std::vector<Record> records_of(std::span<const StepResponse* const> responses, b
     const double span = r->t.back() - r->t.front();
     const double steps = static_cast<double>(r->t.size() - 1);
     if (!(ts > 0.0) || std::abs(span - ts * steps) > 1e-6 * span) continue;
-    if (std::abs(r->y.front()) > 0.01 * std::abs(r->amplitude)) continue;  // not at rest
+    // Not at rest when the step came (5 %: measurement noise on the first sample passes).
+    if (std::abs(r->y.front()) > 0.05 * std::abs(r->amplitude)) continue;
     if (!std::all_of(r->y.begin(), r->y.end(), [](double v) { return std::isfinite(v); }) ||
         !std::all_of(r->u.begin(), r->u.end(), [](double v) { return std::isfinite(v); }))
       continue;
@@ -231,9 +231,17 @@ std::optional<IdentifiedModel> identify_model(std::span<const StepResponse* cons
   if (!std::isfinite(fit.c0) || !std::isfinite(fit.c1) || (fit.c0 == 0.0 && fit.c1 == 0.0))
     return std::nullopt;
   const std::array<double, 4> d = denominator(best_shape, o.time_scale, fit.integrating);
+  const double delay = best_shape[0] * o.time_scale;
   IdentifiedModel out;
-  out.model = TransferFunction::from_coefficients({fit.c1, fit.c0}, {d[0], d[1], d[2], d[3]},
-                                                  best_shape[0] * o.time_scale);
+  // The integrating form contains every second-order plant without an integrator: its zero
+  // cancels the pole at the origin. A zero slower than 100 windows is such a cancellation
+  // (its effect over the window is below 1 %): the model is then written without both.
+  double window = 0.0;
+  for (const Record& r : records) window = std::max(window, r.ts * static_cast<double>(r.y.size() - 1));
+  if (fit.integrating && std::abs(fit.c0) * 100.0 * window < std::abs(fit.c1))
+    out.model = TransferFunction::from_coefficients({fit.c1}, {d[0], d[1], d[2]}, delay);
+  else
+    out.model = TransferFunction::from_coefficients({fit.c1, fit.c0}, {d[0], d[1], d[2], d[3]}, delay);
   out.rms_error = std::sqrt(best / static_cast<double>(samples)) / amplitude;
   out.experiments = static_cast<int>(records.size());
   out.evaluations = fit.evaluations;

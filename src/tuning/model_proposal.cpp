@@ -22,8 +22,8 @@ constexpr double kUnusable = 1e6;      // diverged or no finite J: behind everyt
 constexpr double kTooSensitive = 1e3;  // as the tuner's evaluator: behind every robust point
 constexpr int kGridAxis = 9, kIaeStarts = 3, kCostStarts = 12, kLocalEvaluations = 300;
 constexpr double kGridDecades = 2.0;
-constexpr int kMsPointsPerDecade = 100;
-constexpr double kMaxBias = 0.05;  // of a residual: 5 % of a target time, 6.5 % of overshoot  // a delayed loop's ripples need more than the expert's 40
+constexpr int kMsPointsPerDecade = 100;  // a delayed loop's ripples need more than the expert's 40
+constexpr double kMaxBias = 0.2;         // of a residual: 20 % of a target time, 26 % of overshoot
 
 //! What a local search minimises: J, or the smooth IAE / (|r| T0) whose robust minimiser lies
 //! in J's good basin far more often than the grid's lowest J does (the expert's K_ref, stage 1).
@@ -113,7 +113,7 @@ std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
                                                 const TunerSettings& settings,
                                                 const PidGains& centre, double ms_limit,
                                                 double time_scale,
-                                                const std::optional<std::array<double, 4>>& measured_at_centre,
+                                                const std::optional<MeasuredResiduals>& measured,
                                                 const std::optional<PidGains>& warm_start) {
   Search s(model, controller, experiment, settings, centre, ms_limit, time_scale);
   // The model's experiment: noise-free; a delayed model in the exact sampled (digital) form,
@@ -135,15 +135,15 @@ std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
       if (!(lo[i] <= hi[i])) return std::nullopt;
     }
   }
-  if (measured_at_centre) {
-    s.value(centre);
+  if (measured) {
+    s.value(measured->gains);
     // Not the error's: it is the window's last sample, where a slow mode the fit replaced (an
     // integrator by a slow pole, say) shows most; corrected, it led Ki away by decades. Nor a
     // deviation larger than kMaxBias: a sluggish response's first reach of y* moves by seconds
     // for a fit error of 1e-4, and such a shift, carried to other gains, is noise.
     if (s.last_smooth)
       for (std::size_t i : {0, 2, 3}) {
-        const double b = (*measured_at_centre)[i] - s.last_residuals[i];
+        const double b = measured->residuals[i] - s.last_residuals[i];
         if (std::abs(b) <= kMaxBias) s.bias[i] = b;
       }
     s.best_cost = std::numeric_limits<double>::infinity();  // ranked again with the bias
@@ -170,7 +170,7 @@ std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
     const double j = s.value(s.gains_at(x.data()));
     grid.push_back({j, s.last_iae, x});
   }
-  // BOBYQA from x on the objective; returns its end.
+  // A local search (BOBYQA unless told) from x on the objective; returns its end.
   const auto local = [&](std::array<double, 3> x, Objective objective,
                          nlopt_algorithm algorithm = NLOPT_LN_BOBYQA, double first_step = 0.3) {
     s.objective = objective;

@@ -210,7 +210,7 @@ struct ModelMove {
 std::optional<ModelMove> model_proposal(const Environment& env, const TunerSettings& s,
                                        std::span<const StepResponse> earlier,
                                        const StepResponse& latest, const PidGains& centre,
-                                       const Sample& measured,
+                                       const std::optional<MeasuredResiduals>& measured,
                                        const std::optional<PidGains>& warm_start,
                                        const std::optional<IdentifiedModel>& last_fit) {
   const ExperimentSettings& es = env.settings();
@@ -229,8 +229,7 @@ std::optional<ModelMove> model_proposal(const Environment& env, const TunerSetti
   const std::optional<ModelProposal> p =
       propose_from_model(fit->model, env.controller(), es, s, centre, ms_limit, io.time_scale,
                          // The correction is local: for the proposals that follow the first.
-                         warm_start && measured.smooth ? std::optional(measured.r) : std::nullopt,
-                         warm_start);
+                         warm_start ? measured : std::nullopt, warm_start);
   if (!p) return std::nullopt;
   return ModelMove{p->gains, *fit};
 }
@@ -564,6 +563,13 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       // A model proposal goes on from the last one while the change limit held it short.
       const bool on_the_way = model_move && model_clipped;
       const PidGains model_base = on_the_way ? candidate : best_gains;
+      // Where the model's error is measured: the latest experiment (where the model was last
+      // tried, accepted or not), else the best, if its response reached both times.
+      const auto correction_point = [&]() -> std::optional<MeasuredResiduals> {
+        if (sample.smooth) return MeasuredResiduals{candidate, sample.r};
+        if (best_sample.smooth) return MeasuredResiduals{best_gains, best_sample.r};
+        return std::nullopt;
+      };
       model_move = false;
       if (modelling && !refiner && !exploring && descent == Descent::first) {
         std::optional<ModelMove> from_model;
@@ -571,7 +577,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
           from_model = model_proposal(
               env, s,
               std::span<const StepResponse>(result.responses).subspan(episode_start),
-              response, model_base, on_the_way ? sample : best_sample, model_target, model_fit);
+              response, model_base, correction_point(), model_target, model_fit);
         // One that would not move the gains ends the proposals: the model has nothing to add;
         // so does one after a rejected target (not a step on the way) that would run it again.
         model_move = from_model && gains_differ(model_base, from_model->gains, 1e-3) &&
@@ -620,6 +626,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
     } else {
       candidate = best_gains;
       model_move = false;
+      rec.move = "hold";
     }
     rec.next = candidate;
     result.history.push_back(rec);

@@ -42,12 +42,14 @@ struct IdentifiedModel {
   double rms_error = 0.0;
   int experiments = 0;     //!< responses used
   int evaluations = 0;     //!< output-error evaluations of the fit
-  bool integrating = false;        //!< the structure with s for (T3 s + 1)
+  //! The fit's structure: s for (T3 s + 1). The model may still have no integrator, where
+  //! the fit's zero cancels it (a second-order plant).
+  bool integrating = false;
   std::array<double, 4> shape{};   //!< L / T0, ln(w T0), ln zeta, ln(T3 / T0) (0 if integrating)
 };
 
 //! Fits the model to the responses that are usable: not diverged, at least 20 samples on a
-//! uniform grid, starting at rest (|y[0]| <= 1 % of the step). nullopt when none is, or no fit
+//! uniform grid, starting at rest (|y[0]| <= 5 % of the step). nullopt when none is, or no fit
 //! is finite. Deterministic.
 std::optional<IdentifiedModel> identify_model(std::span<const StepResponse* const> responses,
                                               const IdentificationOptions& options);

@@ -14,6 +14,12 @@
 
 namespace uslc {
 
+//! The tuner's residuals (tuning_residuals) measured in an experiment with these gains.
+struct MeasuredResiduals {
+  PidGains gains;
+  std::array<double, 4> residuals{};
+};
+
 struct ModelProposal {
   PidGains gains;               //!< N kept from the centre
   double predicted_cost = 0.0;  //!< J on the model
@@ -29,12 +35,11 @@ struct ModelProposal {
 //! frequency grid. On the batch's true models this lands within 5 % of the benchmark's model
 //! optimisation on 32 of 34 plants (docs/TUNING.md).
 //!
-//! measured_at_centre: the tuner's residuals (tuning_residuals) measured at the centre. Given,
-//! and both it and the model's response at the centre reach both times, J is taken of the
-//! model's residuals plus their error at the centre (measured - model): a zeroth-order modifier,
-//! so that the model's optimum moves to where the plant, not the model, meets the targets. J's
-//! minima lie where the indicators meet their targets to a fraction of a percent, finer than
-//! the fit.
+//! measured: residuals measured in an experiment (the tuner's latest). Given, and both it and
+//! the model's response at its gains reach both times, J is taken of the model's residuals
+//! plus their error there (measured - model): a zeroth-order modifier, so that the model's
+//! optimum moves to where the plant, not the model, meets the targets. J's minima lie where the
+//! indicators meet their targets to a fraction of a percent, finer than the fit.
 //!
 //! warm_start: an earlier proposal of a model fitted to fewer of the same responses. Given,
 //! only the local searches on J from it and from the centre run (a refitted model's optimum
@@ -46,8 +51,7 @@ std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
                                                 const TunerSettings& settings,
                                                 const PidGains& centre, double ms_limit,
                                                 double time_scale,
-                                                const std::optional<std::array<double, 4>>&
-                                                    measured_at_centre = std::nullopt,
+                                                const std::optional<MeasuredResiduals>& measured = std::nullopt,
                                                 const std::optional<PidGains>& warm_start = std::nullopt);
 
 }  // namespace uslc

@@ -108,8 +108,9 @@ struct CycleRecord {
   std::array<double, 3> predicted{};  //!< the policy's output from the best's features
   double step = 0.0;                //!< fraction of the predicted move (policy) or ln factor (explore)
   std::string move = "policy";      //!< how the next gains were chosen: "policy", "explore",
-                                    //!< "refine", "restart" (a later descent's start) or
-                                    //!< "model" (a model proposal)
+                                    //!< "refine", "restart" (a later descent's start),
+                                    //!< "model" (a model proposal) or "hold" (learning has
+                                    //!< stopped: the best gains, for monitoring)
   std::string refiner;              //!< for "refine": "least-squares", "nelder-mead" or "bobyqa"
   std::string identified_model;     //!< for "model": the model fitted to the responses so far
   PidGains next;                    //!< the next candidate (after limiting)

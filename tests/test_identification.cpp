@@ -43,6 +43,17 @@ std::vector<const StepResponse*> pointers(const std::vector<StepResponse>& r) {
   return out;
 }
 
+//! The fit to the plant's closed-loop responses under each of the gains (u held over each
+//! sample when the experiment's PID is digital).
+std::optional<IdentifiedModel> fit_of(const TransferFunction& g, const std::vector<PidGains>& gains,
+                                      const ExperimentSettings& s, double time_scale) {
+  const auto r = responses(g, gains, s);
+  IdentificationOptions o;
+  o.time_scale = time_scale;
+  o.held_input = s.mode == ControllerMode::discrete;
+  return identify_model(pointers(r), o);
+}
+
 //! Largest difference of the open-loop unit-step responses over the window, relative to the
 //! largest |y| of the true one.
 double step_difference(const TransferFunction& truth, const TransferFunction& fit, double duration,
@@ -63,12 +74,9 @@ double step_difference(const TransferFunction& truth, const TransferFunction& fi
 TEST(Identification, RecoversAPlantOfItsClassFromDigitalLoops) {
   // 2 (1 + 0.4 s) e^{-0.3 s} / ((s^2/4 + 0.3 s + 1)(0.5 s + 1)): a resonance, a zero, a delay.
   const TransferFunction g = parse_transfer_function("2*(1+0.4*s)*exp(-0.3*s)/((0.25*s^2+0.3*s+1)*(0.5*s+1))");
+  // A digital PID's u is held over each sample: the fit can be exact.
   const ExperimentSettings s = experiment(15.0, 0.01, ControllerMode::discrete);
-  const auto r = responses(g, {{0.1, 0.1, 0.0, 20.0}, {0.2, 0.3, 0.02, 20.0}}, s);
-  IdentificationOptions o;
-  o.time_scale = 1.0;
-  o.held_input = true;  // the digital PID's u is held over each sample: the fit can be exact
-  const auto fit = identify_model(pointers(r), o);
+  const auto fit = fit_of(g, {{0.1, 0.1, 0.0, 20.0}, {0.2, 0.3, 0.02, 20.0}}, s, 1.0);
   ASSERT_TRUE(fit.has_value());
   EXPECT_EQ(fit->experiments, 2);
   EXPECT_LT(fit->rms_error, 1e-4);
@@ -81,10 +89,7 @@ TEST(Identification, FitsHigherOrderAnalogLoopsClosely) {
   // Outside the class: 1/(s+1)^8 under an analog PID, u sampled (the mean of two samples acts).
   const TransferFunction g = parse_transfer_function("1/(s+1)^8");
   const ExperimentSettings s = experiment(120.0, 0.08, ControllerMode::continuous);
-  const auto r = responses(g, {{0.3, 0.075, 0.24, 2.5}}, s);
-  IdentificationOptions o;
-  o.time_scale = 8.0;
-  const auto fit = identify_model(pointers(r), o);
+  const auto fit = fit_of(g, {{0.3, 0.075, 0.24, 2.5}}, s, 8.0);
   ASSERT_TRUE(fit.has_value());
   EXPECT_LT(fit->rms_error, 2e-3);
   EXPECT_NEAR(fit->model.dc_gain(), 1.0, 0.01);
@@ -94,11 +99,8 @@ TEST(Identification, FitsHigherOrderAnalogLoopsClosely) {
 TEST(Identification, ChoosesTheIntegratingStructureForAnIntegratingPlant) {
   // ah-integrating: a slow pole would only approach it, and get its low frequencies wrong.
   const TransferFunction g = parse_transfer_function("(s+6)^2/(s*(s+1)^2*(s+36))");
-  const ExperimentSettings s = experiment(40.4, 0.027, ControllerMode::continuous);
-  const auto r = responses(g, {{0.3, 0.223, 0.081, 7.42}}, s);
-  IdentificationOptions o;
-  o.time_scale = 2.7;
-  const auto fit = identify_model(pointers(r), o);
+  const auto fit = fit_of(g, {{0.3, 0.223, 0.081, 7.42}},
+                          experiment(40.4, 0.027, ControllerMode::continuous), 2.7);
   ASSERT_TRUE(fit.has_value());
   EXPECT_EQ(fit->model.den.back(), 0.0);  // a pole at the origin
   EXPECT_TRUE(std::isinf(fit->model.dc_gain()));
@@ -116,10 +118,7 @@ TEST(Identification, FitsThroughMeasurementNoise) {
   ExperimentSettings s = experiment(30.0, 0.02, ControllerMode::continuous);
   s.noise_std = 0.01;
   s.noise_seed = 7;
-  const auto r = responses(g, {{0.6, 0.5, 0.1, 10.0}}, s);
-  IdentificationOptions o;
-  o.time_scale = 2.0;
-  const auto fit = identify_model(pointers(r), o);
+  const auto fit = fit_of(g, {{0.6, 0.5, 0.1, 10.0}}, s, 2.0);
   ASSERT_TRUE(fit.has_value());
   EXPECT_NEAR(fit->rms_error, 0.01, 0.002);
   EXPECT_NEAR(fit->model.dc_gain(), 1.0, 0.02);
@@ -170,16 +169,23 @@ TEST(Identification, RejectsInvalidOptions) {
   EXPECT_THROW(identify_model({}, o), std::invalid_argument);
 }
 
-//! The tuner's J of gains on the plant, as the proposal evaluates it.
-double cost_on(const TransferFunction& g, const PidGains& k, const ExperimentSettings& s,
-               const TunerSettings& t) {
+//! The tuner's residuals of gains on the plant.
+std::array<double, 4> residuals_on(const TransferFunction& g, const PidGains& k,
+                                   const ExperimentSettings& s, const TunerSettings& t) {
   PidSettings pid;
   pid.gains = k;
   const StepResponse r = run_step_experiment(Plant(g), pid, s);
   EvaluationOptions eo;
   eo.cost = t.cost;
   const StepEvaluation e = evaluate_response({r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, eo);
-  return tuning_cost(e, t, r.duration - r.t0, r.amplitude);
+  return tuning_residuals(e, t, r.duration - r.t0, r.amplitude);
+}
+
+//! The tuner's J of gains on the plant (the norm of its residuals).
+double cost_on(const TransferFunction& g, const PidGains& k, const ExperimentSettings& s,
+               const TunerSettings& t) {
+  const auto r = residuals_on(g, k, s, t);
+  return std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3]);
 }
 
 TunerSettings lags_settings() {
@@ -206,18 +212,6 @@ TEST(ModelProposal, PredictsItsOwnCostAndKeepsTheMsLimit) {
   EXPECT_EQ(p->gains.n, centre.n);
 }
 
-//! The tuner's residuals of gains on the plant.
-std::array<double, 4> residuals_on(const TransferFunction& g, const PidGains& k,
-                                   const ExperimentSettings& s, const TunerSettings& t) {
-  PidSettings pid;
-  pid.gains = k;
-  const StepResponse r = run_step_experiment(Plant(g), pid, s);
-  EvaluationOptions eo;
-  eo.cost = t.cost;
-  const StepEvaluation e = evaluate_response({r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, eo);
-  return tuning_residuals(e, t, r.duration - r.t0, r.amplitude);
-}
-
 TEST(ModelProposal, CorrectsTheModelByItsErrorAtTheCentre) {
   const TransferFunction g = parse_transfer_function("1/(s+1)^2");
   const ExperimentSettings s = experiment(30.0, 0.02, ControllerMode::continuous);
@@ -240,7 +234,7 @@ TEST(ModelProposal, CorrectsTheModelByItsErrorAtTheCentre) {
   ASSERT_TRUE(corrected.has_value());
   auto r = residuals_on(g, corrected->gains, s, t);
   r[0] -= 0.01 * sqrt_a;
-  EXPECT_NEAR(corrected->predicted_cost, std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3]), 1e-12);
+  EXPECT_NEAR(corrected->predicted_cost, std::hypot(std::hypot(r[0], r[1]), std::hypot(r[2], r[3])), 1e-12);
   EXPECT_NE(corrected->gains.kp, plain->gains.kp);
   // The error's deviation is not corrected (the window's last sample; docs/TUNING.md).
   auto error_only = at_centre;

@@ -453,7 +453,8 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
           model_rejections = 0;
         } else {
           // Its response was near where the model was wrong: fitted again with it, the model
-          // gets another try, twice in a row at most. A clipped one is a step on the way.
+          // gets another try; the third rejected target in a row ends the proposals. A clipped
+          // one is a step on the way.
           if (!model_clipped) ++model_rejections;
           modelling = !rec.diverged && !rec.too_sensitive && model_rejections <= 2;
         }

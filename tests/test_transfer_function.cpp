@@ -255,4 +255,74 @@ TEST(Plant, WrapsTransferFunction) {
   EXPECT_THROW(plant.make_nonlinear(), std::logic_error);
 }
 
+// --- inputs from outside: bounded recursion, length and degree; zero plants -------------------
+
+//! The message of the ParseError parse_transfer_function(text) must throw.
+std::string parse_error_of(const std::string& text) {
+  try {
+    parse_transfer_function(text);
+  } catch (const ParseError& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no ParseError for a text of " << text.size() << " characters";
+  return "";
+}
+
+TEST(TransferFunctionParser, DeepNestingIsRefusedNotAStackOverflow) {
+  const std::string deep = std::string(10000, '(') + "1" + std::string(10000, ')');
+  EXPECT_NE(parse_error_of(deep).find("nested more than 100 levels"), std::string::npos);
+  const std::string signs = std::string(5000, '-') + "1/(s+1)";
+  EXPECT_NE(parse_error_of(signs).find("nested more than 100 levels"), std::string::npos);
+  std::string exps;
+  for (int i = 0; i < 3000; ++i) exps += "exp(";
+  EXPECT_NE(parse_error_of(exps).find("nested more than"), std::string::npos);
+  // 60 levels of parentheses are fine.
+  const TransferFunction ok =
+      parse_transfer_function(std::string(60, '(') + "1/(s+1)" + std::string(60, ')'));
+  EXPECT_EQ(ok.den, (std::vector<double>{1.0, 1.0}));
+}
+
+TEST(TransferFunctionParser, LongTextAndHugeDegreeAreRefused) {
+  const std::string long_text = "1/(s+1)" + std::string(20000, ' ');
+  EXPECT_NE(parse_error_of(long_text).find("20007 characters long, more than 10000"),
+            std::string::npos);
+  std::string powers = "1/(";
+  for (int i = 0; i < 10; ++i) powers += "(s+1)^100*";
+  powers += "(s+1))";
+  EXPECT_NE(parse_error_of(powers).find("degree exceeds 200"), std::string::npos);
+  EXPECT_NE(parse_error_of("1/((s+1)^100)^100").find("degree exceeds 200"), std::string::npos);
+  // Degree 200 itself, and a text at the limit, are accepted.
+  EXPECT_EQ(parse_transfer_function("1/((s+1)^100*(s+2)^100)").order(), 200);
+  const std::string at_limit = "1/(s+1)" + std::string(10000 - 7, ' ');
+  EXPECT_EQ(parse_transfer_function(at_limit).order(), 1);
+}
+
+TEST(Plant, ZeroTransferFunctionIsRefused) {
+  for (const char* text : {"0", "0*s", "s-s", "0/(s+1)", "(s-s)/(s^2+1)", "0*exp(-s)/(s+1)"}) {
+    try {
+      const uslc::Plant plant(parse_transfer_function(text));
+      ADD_FAILURE() << text << " was accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("is zero"), std::string::npos)
+          << text << ": " << e.what();
+    }
+  }
+  // A static gain and a plant whose DC gain alone is 0 are not zero plants.
+  EXPECT_EQ(uslc::Plant(parse_transfer_function("2")).lti().states(), 0);
+  EXPECT_EQ(*uslc::Plant(parse_transfer_function("s/(s+1)^2")).dc_gain(), 0.0);
+}
+
+TEST(Plant, ZeroStateSpaceIsRefused) {
+  uslc::StateSpace ss;
+  ss.a = Eigen::MatrixXd::Identity(2, 2) * -1.0;
+  ss.b = Eigen::MatrixXd::Zero(2, 1);
+  ss.b(0, 0) = 1.0;
+  ss.c = Eigen::MatrixXd::Zero(1, 2);
+  ss.c(0, 1) = 1.0;  // reads a state the input never reaches: G(s) = 0
+  ss.d = Eigen::MatrixXd::Zero(1, 1);
+  EXPECT_THROW(uslc::Plant{ss}, std::invalid_argument);
+  ss.a(1, 0) = 1.0;  // now it does: G(s) = 1/(s+1)^2
+  EXPECT_NO_THROW(uslc::Plant{ss});
+}
+
 }  // namespace

@@ -5,9 +5,35 @@
 #include <stdexcept>
 #include <string>
 
+#include "uslc/support/shown_input.hpp"
+
 namespace uslc {
 
-Plant::Plant(const TransferFunction& tf) : tf_(tf), ss_(to_state_space(tf)) {}
+namespace {
+
+//! G(s) = 0 for every s: no feedthrough and every Markov parameter C A^k B zero. Such a plant
+//! ignores its input, so no experiment can tell one controller from another.
+bool is_zero_system(const StateSpace& ss) {
+  if (ss.d.size() > 0 && ss.d.cwiseAbs().maxCoeff() != 0.0) return false;
+  Eigen::MatrixXd power_b = ss.b;
+  for (Eigen::Index k = 0; k < ss.a.rows(); ++k) {
+    if ((ss.c * power_b).cwiseAbs().maxCoeff() != 0.0) return false;
+    power_b = ss.a * power_b;
+  }
+  return true;
+}
+
+void refuse_zero(const StateSpace& ss, const std::string& text) {
+  if (is_zero_system(ss))
+    throw std::invalid_argument("Plant: the transfer function " + text +
+                                " is zero: its output never depends on its input");
+}
+
+}  // namespace
+
+Plant::Plant(const TransferFunction& tf) : tf_(tf), ss_(to_state_space(tf)) {
+  refuse_zero(ss_, std::string(1, '\'').append(shown_input(tf.to_string())).append(1, '\''));
+}
 
 Plant::Plant(StateSpace ss) : ss_(std::move(ss)) {
   ss_.validate();
@@ -16,6 +42,7 @@ Plant::Plant(StateSpace ss) : ss_(std::move(ss)) {
                                 std::to_string(ss_.inputs()) + " inputs and " +
                                 std::to_string(ss_.outputs()) + " outputs");
   }
+  refuse_zero(ss_, "of the state space");
 }
 
 Plant::Plant(std::shared_ptr<const ContinuousPlant> nonlinear) : nonlinear_(std::move(nonlinear)) {

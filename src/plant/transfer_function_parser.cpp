@@ -28,6 +28,11 @@ namespace {
 using Poly = std::vector<double>;  // ascending powers: p[i] multiplies s^i
 
 constexpr unsigned kMaxPower = 100;  // guards against accidental huge expansions
+// The parser recurses once per parenthesis, exp( and unary sign: bounded, so that no input can
+// overflow the stack; a longer text than any real plant needs is refused before parsing.
+constexpr int kMaxDepth = 100;
+// Products of powers could otherwise grow polynomials without bound (and O(n^2) time).
+constexpr std::size_t kMaxDegree = 200;
 
 void trim(Poly& p) {
   while (p.size() > 1 && p.back() == 0.0) p.pop_back();
@@ -74,6 +79,11 @@ class Parser {
   explicit Parser(std::string_view text) : text_(text) {}
 
   TransferFunction run() {
+    if (text_.size() > kMaxTransferFunctionLength) {
+      throw ParseError(kMaxTransferFunctionLength, "the text is " + std::to_string(text_.size()) +
+                                                       " characters long, more than " +
+                                                       std::to_string(kMaxTransferFunctionLength));
+    }
     skip_ws();
     if (at_end()) throw ParseError(pos_, "empty input: expected a number, 's', '(' or 'exp'");
     Rational r = expr();
@@ -102,6 +112,30 @@ class Parser {
   }
 
  private:
+  //! Counts one level of recursion for the lifetime of the object.
+  class Nested {
+   public:
+    explicit Nested(Parser& p) : p_(p) {
+      if (++p_.depth_ > kMaxDepth) {
+        throw ParseError(p_.pos_, "nested more than " + std::to_string(kMaxDepth) +
+                                      " levels deep (parentheses, exp or signs)");
+      }
+    }
+    ~Nested() { --p_.depth_; }
+    Nested(const Nested&) = delete;
+    Nested& operator=(const Nested&) = delete;
+
+   private:
+    Parser& p_;
+  };
+
+  //! r, unless a polynomial of it exceeds kMaxDegree.
+  Rational bounded(Rational r) const {
+    if (r.num.size() > kMaxDegree + 1 || r.den.size() > kMaxDegree + 1)
+      throw ParseError(pos_, "the polynomial degree exceeds " + std::to_string(kMaxDegree));
+    return r;
+  }
+
   bool at_end() const { return pos_ >= text_.size(); }
   char peek() const { return at_end() ? '\0' : text_[pos_]; }
   static bool is_digit(char c) { return c >= '0' && c <= '9'; }
@@ -143,6 +177,7 @@ class Parser {
         r.num = add(multiply(r.num, t.den), multiply(t.num, r.den), sign);
         r.den = multiply(r.den, t.den);
       }
+      r = bounded(std::move(r));
     }
   }
 
@@ -153,16 +188,16 @@ class Parser {
       const char c = peek();
       if (c == '*') {
         ++pos_;
-        r = multiply(r, unary());
+        r = bounded(multiply(r, unary()));
       } else if (c == '/') {
         ++pos_;
         skip_ws();
         const std::size_t divisor_pos = pos_;
         const Rational d = unary();
         if (is_zero(d.num)) throw ParseError(divisor_pos, "division by zero");
-        r = multiply(r, Rational{d.den, d.num, -d.exponent, d.has_exp});
+        r = bounded(multiply(r, Rational{d.den, d.num, -d.exponent, d.has_exp}));
       } else if (starts_implicit_factor()) {
-        r = multiply(r, power());
+        r = bounded(multiply(r, power()));
       } else {
         return r;
       }
@@ -172,12 +207,14 @@ class Parser {
   Rational unary() {
     skip_ws();
     if (peek() == '-') {
+      const Nested level(*this);
       ++pos_;
       Rational r = unary();
       for (double& c : r.num) c = -c;
       return r;
     }
     if (peek() == '+') {
+      const Nested level(*this);
       ++pos_;
       return unary();
     }
@@ -210,7 +247,7 @@ class Parser {
     Rational result;
     result.num = {1.0};
     result.has_exp = base.has_exp;
-    for (unsigned i = 0; i < n; ++i) result = multiply(result, base);
+    for (unsigned i = 0; i < n; ++i) result = bounded(multiply(result, base));
     return result;
   }
 
@@ -223,6 +260,7 @@ class Parser {
       return Rational{{0.0, 1.0}, {1.0}, 0.0, false};
     }
     if (c == '(') {
+      const Nested level(*this);
       ++pos_;
       Rational r = expr();
       expect(')');
@@ -263,6 +301,7 @@ class Parser {
   }
 
   Rational exp_factor() {
+    const Nested level(*this);
     const std::size_t start = pos_;
     if (exp_seen_) throw ParseError(start, "only one exp(-L*s) delay factor is allowed");
     exp_seen_ = true;
@@ -289,6 +328,7 @@ class Parser {
   std::size_t pos_ = 0;
   bool exp_seen_ = false;
   std::size_t exp_pos_ = 0;
+  int depth_ = 0;
 };
 
 }  // namespace

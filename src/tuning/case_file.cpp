@@ -1,5 +1,7 @@
 #include "uslc/tuning/case_file.hpp"
 
+#include <toml++/toml.h>
+
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -7,11 +9,11 @@
 #include <set>
 #include <sstream>
 #include <stdexcept>
-#include <toml++/toml.h>
 
 #include "uslc/plant/nonlinear_plant.hpp"
 #include "uslc/plant/transfer_function.hpp"
 #include "uslc/plant/uncertainty.hpp"
+#include "uslc/support/shown_input.hpp"
 
 namespace uslc {
 namespace {
@@ -127,7 +129,7 @@ class Section {
       if (*text == name) return value;
       list += (list.empty() ? "\"" : ", \"") + std::string(name) + "\"";
     }
-    fail(key, "expected one of " + list + ", got \"" + *text + "\"", table_.get(key));
+    fail(key, "expected one of " + list + ", got \"" + shown_input(*text) + "\"", table_.get(key));
   }
 
   //! Value checks, named after the key.
@@ -216,11 +218,15 @@ CasePlant read_plant(Section& s, const CasePlant& defaults) {
     try {
       tf = parse_transfer_function(*p.transfer_function);
     } catch (const std::invalid_argument& e) {  // ParseError names the position
-      s.fail("transfer_function", "\"" + *p.transfer_function + "\": " + e.what());
+      s.fail("transfer_function", "\"" + shown_input(*p.transfer_function) + "\": " + e.what());
     }
+    if (tf->num.size() == 1 && tf->num[0] == 0.0)
+      s.fail("transfer_function",
+             "\"" + shown_input(*p.transfer_function) +
+                 "\" is zero: the plant's output would never depend on its input");
     if (!tf->strictly_proper())
       s.fail("transfer_function", "must be strictly proper for a closed loop, got \"" +
-                                      *p.transfer_function + "\"");
+                                      shown_input(*p.transfer_function) + "\"");
   }
   p.uncertainty = s.number("uncertainty", defaults.uncertainty);
   if (!(p.uncertainty >= 0.0 && p.uncertainty < 1.0))
@@ -257,6 +263,25 @@ CaseController read_controller(Section& s, double& ts) {
                            AntiWindup::clamping);
   c.setpoint_weight_p = s.finite("setpoint_weight_p", s.number("setpoint_weight_p", 1.0));
   c.setpoint_weight_d = s.finite("setpoint_weight_d", s.number("setpoint_weight_d", 1.0));
+  if (const toml::array* fixed = s.array("fixed")) {
+    const std::pair<const char*, double> gains[3] = {
+        {"kp", c.gains.kp}, {"ki", c.gains.ki}, {"kd", c.gains.kd}};
+    for (const toml::node& entry : *fixed) {
+      const auto* name = entry.as_string();
+      std::size_t i = 0;
+      while (name != nullptr && i < 3 && name->get() != gains[i].first) ++i;
+      if (name == nullptr || i == 3)
+        s.fail("fixed", "expected names among \"kp\", \"ki\", \"kd\"", &entry);
+      if (c.fixed[i]) s.fail("fixed", "names " + std::string(gains[i].first) + " twice", &entry);
+      if (gains[i].second != 0.0) {
+        s.fail("fixed",
+               std::string("only a gain of 0 can be fixed, got ") + gains[i].first + " = " +
+                   num(gains[i].second),
+               &entry);
+      }
+      c.fixed[i] = true;
+    }
+  }
   s.finish();
   return c;
 }

@@ -37,10 +37,14 @@ class ParseError : public std::invalid_argument {
   std::size_t position_;
 };
 
+//! The longest transfer-function text parse_transfer_function accepts [characters].
+inline constexpr std::size_t kMaxTransferFunctionLength = 10000;
+
 //! Parses text such as "8/(s^2+0.878*s+21.5)", "(0.069s^2+8.41s+0.91)/(s^4+...)",
 //! "(1-0.5*s)/(s+1)^3", "exp(-2*s)/(1+10*s)^2": numbers (scientific too), s, + - * / ^ with
 //! integer powers, parentheses, implicit multiplication and one exp(-L*s) delay factor.
-//! Throws ParseError (position and what was expected) or std::invalid_argument (improper).
+//! Throws ParseError (position and what was expected) or std::invalid_argument (improper); also
+//! for a text longer than kMaxTransferFunctionLength or nested more than 100 levels deep.
 TransferFunction parse_transfer_function(std::string_view text);
 
 }  // namespace uslc

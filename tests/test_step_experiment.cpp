@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 
 #include "uslc/experiment/batch.hpp"
@@ -254,6 +255,68 @@ TEST(StepExperiment, ReusedResponseEqualsFreshOne) {
       EXPECT_EQ(reused.diverged, fresh.diverged);
     }
   }
+}
+
+// Output limits in every mode and anti-windup, at gains whose integrator slides along the
+// limit (Ki = 1e5 on G1): the clamping decision inside the ODE's right-hand side once made the
+// step-size control shrink the step without end (the tuner hung at 100 % CPU).
+TEST(StepExperiment, OutputLimitsInEveryModeAndAntiWindupEndQuickly) {
+  const Plant plant(kG1);
+  for (const ControllerMode mode : {ControllerMode::continuous, ControllerMode::discrete}) {
+    for (const AntiWindup aw :
+         {AntiWindup::none, AntiWindup::clamping, AntiWindup::back_calculation}) {
+      for (const PidGains& gains : {PidGains{10, 1e5, 0.1, 100}, PidGains{90, 3, 1, 100},
+                                    PidGains{32.17, 18.6, 12.36, 11320}}) {
+        SCOPED_TRACE(::testing::Message() << "mode " << static_cast<int>(mode) << " anti-windup "
+                                          << static_cast<int>(aw) << " Ki " << gains.ki);
+        PidSettings pid;
+        pid.gains = gains;
+        pid.u_min = -1000.0;
+        pid.u_max = 1000.0;
+        pid.anti_windup = aw;
+        ExperimentSettings s = settings(5e-4, 2.0);
+        s.mode = mode;
+        const auto start = std::chrono::steady_clock::now();
+        const StepResponse r = run_step_experiment(plant, pid, s);
+        const double seconds =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        EXPECT_LT(seconds, 2.0);  // ~0.03 s each; it never ended before
+        ASSERT_FALSE(r.diverged);
+        ASSERT_EQ(r.t.size(), 4001u);
+        for (double u : r.u) ASSERT_LE(std::abs(u), 1000.0);
+        if (aw != AntiWindup::none) EXPECT_NEAR(r.y.back(), 1.0, 0.02);  // integral action holds
+      }
+    }
+  }
+}
+
+// Continuous clamping decides at each sample whether the integrator stops: the result is the
+// analog loop's within what a sample's worth of integration changes, so it converges to the
+// same response as the sample time shrinks, and agrees with the digital PID to first order.
+TEST(StepExperiment, ContinuousClampingConvergesWithTheSampleTime) {
+  const Plant plant(kG1);
+  PidSettings pid;
+  pid.gains = {10, 1e5, 0.1, 100};
+  pid.u_min = -1000.0;
+  pid.u_max = 1000.0;
+  const auto final_sample = [&](double ts) {
+    const StepResponse r = run_step_experiment(plant, pid, settings(ts, 0.5));
+    return r.y;
+  };
+  const std::vector<double> coarse = final_sample(1e-3), fine = final_sample(2.5e-4);
+  // Compare at the coarse samples.
+  double worst = 0.0;
+  for (std::size_t k = 0; k < coarse.size(); ++k)
+    worst = std::max(worst, std::abs(coarse[k] - fine[4 * k]));
+  EXPECT_LT(worst, 0.05);
+}
+
+TEST(StepExperiment, StaticGainOpenLoop) {
+  ExperimentSettings s = settings(0.01, 1.0);
+  s.open_loop = true;
+  const StepResponse r = run_step_experiment(Plant(parse_transfer_function("2")), PidSettings{}, s);
+  ASSERT_EQ(r.y.size(), 101u);
+  EXPECT_EQ(r.y.back(), 2.0);
 }
 
 TEST(Batch, MatchesSequentialRunsInOrder) {

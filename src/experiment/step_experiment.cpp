@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -13,6 +14,25 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 std::string num(double v) { return std::to_string(v); }
+
+//! The sampled model must keep the DC gain of the continuous one (to 1e-6): a realization whose
+//! matrix exponential lost accuracy would otherwise give a smooth, finite and wrong response
+//! (1e20/(s+1e20) ended at 0.018 instead of 1).
+DiscreteStateSpace accurate_zoh(const StateSpace& sys, double ts, const char* what) {
+  DiscreteStateSpace sampled = discretize_zoh(sys, ts);
+  constexpr double kTolerance = 1e-6;
+  const double mismatch = zoh_dc_gain_mismatch(sys, sampled);
+  if (mismatch > kTolerance) {
+    char text[96];
+    std::snprintf(text, sizeof text, "%.3g", mismatch);
+    throw std::invalid_argument(
+        std::string("experiment: the sampled ") + what + " loses accuracy at sample time " +
+        num(sampled.ts) + " s (its DC gain is off by " + text +
+        " relative): poles too many decades apart for double precision; rescale the plant's "
+        "time or its coefficients");
+  }
+  return sampled;
+}
 
 int sample_count(const ExperimentSettings& s) {
   return static_cast<int>(std::llround(s.duration / s.sample_time)) + 1;
@@ -174,7 +194,7 @@ int run_sampled_loop(const SampledLoop& m, const ExperimentSettings& s,
 void simulate_exact_closed_loop(const StateSpace& plant, const PidSettings& pid,
                                 const ExperimentSettings& s, StepResponse& out) {
   const StateSpace loop = closed_loop_state_space(plant, pid);
-  const DiscreteStateSpace d = discretize_zoh(loop, s.sample_time);
+  const DiscreteStateSpace d = accurate_zoh(loop, s.sample_time, "closed loop");
   const int n = loop.states();
   const int samples = sample_count(s);
   const bool additions = s.noise_std > 0.0 || (s.disturbance != 0.0 && s.disturbance_time <= s.duration);
@@ -217,7 +237,7 @@ void simulate_exact_closed_loop(const StateSpace& plant, const PidSettings& pid,
 class SampledLtiPlant {
  public:
   SampledLtiPlant(const StateSpace& plant, double ts)
-      : d_(discretize_zoh(plant, ts)),
+      : d_(accurate_zoh(plant, ts, "plant")),
         fractional_(d_.fractional_delay > 0.0),
         x_(Eigen::VectorXd::Zero(plant.states())),
         next_(Eigen::VectorXd::Zero(plant.states())),
@@ -376,7 +396,7 @@ class ContinuousLoop final : public ContinuousPlant {
       case AntiWindup::none:
         break;
       case AntiWindup::clamping:
-        if ((unsat > pid_.u_max && di > 0.0) || (unsat < pid_.u_min && di < 0.0)) di = 0.0;
+        if (integration_frozen_) di = 0.0;
         break;
       case AntiWindup::back_calculation:
         di += tracking_ * (u - unsat);
@@ -384,6 +404,18 @@ class ContinuousLoop final : public ContinuousPlant {
     }
     dz[np_] = di;
     dz[np_ + 1] = g.kd != 0.0 ? -g.n * z[np_ + 1] + (pid_.setpoint_weight_d * r_ - y) : 0.0;
+  }
+
+  //! Clamping anti-windup: whether the integrator stops over the next sub-step, decided at its
+  //! start (state z at time t). Switching inside the ODE's right-hand side would make it
+  //! discontinuous: where the error pushes the output back onto the limit from both sides (a
+  //! sliding mode), the step-size control then shrinks the step without end.
+  void decide_windup(const double* z, double t) {
+    if (pid_.anti_windup != AntiWindup::clamping) return;
+    const double y = output(z, t);
+    const double unsat = control(z, y).second;
+    const double di = pid_.gains.ki * (r_ - y);
+    integration_frozen_ = (unsat > pid_.u_max && di > 0.0) || (unsat < pid_.u_min && di < 0.0);
   }
 
   //! Stores u at the start and end of the sub-step just integrated.
@@ -397,6 +429,7 @@ class ContinuousLoop final : public ContinuousPlant {
   int np_ = 0;
   double tracking_ = 1.0;
   double r_ = 0.0, w_ = 0.0;
+  bool integration_frozen_ = false;
   std::vector<double> dx_;
   std::vector<std::pair<double, double>> history_;
 };
@@ -426,6 +459,7 @@ void simulate_ode_closed_loop(std::unique_ptr<ContinuousPlant> plant, double del
     for (int j = 0; j < sub && finite; ++j) {
       const double ta = t + j * h, tb = t + (j + 1) * h;
       const double ua = loop.control(z.data(), loop.output(z.data(), ta)).first;
+      loop.decide_windup(z.data(), ta);
       finite = integrate_held_input(loop, z, 0.0, ta, tb, s.tolerance);
       const double ub = loop.control(z.data(), loop.output(z.data(), tb)).first;
       if (delay > 0.0) loop.record_segment(ua, ub);

@@ -146,4 +146,22 @@ DiscreteStateSpace discretize_zoh(const StateSpace& sys, double ts) {
   return out;
 }
 
+double zoh_dc_gain_mismatch(const StateSpace& sys, const DiscreteStateSpace& sampled) {
+  const Eigen::Index n = sys.a.rows();
+  if (n == 0) return 0.0;
+  const Eigen::MatrixXd gamma = sampled.gamma0 + sampled.gamma1;
+  if (!sampled.phi.allFinite() || !gamma.allFinite()) return 0.0;
+  const Eigen::FullPivLU<Eigen::MatrixXd> a_lu(sys.a);
+  const Eigen::FullPivLU<Eigen::MatrixXd> phi_lu(Eigen::MatrixXd::Identity(n, n) - sampled.phi);
+  // Near-singular A or I - Phi (an integrator, a very slow pole): the DC gain is not defined
+  // well enough to compare.
+  if (a_lu.rcond() < 1e-12 || phi_lu.rcond() < 1e-12) return 0.0;
+  const Eigen::MatrixXd a_inv_b = a_lu.solve(sys.b);
+  const Eigen::MatrixXd continuous = sys.d - sys.c * a_inv_b;
+  const Eigen::MatrixXd discrete = sampled.d + sampled.c * phi_lu.solve(gamma);
+  const double scale = sys.c.norm() * a_inv_b.norm() + sys.d.norm();
+  if (!(scale > 0.0) || !std::isfinite(scale)) return 0.0;
+  return (discrete - continuous).norm() / scale;
+}
+
 }  // namespace uslc

@@ -47,4 +47,11 @@ struct DiscreteStateSpace {
 //! Throws std::invalid_argument if ts is not finite and positive.
 DiscreteStateSpace discretize_zoh(const StateSpace& sys, double ts);
 
+//! How far the sampled model's DC gain C (I - Phi)^-1 (Gamma0 + Gamma1) + D is from the
+//! continuous one D - C A^-1 B, relative to |C| |A^-1 B| + |D| (Frobenius norms): about 1e-15
+//! when the matrix exponential is accurate; a large value means the realization lost accuracy
+//! (poles decades apart at this sample time). 0 where the comparison does not apply: a pole at
+//! (or numerically near) the origin, or a non-finite sampled model (the response diverges).
+double zoh_dc_gain_mismatch(const StateSpace& sys, const DiscreteStateSpace& sampled);
+
 }  // namespace uslc

@@ -218,6 +218,46 @@ TEST(NonlinearExpression, RejectsBadExpressions) {
   EXPECT_THROW(uslc::make_expression_plant("x1", 0.0), std::invalid_argument);
 }
 
+//! The message of the std::invalid_argument make_expression_plant(text) must throw.
+std::string expression_error(const std::string& text) {
+  try {
+    uslc::make_expression_plant(text, 1.0);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "accepted: " << text.substr(0, 80);
+  return "";
+}
+
+TEST(NonlinearExpression, RefusesSideEffectsAndSeveralValues) {
+  // muParser's '=' would assign to the bound state variables in the middle of an ODE step.
+  for (const char* text : {"x1=5", "x2 = x1", "-x1 + (t=3)", "x1 += 1", "x1*=2"})
+    EXPECT_NE(expression_error(text).find("assignment"), std::string::npos) << text;
+  EXPECT_NE(expression_error("x1, x2").find("one value expected"), std::string::npos);
+  // Comparisons are values, not assignments.
+  for (const char* text : {"x1 == 0 ? 1 : -x1", "x1 <= 0 ? 0 : -x1", "(x1 >= 1) + (x2 != 0)"}) {
+    SCOPED_TRACE(text);
+    auto plant = uslc::make_expression_plant(text, 1.0);
+    double dx[2];
+    const double x[2] = {0.0, 0.0};
+    plant->derivative(x, 0.0, 0.0, dx);
+    EXPECT_TRUE(std::isfinite(dx[1]));
+  }
+}
+
+TEST(NonlinearExpression, RefusesLongAndDeepExpressions) {
+  const std::string long_text = "x1" + std::string(20000, ' ');
+  EXPECT_NE(expression_error(long_text).find("more than 10000"), std::string::npos);
+  // The echo of the expression is cut to 80 characters.
+  EXPECT_LT(expression_error(long_text).size(), 300u);
+  const std::string deep = std::string(4990, '(') + "x1" + std::string(4990, ')');
+  auto plant = uslc::make_expression_plant(deep, 1.0);  // muParser does not recurse: fine
+  double dx[2];
+  const double x[2] = {0.5, 0.0};
+  plant->derivative(x, 0.0, 0.0, dx);
+  EXPECT_DOUBLE_EQ(dx[1], 0.5);
+}
+
 TEST(NonlinearExpression, CloneIsIndependent) {
   auto original = uslc::make_expression_plant("-2*x1 + 3*x2 + t", 1.0);
   std::unique_ptr<ContinuousPlant> copy = original->clone();

@@ -12,6 +12,8 @@
 #include <string>
 #include <utility>
 
+#include "uslc/support/shown_input.hpp"
+
 namespace uslc {
 
 namespace {
@@ -35,6 +37,28 @@ std::string format_number(double v) {
 void require_finite(double v, const char* what) {
   if (!std::isfinite(v)) {
     throw std::invalid_argument(std::string(what) + " must be finite, got " + format_number(v));
+  }
+}
+
+//! muParser's '=' assigns to a bound variable (x1=5 would overwrite the state in the middle of
+//! an ODE step): f must be a pure function of x1, x2, t. Comparisons (==, !=, <=, >=) stay.
+void refuse_side_effects(const std::string& expression) {
+  if (expression.size() > kMaxExpressionLength) {
+    throw std::invalid_argument("bad expression '" + shown_input(expression) +
+                                "': " + std::to_string(expression.size()) +
+                                " characters, more than " + std::to_string(kMaxExpressionLength));
+  }
+  for (std::size_t i = 0; i < expression.size(); ++i) {
+    if (expression[i] != '=') continue;
+    const char before = i > 0 ? expression[i - 1] : '\0';
+    const char after = i + 1 < expression.size() ? expression[i + 1] : '\0';
+    const bool comparison =
+        after == '=' || before == '=' || before == '<' || before == '>' || before == '!';
+    if (!comparison) {
+      throw std::invalid_argument("bad expression '" + shown_input(expression) +
+                                  "': assignment '=' at position " + std::to_string(i) +
+                                  " (f must only compute a value; compare with ==)");
+    }
   }
 }
 
@@ -74,11 +98,17 @@ class ExpressionFunction {
         parser.DefineVar("x1", &x1);
         parser.DefineVar("x2", &x2);
         parser.DefineVar("t", &t);
+        refuse_side_effects(expression);
         parser.SetExpr(expression);
         parser.Eval();  // muParser checks syntax and names lazily, on the first evaluation
+        if (parser.GetNumResults() != 1)
+          throw std::invalid_argument(
+              "bad expression '" + shown_input(expression) + "': one value expected, got " +
+              std::to_string(parser.GetNumResults()) + " (comma-separated)");
       } catch (const mu::Parser::exception_type& e) {
-        throw std::invalid_argument("bad expression '" + expression + "': " + e.GetMsg() +
-                                    " (at position " + std::to_string(e.GetPos()) + ")");
+        throw std::invalid_argument("bad expression '" + shown_input(expression) +
+                                    "': " + shown_input(e.GetMsg()) + " (at position " +
+                                    std::to_string(e.GetPos()) + ")");
       }
     }
     std::string expression;

@@ -1,6 +1,7 @@
 #pragma once
 //! Nonlinear plants x' = f(x, u, t), y = h(x), integrated with Boost.Odeint under ZOH input.
 
+#include <cstddef>
 #include <functional>
 #include <memory>
 #include <string>
@@ -55,8 +56,13 @@ class SecondOrderPlant : public ContinuousPlant {
   std::string description_;
 };
 
+//! The longest f expression make_expression_plant accepts [characters].
+inline constexpr std::size_t kMaxExpressionLength = 10000;
+
 //! Class (1) with f given as text in x1, x2, t (muParser syntax: sin, cos, exp, ^, ...).
-//! Throws std::invalid_argument with muParser's message and position on a bad expression.
+//! Throws std::invalid_argument with muParser's message and position on a bad expression, and
+//! on one with side effects (an assignment such as x1=5) or more than one value ("x1, x2"), or
+//! longer than kMaxExpressionLength.
 std::unique_ptr<SecondOrderPlant> make_expression_plant(const std::string& f_expression, double w,
                                                         double x1_0 = 0.0, double x2_0 = 0.0);
 

@@ -450,3 +450,79 @@ TEST(ProcessEnvironment, PythonPeerFromTheProtocolDocument) {
 }
 
 }  // namespace
+
+// --- replies held to the request (docs/PROTOCOL.md, "response") -------------------------------
+
+//! 4 samples asked: 3 ms at 1 ms.
+ExperimentSettings four_samples() {
+  ExperimentSettings s;
+  s.duration = 0.003;
+  s.sample_time = 1e-3;
+  return s;
+}
+
+//! A scripted peer whose answer to the first request is printed by the shell command `reply`.
+ProcessOptions scripted_command(const std::string& reply) {
+  ProcessOptions o;
+  o.argv = {
+      "/bin/sh", "-c",
+      "read line; echo '{\"type\":\"hello\",\"protocol\":1,\"name\":\"script\"}'; read line; " +
+          reply + "; read line; exit 0"};
+  o.timeout = 5.0;
+  return o;
+}
+
+TEST(ProcessEnvironment, MoreSamplesThanAskedAreRefused) {
+  ProcessEnvironment env(
+      scripted(R"({"type":"response","id":1,"t":[0,1,2,3,4],"y":[0,0,0,0,0],"u":[0,0,0,0,0]})"),
+      PidSettings{}, four_samples());
+  const std::string message = runtime_error_of([&] { env.run({1, 0, 0, 100}); });
+  EXPECT_NE(message.find("experiment 1"), std::string::npos) << message;
+  EXPECT_NE(message.find("plant process '/bin/sh"), std::string::npos) << message;
+  EXPECT_NE(message.find("t has 5 samples, more than the 4 asked for"), std::string::npos)
+      << message;
+}
+
+TEST(ProcessEnvironment, EndlessLineIsRefusedAtTheBoundOfTheSamplesAsked) {
+  // The peer never ends its line: uslc stops reading at 64 KiB + 192 bytes per sample asked,
+  // long before the 5 s timeout or the 256 MiB line limit.
+  const auto start = std::chrono::steady_clock::now();
+  ProcessEnvironment env(
+      scripted_command(R"(printf '{"type":"response","id":1,"t":['; yes '0,' | tr -d '\n')"),
+      PidSettings{}, four_samples());
+  const std::string message = runtime_error_of([&] { env.run({1, 0, 0, 100}); });
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  EXPECT_NE(message.find("sent a line longer than 66304 bytes while answering experiment 1"),
+            std::string::npos)
+      << message;
+  EXPECT_LT(seconds, 4.0);
+}
+
+TEST(ProcessEnvironment, OneSampleIsAccepted) {
+  // docs/PROTOCOL.md: at least one sample; a window that ended at once is still a response.
+  ProcessEnvironment env(scripted(R"({"type":"response","id":1,"t":[0],"y":[0.25],"u":[1]})"),
+                         PidSettings{}, four_samples());
+  const StepResponse r = env.run({1, 0, 0, 100});
+  ASSERT_EQ(r.t.size(), 1u);
+  EXPECT_EQ(r.y[0], 0.25);
+  EXPECT_EQ(r.e[0], 0.75);
+  EXPECT_FALSE(r.diverged);
+}
+
+TEST(ProcessEnvironment, AsManySamplesAsAskedAreAccepted) {
+  ProcessEnvironment env(
+      scripted(R"({"type":"response","id":1,"t":[0,1e-3,2e-3,3e-3],"y":[0,0,0,0],"u":[0,0,0,0]})"),
+      PidSettings{}, four_samples());
+  EXPECT_EQ(env.run({1, 0, 0, 100}).t.size(), 4u);
+}
+
+TEST(ProcessEnvironment, PeerMessagesAreCutInErrors) {
+  const std::string long_message(5000, 'x');
+  ProcessEnvironment env(scripted(R"({"type":"error","id":1,"message":")" + long_message + "\"}"),
+                         PidSettings{}, four_samples());
+  const std::string message = runtime_error_of([&] { env.run({1, 0, 0, 100}); });
+  EXPECT_NE(message.find("reported an error for experiment 1"), std::string::npos) << message;
+  EXPECT_LT(message.size(), 300u) << message;
+  EXPECT_NE(message.find("(5000 characters)"), std::string::npos) << message;
+}

@@ -15,10 +15,13 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <stdexcept>
 #include <thread>
+
+#include "uslc/support/shown_input.hpp"
 
 extern char** environ;
 
@@ -45,16 +48,9 @@ std::string command_text(const std::vector<std::string>& argv) {
   return text;
 }
 
-//! The first ~80 characters of a line, control characters replaced, for error messages.
+//! A line as shown in messages: its start, control characters replaced, in quotes.
 std::string quote(std::string_view line) {
-  constexpr std::size_t kShown = 80;
-  std::string shown;
-  for (std::size_t i = 0; i < line.size() && i < kShown; ++i) {
-    const unsigned char c = static_cast<unsigned char>(line[i]);
-    shown += c < 0x20 || c == 0x7f ? '?' : static_cast<char>(c);
-  }
-  if (line.size() > kShown) shown += "...";
-  return "'" + shown + "'";
+  return std::string(1, '\'').append(shown_input(line)).append(1, '\'');
 }
 
 std::string describe_status(int status) {
@@ -115,6 +111,23 @@ std::vector<double> numbers(const json& reply, const char* key, bool allow_null)
     }
   }
   return v;
+}
+
+//! The longest hello reply line [bytes]: a name and a version.
+constexpr std::size_t kHelloBytes = 65536;
+
+//! Samples of an experiment's window: one per sample time, both ends included.
+std::size_t requested_samples(const ExperimentSettings& s) {
+  return static_cast<std::size_t>(std::llround(s.duration / s.sample_time)) + 1;
+}
+
+//! The longest reply line for `samples` samples: 64 bytes per number of t, y and u (a double
+//! takes at most 24, plus separators and spaces) and 64 KiB for the rest; never above
+//! max_line_bytes.
+std::size_t reply_bytes_for(std::size_t samples, const ProcessOptions& o) {
+  const double bytes = 65536.0 + 3.0 * 64.0 * static_cast<double>(samples);
+  return bytes >= static_cast<double>(o.max_line_bytes) ? o.max_line_bytes
+                                                        : static_cast<std::size_t>(bytes);
 }
 
 }  // namespace
@@ -386,20 +399,23 @@ struct ProcessEnvironment::Peer {
     fail(prefix() + " closed its output before answering " + what);
   }
 
-  //! A line beyond max_line_bytes: its start goes to the transcript and the message.
-  [[noreturn]] void too_long(const std::string& what) {
+  //! A line beyond the limit: its start goes to the transcript and the message.
+  [[noreturn]] void too_long(const std::string& what, std::size_t limit) {
     record_invalid(buffer.substr(0, 4096));
-    fail(prefix() + " sent a line longer than " + std::to_string(options.max_line_bytes) +
+    fail(prefix() + " sent a line longer than " + std::to_string(limit) +
          " bytes while answering " + what + ": " + quote(buffer));
   }
 
-  //! The next non-empty line (without its newline), waiting until the deadline.
-  std::string read_line(Clock::time_point deadline, double timeout, const std::string& what) {
+  //! The next non-empty line (without its newline), waiting until the deadline; a line longer
+  //! than `limit` bytes (at most max_line_bytes) is refused as soon as that many are read.
+  std::string read_line(Clock::time_point deadline, double timeout, const std::string& what,
+                        std::size_t limit) {
+    limit = std::min(limit, options.max_line_bytes);
     char chunk[1 << 16];
     for (;;) {
       const std::size_t nl = buffer.find('\n', scanned);
       if (nl != std::string::npos) {
-        if (nl > options.max_line_bytes) too_long(what);
+        if (nl > limit) too_long(what, limit);
         std::string line = buffer.substr(0, nl);
         buffer.erase(0, nl + 1);
         scanned = 0;
@@ -408,7 +424,7 @@ struct ProcessEnvironment::Peer {
         return line;
       }
       scanned = buffer.size();
-      if (buffer.size() > options.max_line_bytes) too_long(what);
+      if (buffer.size() > limit) too_long(what, limit);
       const int ms = milliseconds_until(deadline);
       if (ms == 0) {
         fail(prefix() + " did not answer " + what + " within " + num(timeout) +
@@ -418,7 +434,8 @@ struct ProcessEnvironment::Peer {
       const int ready = ::poll(&p, 1, ms);
       if (ready < 0) {
         if (errno == EINTR) continue;
-        fail(prefix() + ": poll failed: " + std::strerror(errno));
+        fail(prefix() + ": poll failed while waiting for the answer to " + what + ": " +
+             std::strerror(errno));
       }
       if (ready == 0) continue;  // the deadline check above reports it
       const ssize_t n = ::read(from_child, chunk, sizeof chunk);
@@ -428,14 +445,16 @@ struct ProcessEnvironment::Peer {
         if (!buffer.empty()) record_invalid(buffer.substr(0, 4096));
         peer_gone(what);
       } else if (errno != EINTR && errno != EAGAIN && errno != EWOULDBLOCK) {
-        fail(prefix() + ": read failed: " + std::strerror(errno));
+        fail(prefix() + ": read failed while waiting for the answer to " + what + ": " +
+             std::strerror(errno));
       }
     }
   }
 
   //! Reads one reply and parses it; records it either way. Throws on garbage.
-  json read_reply(Clock::time_point deadline, double timeout, const std::string& what) {
-    const std::string line = read_line(deadline, timeout, what);
+  json read_reply(Clock::time_point deadline, double timeout, const std::string& what,
+                  std::size_t limit = std::numeric_limits<std::size_t>::max()) {
+    const std::string line = read_line(deadline, timeout, what, limit);
     json reply = json::parse(line, nullptr, false);
     if (reply.is_discarded()) {
       record_invalid(line);
@@ -459,12 +478,14 @@ struct ProcessEnvironment::Peer {
     const std::string what = "hello";
     const Clock::time_point deadline = deadline_after(options.startup_timeout);
     send(json{{"type", "hello"}, {"protocol", kPlantProtocolVersion}}.dump(), deadline, what);
-    const json reply = read_reply(deadline, options.startup_timeout, what);
+    const json reply = read_reply(deadline, options.startup_timeout, what, kHelloBytes);
     const std::string type = reply["type"].get<std::string>();
     if (type == "error") {
       const auto m = reply.find("message");
       fail(prefix() + " refused the handshake: " +
-           (m != reply.end() && m->is_string() ? m->get<std::string>() : reply.dump()));
+           shown_input(m != reply.end() && m->is_string()
+                           ? m->get<std::string>()
+                           : reply.dump(-1, ' ', false, json::error_handler_t::replace)));
     }
     if (type != "hello") bad_reply(what, "expected a message of type \"hello\"", reply);
     const auto version = reply.find("protocol");
@@ -518,7 +539,8 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
     throw std::runtime_error(peer.prefix() + " cannot run " + what + ": " + peer.failure);
   for (double g : {gains.kp, gains.ki, gains.kd, gains.n}) {
     if (!std::isfinite(g))
-      throw std::invalid_argument("process environment: gains must be finite, got " + num(g));
+      throw std::invalid_argument(peer.prefix() + ": " + what + ": gains must be finite, got " +
+                                  num(g));
   }
   const ExperimentSettings& s = settings_;
   const PidSettings& c = controller_;
@@ -550,7 +572,10 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
         {"tracking_gain", c.tracking_gain}}}};
   const Clock::time_point deadline = deadline_after(options_.timeout);
   peer.send(request.dump(), deadline, what);
-  const json reply = peer.read_reply(deadline, options_.timeout, what);
+  // At most one sample per requested sample time: a longer line is refused while it is read.
+  const std::size_t asked = requested_samples(s);
+  const json reply =
+      peer.read_reply(deadline, options_.timeout, what, reply_bytes_for(asked, options_));
 
   const std::string type = reply["type"].get<std::string>();
   const auto id_it = reply.find("id");
@@ -561,9 +586,11 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
     const auto m = reply.find("message");
     const std::string message =
         m != reply.end() && m->is_string() ? m->get<std::string>() : std::string("(no message)");
-    throw std::runtime_error(peer.prefix() + " reported an error for " + what + ": " + message);
+    throw std::runtime_error(peer.prefix() + " reported an error for " + what + ": " +
+                             shown_input(message));
   }
-  if (type != "response") peer.bad_reply(what, "unexpected message type \"" + type + "\"", reply);
+  if (type != "response")
+    peer.bad_reply(what, "unexpected message type \"" + shown_input(type) + "\"", reply);
   if (id_it == reply.end()) peer.bad_reply(what, "no \"id\"", reply);
 
   StepResponse out;
@@ -575,6 +602,10 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
     out.y = numbers(reply, "y", true);
     out.u = numbers(reply, "u", true);
     if (out.t.empty()) throw BadReply{"no samples"};
+    if (out.t.size() > asked) {
+      throw BadReply{"t has " + std::to_string(out.t.size()) + " samples, more than the " +
+                     std::to_string(asked) + " asked for"};
+    }
     if (out.y.size() != out.t.size() || out.u.size() != out.t.size()) {
       throw BadReply{"t, y and u differ in length (" + std::to_string(out.t.size()) + ", " +
                      std::to_string(out.y.size()) + ", " + std::to_string(out.u.size()) + ")"};

@@ -189,5 +189,32 @@ TEST(Dataset, OptionsAreValidated) {
   EXPECT_THROW(generate_dataset(o, {0, 1}), std::invalid_argument);
 }
 
+TEST(Dataset, SizesAreHeldToTheirStatedMaxima) {
+  const auto message = [](const DatasetOptions& o) -> std::string {
+    try {
+      o.validate();
+    } catch (const std::invalid_argument& e) {
+      return e.what();
+    }
+    return "";
+  };
+  DatasetOptions o = small(2);
+  o.plants = 1'000'000'000'000;  // would have been a bad_alloc
+  EXPECT_NE(message(o).find("plants must be in [1, 100000000], got 1000000000000"),
+            std::string::npos);
+  o = small(2);
+  o.rows_per_plant = 1'000'000;
+  EXPECT_NE(message(o).find("rows per plant must be in [1, 100000]"), std::string::npos);
+  o = small(2);
+  o.augmented_copies = 5000;
+  EXPECT_NE(message(o).find("augmented copies must be <= 1000"), std::string::npos);
+  o = small(2);
+  o.plants = 10'000'000;
+  o.rows_per_plant = 50;
+  EXPECT_NE(message(o).find("= 1000000000 rows, more than 100000000"), std::string::npos);
+  o.plants = 1'000'000;  // 1e8 rows: at the limit
+  EXPECT_EQ(message(o), "");
+}
+
 }  // namespace
 }  // namespace uslc

@@ -344,4 +344,35 @@ TEST(Trainer, RejectsBadOptionsAndData) {
   EXPECT_NE(message(o, x, y.topRows(10)).find(">= 2 rows"), std::string::npos);
 }
 
+TEST(Trainer, RefusesConstantDataAndHugeNetworks) {
+  Eigen::MatrixXd x, y;
+  smooth_function(50, 2, 0.0, x, y);
+  TrainerOptions o = small_options();
+  o.max_epochs = 1;
+  const auto message = [&](const TrainerOptions& opt, const Eigen::MatrixXd& xx,
+                           const Eigen::MatrixXd& yy) -> std::string {
+    try {
+      uslc::train_policy(xx, yy, opt);
+    } catch (const std::invalid_argument& e) {
+      return e.what();
+    }
+    return "";
+  };
+  // Every row alike, or labels that never change: nothing to learn.
+  const Eigen::MatrixXd same_x = Eigen::MatrixXd::Constant(x.rows(), x.cols(), 0.3);
+  EXPECT_NE(message(o, same_x, y).find("every row of x is the same"), std::string::npos);
+  const Eigen::MatrixXd same_y = Eigen::MatrixXd::Constant(y.rows(), y.cols(), -1.0);
+  EXPECT_NE(message(o, x, same_y).find("every label row is the same"), std::string::npos);
+  // One constant column among others is fine.
+  Eigen::MatrixXd one_constant = x;
+  one_constant.col(0).setConstant(2.0);
+  EXPECT_EQ(message(o, one_constant, y), "");
+  // A network too large to hold is refused up front with the size asked for.
+  TrainerOptions huge = o;
+  huge.hidden_layers = {65536, 65536};
+  EXPECT_NE(message(huge, x, y).find("parameters, more than 16000000"), std::string::npos);
+  huge.hidden_layers = {65536};  // 65536 * 21 parameters: allowed
+  EXPECT_NO_THROW(huge.validate());
+}
+
 }  // namespace

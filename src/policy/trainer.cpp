@@ -171,6 +171,18 @@ void TrainerOptions::validate() const {
           " is not in [1, 65536]");
     }
   }
+  // Weights, gradients and two Adam moments are held at once: 32 bytes per parameter.
+  double parameters = 0.0;
+  double previous = static_cast<double>(kFeatureCount);
+  for (const int width : hidden_layers) {
+    parameters += (previous + 1.0) * width;
+    previous = width;
+  }
+  parameters += (previous + 1.0) * 3.0;
+  if (parameters > static_cast<double>(kMaxTrainableParameters)) {
+    bad("hidden_layers give " + std::to_string(static_cast<long long>(parameters)) +
+        " parameters, more than " + std::to_string(kMaxTrainableParameters));
+  }
   if (max_epochs < 1) bad("max_epochs = " + std::to_string(max_epochs) + " must be >= 1");
   if (batch_size < 1) bad("batch_size = " + std::to_string(batch_size) + " must be >= 1");
   if (!(learning_rate > 0.0) || !std::isfinite(learning_rate)) {
@@ -254,6 +266,15 @@ TrainingResult train_policy(const MatrixXd& x, const MatrixXd& y, const TrainerO
   }
   require_finite(x, "x");
   require_finite(y, "y");
+  // Rows that are all alike, or labels that never change, leave nothing to learn: the network
+  // would only reproduce the mean, and the normalisation would divide by a zero spread.
+  const auto constant = [](const MatrixXd& m) {
+    return ((m.rowwise() - m.row(0)).cwiseAbs().maxCoeff()) == 0.0;
+  };
+  if (constant(x))
+    throw std::invalid_argument("train_policy: every row of x is the same: nothing to learn from");
+  if (constant(y))
+    throw std::invalid_argument("train_policy: every label row is the same: nothing to learn");
   const auto t_start = std::chrono::steady_clock::now();
   const auto elapsed = [&] {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();

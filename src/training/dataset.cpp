@@ -60,8 +60,21 @@ void DatasetOptions::validate() const {
   const auto require = [](bool ok, const std::string& what) {
     if (!ok) throw std::invalid_argument("dataset: " + what);
   };
-  require(plants >= 1, "plants must be >= 1");
-  require(rows_per_plant >= 1, "rows per plant must be >= 1");
+  require(
+      plants >= 1 && plants <= kMaxPlants,
+      "plants must be in [1, " + std::to_string(kMaxPlants) + "], got " + std::to_string(plants));
+  require(rows_per_plant >= 1 && rows_per_plant <= kMaxRowsPerPlant,
+          "rows per plant must be in [1, " + std::to_string(kMaxRowsPerPlant) + "], got " +
+              std::to_string(rows_per_plant));
+  require(augmented_copies <= kMaxAugmentedCopies,
+          "augmented copies must be <= " + std::to_string(kMaxAugmentedCopies) + ", got " +
+              std::to_string(augmented_copies));
+  const double rows = static_cast<double>(plants) * static_cast<double>(rows_per_plant) *
+                      (1.0 + static_cast<double>(augmented_copies));
+  require(rows <= static_cast<double>(kMaxRows),
+          "plants x rows per plant x (1 + augmented copies) = " +
+              std::to_string(static_cast<long long>(rows)) + " rows, more than " +
+              std::to_string(kMaxRows));
   require(std::isfinite(alpha) && alpha >= 0.0 && alpha <= 1.0,
           "alpha must be in [0, 1], got " + std::to_string(alpha));
   require(std::isfinite(max_spread_decades) && max_spread_decades >= 0.0,

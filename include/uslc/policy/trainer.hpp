@@ -34,8 +34,13 @@ struct EpochProgress {
   double elapsed = 0.0;          //!< [s] since training started
 };
 
+//! The largest network train_policy builds (weights and biases); validate() refuses more.
+inline constexpr long long kMaxTrainableParameters = 16'000'000;
+
 struct TrainerOptions {
-  std::vector<int> hidden_layers{64, 64};  //!< widths between the inputs and the outputs
+  //! Widths between the inputs and the outputs: each in [1, 65536], at most
+  //! kMaxTrainableParameters parameters in all.
+  std::vector<int> hidden_layers{64, 64};
   int max_epochs = 300;                    //!< upper bound on passes over the training rows
   int batch_size = 64;                     //!< rows per Adam step (the last one may be smaller)
   double learning_rate = 1e-3;             //!< Adam step size

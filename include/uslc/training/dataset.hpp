@@ -25,6 +25,11 @@ struct DatasetOptions {
   std::size_t plants = 100;              //!< plants in the whole (unsharded) dataset
   std::size_t rows_per_plant = 50;       //!< simulated rows per plant (row 0 is K* itself)
   std::size_t augmented_copies = 1;      //!< augmented copies of each simulated row
+  //! Upper bounds validate() holds the sizes to (the rows of a run are held in memory).
+  static constexpr std::size_t kMaxPlants = 100'000'000;
+  static constexpr std::size_t kMaxRowsPerPlant = 100'000;
+  static constexpr std::size_t kMaxAugmentedCopies = 1'000;
+  static constexpr std::size_t kMaxRows = 100'000'000;  //!< plants x rows_per_plant x (1 + copies)
   double alpha = 0.1;                    //!< the paper's learning rate in dK = K* - alpha K_i
   double max_spread_decades = 1.5;       //!< |log10(K_i / K*)| per gain is at most this
   double augmentation = 0.05;            //!< d = (1 + delta) d_bar, delta ~ U[-this, +this]

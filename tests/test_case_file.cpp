@@ -481,6 +481,68 @@ TEST(CaseFile, BadPlants) {
       "[morphing] schedule[0] at_experiment: must be >= 1, got 0");
 }
 
+TEST(CaseFile, ZeroPlantsAreRefused) {
+  for (const char* zero : {"0", "0*s", "s-s", "0/(s+1)"}) {
+    SCOPED_TRACE(zero);
+    EXPECT_CONTAINS(error_of(edited("8/(s^2+0.878*s+21.5)", zero)),
+                    "[plant] transfer_function: \"" + std::string(zero) + "\" is zero");
+    EXPECT_CONTAINS(
+        error_of(std::string(kMinimal) +
+                 "[morphing]\nschedule = [{at_experiment = 5, "
+                 "transfer_function = \"" +
+                 zero + "\"}]\n"),
+        "[morphing] schedule[0] transfer_function: \"" + std::string(zero) + "\" is zero");
+  }
+  // A nonlinear plant has w > 0: f = 0 is a double integrator, not a zero plant.
+  EXPECT_NO_THROW(parse_case(
+      edited("transfer_function = \"8/(s^2+0.878*s+21.5)\"", "nonlinear = {f = \"0\"}"), "x.toml"));
+  EXPECT_CONTAINS(error_of(edited("transfer_function = \"8/(s^2+0.878*s+21.5)\"",
+                                  "nonlinear = {f = \"x1=5\"}")),
+                  "[plant.nonlinear] f: bad expression 'x1=5': assignment");
+}
+
+TEST(CaseFile, LongInputsAreCutInMessages) {
+  const std::string long_tf = "8/(s^2+0.878*s+21.5" + std::string(3000, '+') + ")";
+  const std::string message = error_of(edited("8/(s^2+0.878*s+21.5)", long_tf));
+  EXPECT_CONTAINS(message, "[plant] transfer_function:");
+  EXPECT_CONTAINS(message, "characters)");
+  EXPECT_LT(message.size(), 400u) << message;
+}
+
+TEST(CaseFile, InitialGainsOfMethodUslc) {
+  // uslc tunes ln K: a gain <= 0 would never move. 0 on purpose is written fixed = ["kd"].
+  const auto run_error = [](const std::string& text) {
+    try {
+      uslc::RunCaseOptions o;
+      uslc::run_case(parse_case(text, "pi.toml"), o);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    ADD_FAILURE() << "accepted";
+    return std::string();
+  };
+  EXPECT_CONTAINS(run_error(edited("kd = 1", "kd = 0")),
+                  "pi.toml: [controller] kd = 0: method uslc needs initial gains > 0");
+  EXPECT_CONTAINS(run_error(edited("kp = 90", "kp = -90")), "[controller] kp = -90: method uslc");
+  EXPECT_CONTAINS(error_of(edited("kd = 1", "kd = 1\nfixed = [\"kd\"]")),
+                  "[controller] fixed: only a gain of 0 can be fixed, got kd = 1");
+  EXPECT_CONTAINS(error_of(edited("kd = 1", "kd = 0\nfixed = [\"kd\", \"kd\"]")),
+                  "[controller] fixed: names kd twice");
+  EXPECT_CONTAINS(error_of(edited("kd = 1", "kd = 0\nfixed = [\"n\"]")),
+                  "[controller] fixed: expected names among");
+  // Fixed on purpose: accepted, and the tuner keeps the gain at 0.
+  const TuningCase pi = parse_case(
+      edited("kd = 1", "kd = 0\nfixed = [\"kd\"]") + "[learning]\ncycles = 3\npolicy = \"" +
+          (fs::path(USLC_SOURCE_DIR) / "models/uslc-policy.json").string() + "\"\n",
+      "pi.toml");
+  EXPECT_TRUE(pi.controller.fixed[2]);
+  const uslc::CaseRun run = uslc::run_case(pi, uslc::RunCaseOptions{});
+  EXPECT_EQ(run.result.best_gains.kd, 0.0);
+  // Other methods check their own starting points (Nelder-Mead needs > 0 too, and says so).
+  EXPECT_NO_THROW(
+      parse_case(edited("kd = 1", "kd = 0") + "[learning]\nmethod = \"simc\"\n", "x.toml"));
+}
+
 TEST(CaseFile, SyntaxErrorsAndMissingFiles) {
   const std::string message = error_of("[plant\ntransfer_function = 1\n", "broken.toml");
   EXPECT_CONTAINS(message, "broken.toml:1:");

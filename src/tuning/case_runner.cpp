@@ -1,5 +1,6 @@
 #include "uslc/tuning/case_runner.hpp"
 
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 
@@ -39,6 +40,22 @@ TunerSettings make_tuner_settings(const TuningCase& tc) {
 CaseRun run_case(const TuningCase& tuning_case, const RunCaseOptions& options) {
   TuningCase tc = tuning_case;
   if (options.method) tc.learning.method = *options.method;
+  if (tc.learning.method == LearningMethod::uslc) {
+    // uslc moves ln K: a gain <= 0 would silently stay where it is. 0 is allowed on purpose only.
+    const std::pair<const char*, double> gains[3] = {{"kp", tc.controller.gains.kp},
+                                                     {"ki", tc.controller.gains.ki},
+                                                     {"kd", tc.controller.gains.kd}};
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (gains[i].second > 0.0 || (gains[i].second == 0.0 && tc.controller.fixed[i])) continue;
+      char value[32];
+      std::snprintf(value, sizeof value, "%g", gains[i].second);
+      throw std::invalid_argument(
+          tc.source + ": [controller] " + gains[i].first + " = " + value +
+          ": method uslc needs initial gains > 0 (it tunes ln K); to hold a gain at 0 on "
+          "purpose, set it to 0 and list it in fixed = [\"" +
+          gains[i].first + "\"]");
+    }
+  }
   if (options.seed) {
     tc.plant.seed = *options.seed;
     tc.experiment.noise_seed = *options.seed;

@@ -46,6 +46,9 @@ struct CaseController {
   AntiWindup anti_windup = AntiWindup::clamping;
   double setpoint_weight_p = 1.0;
   double setpoint_weight_d = 1.0;
+  //! Gains held at 0 on purpose (`fixed = ["kd"]`: a PI controller), in the order kp, ki, kd.
+  //! Method uslc tunes in ln K: every other gain must start > 0 (run_case refuses it otherwise).
+  std::array<bool, 3> fixed{false, false, false};
 };
 
 //! [experiment]: the step experiment every learning cycle runs.

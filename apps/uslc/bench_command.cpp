@@ -23,6 +23,7 @@
 #include "uslc/experiment/batch.hpp"
 #include "uslc/experiment/step_experiment.hpp"
 #include "uslc/report/files.hpp"
+#include "uslc/support/shown_input.hpp"
 
 #ifndef USLC_SOURCE_DIR
 #define USLC_SOURCE_DIR "."
@@ -246,7 +247,7 @@ int bench_sim(const BenchSimOptions& opt) {
   for (std::size_t start = 0; start <= opt.peers.size();) {
     const std::size_t comma = std::min(opt.peers.find(',', start), opt.peers.size());
     const std::string peer = opt.peers.substr(start, comma - start);
-    if (peer != "scipy" && peer != "octave") throw UsageError("--peers: unknown peer '" + peer + "' (scipy, octave)");
+    if (peer != "scipy" && peer != "octave") throw UsageError("--peers: unknown peer '" + shown_input(peer) + "' (scipy, octave)");
     peers.push_back(peer);
     start = comma + 1;
   }
@@ -351,12 +352,18 @@ Action add_bench_command(CLI::App& app) {
   CLI::App* sim =
       bench->add_subcommand("sim", "Closed-loop simulation speed and accuracy against scipy and Octave control");
   sim->add_flag("--json", sim_opt->json, "Print one JSON object");
-  sim->add_option("--samples", sim_opt->samples, "Samples per response");
-  sim->add_option("--repeats", sim_opt->repeats, "Timed repetitions for the uslc median");
-  sim->add_option("--peer-repeats", sim_opt->peer_repeats, "Timed repetitions for the peers' medians");
-  sim->add_option("--max-order", sim_opt->max_order, "Plants 1/(s+1)^n for n = 1..this (at most 8)");
-  sim->add_option("--batch", sim_opt->batch, "Experiments per batch-throughput run");
-  sim->add_option("--threads", sim_opt->threads, "Worker threads for the batch throughput");
+  sim->add_option("--samples", sim_opt->samples, "Samples per response")
+      ->check(whole_in_range(2, 10'000'000));
+  sim->add_option("--repeats", sim_opt->repeats, "Timed repetitions for the uslc median")
+      ->check(whole_in_range(1, 100'000));
+  sim->add_option("--peer-repeats", sim_opt->peer_repeats, "Timed repetitions for the peers' medians")
+      ->check(whole_in_range(1, 100'000));
+  sim->add_option("--max-order", sim_opt->max_order, "Plants 1/(s+1)^n for n = 1..this (at most 8)")
+      ->check(whole_in_range(1, 8));
+  sim->add_option("--batch", sim_opt->batch, "Experiments per batch-throughput run")
+      ->check(whole_in_range(1, 10'000'000));
+  sim->add_option("--threads", sim_opt->threads, "Worker threads for the batch throughput")
+      ->check(whole_in_range(1, 4096));
   sim->add_option("--peers", sim_opt->peers, "Comma-separated peers: scipy, octave");
   const Action tuning = add_bench_tuning_command(*bench);  // bench_tuning.cpp
   return [bench, sim, sim_opt, tuning] {

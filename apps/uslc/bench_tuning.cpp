@@ -29,6 +29,7 @@
 #include "uslc/experiment/batch.hpp"
 #include "uslc/report/files.hpp"
 #include "uslc/report/json.hpp"
+#include "uslc/support/shown_input.hpp"
 #include "uslc/metrics/evaluation.hpp"
 #include "uslc/training/expert.hpp"
 #include "uslc/tuning/ask_tell.hpp"
@@ -169,7 +170,7 @@ std::vector<PlantRun> load_batch(const BenchTuningOptions& o) {
     p.time_scale = (p.tc.experiment.duration - p.tc.experiment.t0) / 15.0;
     out.push_back(std::move(p));
   }
-  if (out.empty()) throw UsageError("--plants: no plant of the batch matches '" + o.plants + "'");
+  if (out.empty()) throw UsageError("--plants: no plant of the batch matches '" + shown_input(o.plants) + "'");
   return out;
 }
 
@@ -553,7 +554,7 @@ int bench_tuning(const BenchTuningOptions& o) {
   } else {
     for (const auto& name : split(o.methods)) {
       const auto it = std::find_if(all_methods().begin(), all_methods().end(), [&](const auto& m) { return m.first == name; });
-      if (it == all_methods().end()) throw UsageError("--methods: unknown method '" + name + "'");
+      if (it == all_methods().end()) throw UsageError("--methods: unknown method '" + shown_input(name) + "'");
       methods.push_back(*it);
     }
   }
@@ -833,29 +834,30 @@ Action add_bench_tuning_command(CLI::App& bench) {
   cmd->add_option("--plants", opt->plants, "Only plants whose name contains one of these (comma-separated)");
   cmd->add_flag("--quick", opt->quick, "Budget 20 experiments and a short model optimisation (CI)");
   cmd->add_option("--budget", opt->budget, "Experiments per method and plant (default 100, 20 with --quick)")
-      ->check(CLI::Range(2, 10000));
+      ->check(whole_in_range(2, 10000));
   cmd->add_option("--reference-evaluations", opt->reference_evaluations,
                   "Experiments per run of the model optimisation (default 300, 60 with --quick)")
-      ->check(CLI::Range(2, 100000));
-  cmd->add_option("--threads", opt->threads, "Worker threads (default: all)");
+      ->check(whole_in_range(2, 100000));
+  cmd->add_option("--threads", opt->threads, "Worker threads (default: all)")
+      ->check(whole_in_range(0, 4096));
   cmd->add_option("--policy", opt->policy, "Policy model file of method uslc");
   cmd->add_option("--methods", opt->methods, "Only these methods (comma-separated)");
   cmd->add_option("--refinement", opt->refinement,
                   "uslc's refinement for every plant: least-squares, nelder-mead, bobyqa or probes");
   cmd->add_option("--second-start", opt->second_start,
                   "uslc's second descent from the best with Kd times this (default 4; 0 turns it off)")
-      ->check(CLI::Range(0.0, 1000.0));
+      ->check(in_range(0.0, 1000.0));
   cmd->add_option("--second-start-pi", opt->second_start_pi,
                   "uslc's second descent with Kp and Ki times this (default 1.5; 1 keeps them)")
-      ->check(CLI::Range(0.01, 100.0));
+      ->check(in_range(0.01, 100.0));
   cmd->add_option("--descents", opt->descents, "uslc's descents in all, the first included (default 6; 1: no restart)")
-      ->check(CLI::Range(1, 1000));
+      ->check(whole_in_range(1, 1000));
   cmd->add_option("--model-proposals", opt->model_proposals,
                   "uslc's model proposals in a row at most (default 8; 0: none)")
-      ->check(CLI::Range(0, 1000));
+      ->check(whole_in_range(0, 1000));
   cmd->add_option("--peer-restarts", opt->peer_restarts,
                   "Restarts of Nelder-Mead and BOBYQA when they converge early (default -1: until the budget is spent)")
-      ->check(CLI::Range(-1, 1000000));
+      ->check(whole_in_range(-1, 1000000));
   cmd->add_option("--reference", opt->reference,
                   "Score against the model optimisations of an earlier run (its JSON) instead of running them");
   return [cmd, opt] { return cmd->parsed() ? bench_tuning(*opt) : 2; };

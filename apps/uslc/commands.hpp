@@ -30,6 +30,16 @@ Action add_reproduce_command(CLI::App& app);
 //! source tree uslc was built from. Throws UsageError naming the places tried.
 std::filesystem::path find_data_file(const std::filesystem::path& path);
 
+//! Checks of a numeric option whose failures read as words: "--epochs: must be >= 1, got 0"
+//! (CLI11's Range prints "0 not in range 1 to 1.797e308"). at_least / above: a finite number >= or
+//! > min; in_range: in [lo, hi]; whole_at_least: an integer >= min (so "-1" is refused before
+//! an unsigned option wraps it round).
+CLI::Validator at_least(double min);
+CLI::Validator above(double min);
+CLI::Validator in_range(double lo, double hi);
+CLI::Validator whole_at_least(long long min);
+CLI::Validator whole_in_range(long long lo, long long hi);
+
 //! "90,3,1" or "90,3,1,100" -> values; throws UsageError naming the option.
 std::vector<double> parse_number_list(const std::string& text, const std::string& option);
 

@@ -19,6 +19,7 @@
 
 #include "commands.hpp"
 #include "uslc/report/files.hpp"
+#include "uslc/support/shown_input.hpp"
 #include "uslc/training/dataset.hpp"
 
 namespace uslc::cli {
@@ -42,20 +43,22 @@ long long parse_count(const std::string& text, const std::string& what) {
   long long v = 0;
   const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
   if (text.empty() || ec != std::errc() || end != text.data() + text.size())
-    throw UsageError("--shard: '" + text + "' is not an integer (" + what + ")");
+    throw UsageError("--shard: '" + shown_input(text) + "' is not an integer (" + what + ")");
   return v;
 }
 
 //! "I/N" -> (I, N); throws UsageError.
 std::pair<std::size_t, std::size_t> parse_shard(const std::string& text) {
   const std::size_t slash = text.find('/');
-  if (slash == std::string::npos) throw UsageError("--shard: expected I/N, got '" + text + "'");
+  if (slash == std::string::npos)
+    throw UsageError("--shard: expected I/N, got '" + shown_input(text) + "'");
   const long long index = parse_count(text.substr(0, slash), "shard index");
   const long long count = parse_count(text.substr(slash + 1), "shard count");
-  if (count < 1) throw UsageError("--shard: the shard count must be >= 1, got '" + text + "'");
+  if (count < 1)
+    throw UsageError("--shard: the shard count must be >= 1, got '" + shown_input(text) + "'");
   if (index < 0 || index >= count)
     throw UsageError("--shard: the index must be in [0, " + std::to_string(count) + "), got '" +
-                     text + "'");
+                     shown_input(text) + "'");
   return {static_cast<std::size_t>(index), static_cast<std::size_t>(count)};
 }
 
@@ -248,15 +251,21 @@ int run_dataset(const DatasetCliOptions& opt) {
 Action add_dataset_command(CLI::App& app) {
   auto opt = std::make_shared<DatasetCliOptions>();
   CLI::App* cmd = app.add_subcommand("dataset", "Generate the offline training dataset (eq. 2 rows)");
-  cmd->add_option("--plants", opt->plants, "Plants in the whole dataset")->required();
-  cmd->add_option("--seed", opt->seed, "Seed of the run (plant i uses a stream derived from it)");
+  cmd->add_option("--plants", opt->plants, "Plants in the whole dataset")
+      ->required()
+      ->check(whole_in_range(1, DatasetOptions::kMaxPlants));
+  cmd->add_option("--seed", opt->seed, "Seed of the run (plant i uses a stream derived from it)")
+      ->check(whole_at_least(0));
   cmd->add_option("--out", opt->out, "CSV file to write")->required();
   cmd->add_option("--shard", opt->shard,
                   "I/N: only the I-th of N contiguous blocks of plants (0-based); the shards' files "
                   "in order, each after the first without its header line, make the whole file");
-  cmd->add_option("--rows-per-plant", opt->rows_per_plant, "Simulated rows per plant (default 50)");
-  cmd->add_option("--augment", opt->augment, "Augmented copies per simulated row (default 1)");
-  cmd->add_option("--threads", opt->threads, "Worker threads (0: all hardware threads)");
+  cmd->add_option("--rows-per-plant", opt->rows_per_plant, "Simulated rows per plant (default 50)")
+      ->check(whole_in_range(1, DatasetOptions::kMaxRowsPerPlant));
+  cmd->add_option("--augment", opt->augment, "Augmented copies per simulated row (default 1)")
+      ->check(whole_in_range(0, DatasetOptions::kMaxAugmentedCopies));
+  cmd->add_option("--threads", opt->threads, "Worker threads (0: all hardware threads)")
+      ->check(whole_in_range(0, 4096));
   cmd->add_option("--bias", opt->bias, "Relative model bias of every plant (default 0.2)");
   cmd->add_option("--expert-log", opt->expert_log, "Also write every expert evaluation to FILE");
   cmd->add_flag("--quiet", opt->quiet, "No progress bar");

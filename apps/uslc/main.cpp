@@ -1,14 +1,20 @@
 // uslc: Universal Self-Learning Control. Results go to stdout, progress to stderr, and any
 // error becomes one line on stderr with exit code 2.
 
+#include <fmt/format.h>
 #include <malloc.h>
 
 #include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <limits>
+#include <new>
+#include <optional>
 #include <vector>
 
 #include "commands.hpp"
+#include "uslc/support/shown_input.hpp"
 
 namespace uslc::cli {
 
@@ -25,7 +31,7 @@ std::vector<double> parse_number_list(const std::string& text, const std::string
     while (last > first && last[-1] == ' ') --last;
     const auto [end, ec] = std::from_chars(first, last, v);
     if (first == last || ec != std::errc() || end != last)
-      throw UsageError(option + ": '" + item + "' is not a number");
+      throw UsageError(option + ": '" + uslc::shown_input(item) + "' is not a number");
     out.push_back(v);
     if (comma == std::string::npos) break;
     start = comma + 1;
@@ -33,7 +39,80 @@ std::vector<double> parse_number_list(const std::string& text, const std::string
   return out;
 }
 
+namespace {
+
+std::string number_text(double v) { return fmt::format("{:.6g}", v); }
+
+//! The value of an option as a finite double, if it is one.
+std::optional<double> as_number(const std::string& text) {
+  double v = 0.0;
+  const char* first = text.data();
+  const char* last = first + text.size();
+  const auto [end, ec] = std::from_chars(first, last, v);
+  if (first == last || ec != std::errc() || end != last || !std::isfinite(v)) return std::nullopt;
+  return v;
+}
+
+std::optional<long long> as_whole(const std::string& text) {
+  long long v = 0;
+  const char* first = text.data();
+  const char* last = first + text.size();
+  const auto [end, ec] = std::from_chars(first, last, v);
+  if (first == last || ec != std::errc() || end != last) return std::nullopt;
+  return v;
+}
+
+CLI::Validator number_check(std::function<bool(double)> ok, std::string rule) {
+  return CLI::Validator(
+      [ok = std::move(ok), rule](std::string& text) -> std::string {
+        const std::optional<double> v = as_number(text);
+        if (!v)
+          return "must be a finite number " + rule + ", got '" + uslc::shown_input(text) + "'";
+        if (!ok(*v)) return "must be " + rule + ", got " + uslc::shown_input(text);
+        return {};
+      },
+      rule);
+}
+
+CLI::Validator whole_check(long long lo, long long hi, std::string rule) {
+  return CLI::Validator(
+      [lo, hi, rule](std::string& text) -> std::string {
+        const std::optional<long long> v = as_whole(text);
+        if (!v) return "must be an integer " + rule + ", got '" + uslc::shown_input(text) + "'";
+        if (*v < lo || *v > hi) return "must be " + rule + ", got " + uslc::shown_input(text);
+        return {};
+      },
+      rule);
+}
+
+}  // namespace
+
+CLI::Validator at_least(double min) {
+  return number_check([min](double v) { return v >= min; }, ">= " + number_text(min));
+}
+CLI::Validator above(double min) {
+  return number_check([min](double v) { return v > min; }, "> " + number_text(min));
+}
+CLI::Validator in_range(double lo, double hi) {
+  return number_check([lo, hi](double v) { return v >= lo && v <= hi; },
+                      "in [" + number_text(lo) + ", " + number_text(hi) + "]");
+}
+CLI::Validator whole_at_least(long long min) {
+  return whole_check(min, std::numeric_limits<long long>::max(), ">= " + std::to_string(min));
+}
+CLI::Validator whole_in_range(long long lo, long long hi) {
+  return whole_check(lo, hi, "in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+}
+
 }  // namespace uslc::cli
+
+//! CLI11 writes "--epochs: must be ..."; the check's words read better without the colon.
+std::string parse_error_text(const CLI::ParseError& e) {
+  std::string text = e.what();
+  const std::size_t colon = text.find(": must be ");
+  if (colon != std::string::npos && text.compare(0, 1, "-") == 0) text.erase(colon, 1);
+  return text;
+}
 
 int main(int argc, char** argv) {
   // Experiments allocate and free response buffers of a few hundred KiB again and again; keep
@@ -56,12 +135,17 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForAllHelp& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    std::cerr << "uslc: error: " << e.what() << "\n";
+    std::cerr << "uslc: error: " << parse_error_text(e) << "\n";
     return 2;
   }
   try {
     for (const auto& [name, run] : commands)
       if (app.got_subcommand(name)) return run();
+  } catch (const std::bad_alloc&) {
+    // Sizes are checked up front against stated maxima; this is the last line of defence.
+    std::cerr << "uslc: error: out of memory: a size asked for (plants, rows, layer widths, "
+                 "samples) is larger than this machine can hold\n";
+    return 2;
   } catch (const std::exception& e) {
     std::cerr << "uslc: error: " << e.what() << "\n";
     return 2;

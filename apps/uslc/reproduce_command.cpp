@@ -19,6 +19,7 @@
 #include "uslc/report/files.hpp"
 #include "uslc/report/reproduction.hpp"
 #include "uslc/report/tuning_report.hpp"
+#include "uslc/support/shown_input.hpp"
 #include "uslc/tuning/case_file.hpp"
 #include "uslc/tuning/case_runner.hpp"
 
@@ -103,7 +104,8 @@ int run_reproduce(const ReproduceOptions& o) {
       const std::size_t comma = std::min(o.cases.find(',', start), o.cases.size());
       const std::string name = o.cases.substr(start, comma - start);
       if (std::find(kPaperCases.begin(), kPaperCases.end(), name) == kPaperCases.end())
-        throw UsageError("--cases: unknown case '" + name + "' (g1-paper, g1-90-10-10, g1-10-1-1, g2a, g2b, morphing, pendulum)");
+        throw UsageError("--cases: unknown case '" + shown_input(name) +
+                         "' (g1-paper, g1-90-10-10, g1-10-1-1, g2a, g2b, morphing, pendulum)");
       names.push_back(name);
       start = comma + 1;
     }
@@ -264,8 +266,12 @@ Action add_reproduce_command(CLI::App& app) {
   cmd->add_option("--out", opt->out, "Write REPRODUCTION.md and reproduction/ (the figures) here")
       ->capture_default_str();
   cmd->add_option("--cases", opt->cases, "Only these cases, comma-separated (e.g. g1-paper,g2b)");
-  cmd->add_option("--seeds", opt->seeds, "Seeds of the biased cases' success rate (0: skip)")->capture_default_str();
-  cmd->add_option("--threads", opt->threads, "Worker threads for the seed sweeps")->capture_default_str();
+  cmd->add_option("--seeds", opt->seeds, "Seeds of the biased cases' success rate (0: skip)")
+      ->capture_default_str()
+      ->check(whole_in_range(0, 100'000));
+  cmd->add_option("--threads", opt->threads, "Worker threads for the seed sweeps")
+      ->capture_default_str()
+      ->check(whole_in_range(1, 4096));
   cmd->add_option("--policy", opt->policy, "Policy model file (default: the cases', models/uslc-policy.json)");
   cmd->add_flag("--keep-samples", opt->keep_samples,
                 "Keep each report's responses.csv and draw every sample (by default the figures use at most 1000 per response)");

@@ -11,6 +11,7 @@
 #include "uslc/metrics/evaluation.hpp"
 #include "uslc/report/files.hpp"
 #include "uslc/report/json.hpp"
+#include "uslc/support/shown_input.hpp"
 
 namespace uslc::cli {
 namespace {
@@ -30,7 +31,8 @@ struct StepOptions {
 
 PidSettings parse_pid(const std::string& text) {
   const std::vector<double> v = parse_number_list(text, "--pid");
-  if (v.size() != 3 && v.size() != 4) throw UsageError("--pid: expected KP,KI,KD[,N], got '" + text + "'");
+  if (v.size() != 3 && v.size() != 4)
+    throw UsageError("--pid: expected KP,KI,KD[,N], got '" + shown_input(text) + "'");
   PidSettings pid;
   pid.gains = {v[0], v[1], v[2], v.size() == 4 ? v[3] : 100.0};
   pid.validate();
@@ -45,6 +47,7 @@ std::optional<double> known_steady_state(const Plant& plant, const PidSettings& 
   if (s.open_loop) {
     const auto g = plant.dc_gain();
     if (!g) return std::nullopt;
+    if (plant.lti().states() == 0) return *g * s.amplitude;  // a static gain: no poles
     const Eigen::VectorXcd poles = plant.lti().a.eigenvalues();
     for (const auto& p : poles)
       if (p.real() >= 0.0) return nan;  // no finite final value
@@ -62,31 +65,40 @@ std::optional<double> known_steady_state(const Plant& plant, const PidSettings& 
 }
 
 std::string time_text(double v) { return std::isfinite(v) ? fmt::format("{:.6g} s", v) : "n/a"; }
+//! A percentage; "n/a" where it is undefined (a final value of 0, or a diverged response).
+std::string percent_text(double v) { return std::isfinite(v) ? fmt::format("{:.4g} %", v) : "n/a"; }
+std::string value_text(double v) { return std::isfinite(v) ? fmt::format("{:.6g}", v) : "n/a"; }
 std::string time_text(const std::optional<double>& v) {
   return v ? time_text(*v) : std::string("not reached");
 }
 
 void print_table(const StepEvaluation& e, const std::string& plant, const PidSettings& pid,
-                 bool open_loop) {
+                 bool open_loop, bool diverged) {
   const auto& s = e.standard;
   const auto& p = e.paper;
   const auto& i = e.integral;
-  std::cout << "plant        " << plant << "\n";
+  std::cout << "plant        " << shown_input(plant) << "\n";
   if (open_loop)
     std::cout << "controller   none (open loop)\n";
   else
     std::cout << fmt::format("controller   Kp={:.6g} Ki={:.6g} Kd={:.6g} N={:.6g}\n", pid.gains.kp,
                              pid.gains.ki, pid.gains.kd, pid.gains.n);
+  if (diverged) {
+    // Indicators of a response that ran away mean nothing: say so instead of printing nan.
+    std::cout << "\nresponse     diverged (no indicators)\n";
+    return;
+  }
   std::cout << "\nstandard (python-control step_info)\n";
   std::cout << fmt::format("  rise time (10-90%)   {}\n", time_text(s.rise_time));
   std::cout << fmt::format("  settling time        {}\n", time_text(s.settling_time));
-  std::cout << fmt::format("  overshoot            {:.4g} %\n", s.overshoot);
-  std::cout << fmt::format("  undershoot           {:.4g} %\n", s.undershoot);
-  std::cout << fmt::format("  peak                 {:.6g} at {}\n", s.peak, time_text(s.peak_time));
-  std::cout << fmt::format("  steady state         {:.6g}\n", s.steady_state);
+  std::cout << fmt::format("  overshoot            {}\n", percent_text(s.overshoot));
+  std::cout << fmt::format("  undershoot           {}\n", percent_text(s.undershoot));
+  std::cout << fmt::format("  peak                 {} at {}\n", value_text(s.peak),
+                           time_text(s.peak_time));
+  std::cout << fmt::format("  steady state         {}\n", value_text(s.steady_state));
   std::cout << "\npaper, eq. (2)\n";
-  std::cout << fmt::format("  overshoot phi_sigma  {:.6g}\n", p.overshoot);
-  std::cout << fmt::format("  error phi_e          {:.6g}\n", p.error);
+  std::cout << fmt::format("  overshoot phi_sigma  {}\n", value_text(p.overshoot));
+  std::cout << fmt::format("  error phi_e          {}\n", value_text(p.error));
   std::cout << fmt::format("  rise time phi_tr     {}\n", time_text(p.rise_time));
   std::cout << fmt::format("  95% time phi_tt      {}\n", time_text(p.settling_time));
   std::cout << "\nintegral criteria\n";
@@ -137,7 +149,7 @@ Action add_step_command(CLI::App& app) {
       j["diverged"] = response.diverged;
       std::cout << j.dump(2) << "\n";
     } else {
-      print_table(e, plant.describe(), pid, s.open_loop);
+      print_table(e, plant.describe(), pid, s.open_loop, response.diverged);
     }
     return 0;
   };

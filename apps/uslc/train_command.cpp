@@ -1,6 +1,7 @@
 // uslc train / uslc policy info / uslc policy evaluate: the offline policy network.
 
 #include <fmt/format.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <fstream>
@@ -10,11 +11,10 @@
 #include <set>
 #include <sstream>
 
-#include <unistd.h>
-
 #include "commands.hpp"
 #include "uslc/policy/policy.hpp"
 #include "uslc/policy/trainer.hpp"
+#include "uslc/support/shown_input.hpp"
 
 namespace uslc::cli {
 namespace {
@@ -26,7 +26,24 @@ struct DatasetTable {
   Eigen::MatrixXd paper_labels;  //!< dK = K* - alpha K
   std::vector<std::string> family;
   std::vector<bool> augmented;
+  std::set<std::string> families_in_file;  //!< every family of the file, filtered rows too
 };
+
+//! A line without its end: "\n" or "\r\n" (a dataset edited on Windows).
+bool read_line(std::istream& in, std::string& line) {
+  if (!std::getline(in, line)) return false;
+  if (!line.empty() && line.back() == '\r') line.pop_back();
+  return true;
+}
+
+std::string family_list(const std::set<std::string>& families) {
+  std::string text;
+  for (const std::string& f : families) {
+    text += (text.empty() ? "" : ", ") + f;
+    if (text.size() > kShownInputLength) break;
+  }
+  return shown_input(text);
+}
 
 std::vector<std::string> split(const std::string& line) {
   std::vector<std::string> out;
@@ -42,10 +59,16 @@ DatasetTable read_dataset(const std::string& path, const std::string& only_famil
   std::ifstream in(path);
   if (!in) throw UsageError("--data: cannot read " + path);
   std::string line;
-  if (!std::getline(in, line)) throw UsageError(path + ": empty file");
+  if (!read_line(in, line)) throw UsageError(path + ": empty file");
   const std::vector<std::string> header = split(line);
   std::map<std::string, std::size_t> column;
-  for (std::size_t i = 0; i < header.size(); ++i) column[header[i]] = i;
+  for (std::size_t i = 0; i < header.size(); ++i) {
+    // Two columns of one name: which one is meant cannot be known.
+    if (!column.emplace(header[i], i).second)
+      throw UsageError(path + ": the header names the column '" + shown_input(header[i]) +
+                       "' twice (columns " + std::to_string(column[header[i]] + 1) + " and " +
+                       std::to_string(i + 1) + ")");
+  }
   auto index = [&](const std::string& name) {
     const auto it = column.find(name);
     if (it == column.end()) throw UsageError(path + ": no column '" + name + "' (not a uslc dataset?)");
@@ -59,12 +82,13 @@ DatasetTable read_dataset(const std::string& path, const std::string& only_famil
 
   std::vector<std::array<double, kFeatureCount + 6>> rows;
   DatasetTable t;
-  for (std::size_t number = 2; std::getline(in, line); ++number) {
+  for (std::size_t number = 2; read_line(in, line); ++number) {
     if (line.empty()) continue;
     const std::vector<std::string> cells = split(line);
     if (cells.size() != header.size())
       throw UsageError(fmt::format("{}:{}: {} fields, the header has {}", path, number, cells.size(), header.size()));
     const std::string& fam = cells[family_column];
+    t.families_in_file.insert(fam);
     if (!only_family.empty() && fam != only_family) continue;
     if (!exclude_family.empty() && fam == exclude_family) continue;
     std::array<double, kFeatureCount + 6> v{};
@@ -75,7 +99,8 @@ DatasetTable read_dataset(const std::string& path, const std::string& only_famil
         if (used != cells[c].size()) throw std::invalid_argument("trailing");
         return x;
       } catch (const std::exception&) {
-        throw UsageError(fmt::format("{}:{}: column {} is not a number: '{}'", path, number, header[c], cells[c]));
+        throw UsageError(fmt::format("{}:{}: column {} is not a number: '{}'", path, number,
+                                     shown_input(header[c]), shown_input(cells[c])));
       }
     };
     for (int f = 0; f < kFeatureCount; ++f) v[f] = parse(feature_columns[f]);
@@ -108,8 +133,13 @@ struct TrainOptions {
 
 int run_train(const TrainOptions& o) {
   const auto space = parse_label_space(o.labels);
-  if (!space) throw UsageError("--labels: expected log_gain or paper_delta, got '" + o.labels + "'");
+  if (!space)
+    throw UsageError("--labels: expected log_gain or paper_delta, got '" + shown_input(o.labels) +
+                     "'");
   const DatasetTable t = read_dataset(o.data, "", o.exclude_family);
+  if (!o.exclude_family.empty() && t.families_in_file.count(o.exclude_family) == 0)
+    throw UsageError("--exclude-family: no row of family '" + shown_input(o.exclude_family) +
+                     "' in " + o.data + " (its families: " + family_list(t.families_in_file) + ")");
   if (t.features.rows() < 10) throw UsageError("--data: fewer than 10 rows to train on");
   TrainerOptions options;
   options.max_epochs = o.epochs;
@@ -118,6 +148,8 @@ int run_train(const TrainOptions& o) {
   options.hidden_layers.clear();
   for (double w : parse_number_list(o.hidden, "--hidden")) {
     if (w < 1 || w != std::floor(w)) throw UsageError("--hidden: widths must be positive integers");
+    if (w > 65536)
+      throw UsageError("--hidden: a width of " + fmt::format("{:.6g}", w) + " is more than 65536");
     options.hidden_layers.push_back(static_cast<int>(w));
   }
   std::set<std::string> families(t.family.begin(), t.family.end());
@@ -186,7 +218,11 @@ int run_evaluate(const std::string& model_path, const std::string& data, const s
                  double dead_zone, bool json) {
   const Policy policy = Policy::load(model_path);
   const DatasetTable t = read_dataset(data, family, "");
-  if (t.features.rows() == 0) throw UsageError("no rows" + (family.empty() ? std::string() : " of family " + family));
+  if (t.features.rows() == 0)
+    throw UsageError("no rows" + (family.empty() ? std::string()
+                                                 : " of family '" + shown_input(family) +
+                                                       "' (the file's families: " +
+                                                       family_list(t.families_in_file) + ")"));
   const Eigen::MatrixXd& labels = policy.label_space() == LabelSpace::log_gain ? t.log_labels : t.paper_labels;
   const Eigen::MatrixXd predicted = predict_rows(policy.model(), t.features, true);
   std::array<int, 3> agree{}, counted{};
@@ -221,8 +257,9 @@ Action add_train_command(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("train", "Train the policy network on a dataset");
   cmd->add_option("--data", o->data, "Dataset CSV from uslc dataset")->required();
   cmd->add_option("--out", o->out, "Model file to write")->required();
-  cmd->add_option("--epochs", o->epochs, "Maximum epochs")->check(CLI::PositiveNumber);
-  cmd->add_option("--seed", o->seed, "Seed of the split, initialisation and shuffling");
+  cmd->add_option("--epochs", o->epochs, "Maximum epochs")->check(whole_in_range(1, 1'000'000'000));
+  cmd->add_option("--seed", o->seed, "Seed of the split, initialisation and shuffling")
+      ->check(whole_at_least(0));
   cmd->add_option("--labels", o->labels, "log_gain | paper_delta");
   cmd->add_option("--hidden", o->hidden, "Hidden layer widths, e.g. 64,64");
   cmd->add_option("--exclude-family", o->exclude_family, "Leave this plant family out");
@@ -247,7 +284,8 @@ Action add_policy_command(CLI::App& app) {
   evaluate->add_option("model", *eval_model, "Model file")->required();
   evaluate->add_option("--data", *data, "Dataset CSV")->required();
   evaluate->add_option("--family", *family, "Only rows of this plant family");
-  evaluate->add_option("--dead-zone", *dead_zone, "Labels smaller than this have no sign");
+  evaluate->add_option("--dead-zone", *dead_zone, "Labels smaller than this have no sign")
+      ->check(at_least(0.0));
   evaluate->add_flag("--json", *eval_json, "Print JSON");
   return [=] {
     if (info->parsed()) return run_info(*model, *json);

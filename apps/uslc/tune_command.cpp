@@ -10,6 +10,7 @@
 #include "commands.hpp"
 #include "uslc/report/json.hpp"
 #include "uslc/report/tuning_report.hpp"
+#include "uslc/support/shown_input.hpp"
 #include "uslc/tuning/case_file.hpp"
 #include "uslc/tuning/case_runner.hpp"
 
@@ -38,7 +39,7 @@ struct TuneOptions {
   std::optional<std::uint64_t> seed;
   std::string out;
   std::string policy;
-  std::string plant_process;  //!< program and arguments, split at whitespace
+  std::optional<std::string> plant_process;  //!< program and arguments, split at whitespace
   double plant_timeout = 60.0;
   bool json = false;
   bool quiet = false;
@@ -48,13 +49,22 @@ std::string optional_time(const std::optional<double>& t) {
   return t ? fmt::format("{:.4g}", *t) : std::string("-");
 }
 
+//! An overshoot in %, or "-" where it is undefined (a diverged response).
+std::string shown_percent(double v) {
+  return std::isfinite(v) ? fmt::format("{:.3g}%", v) : std::string("n/a (diverged)");
+}
+std::string optional_percent(double v) {
+  return std::isfinite(v) ? fmt::format("{:.3g}%", v) : std::string("-");
+}
+
 void print_cycle(const CycleRecord& c) {
   const auto& p = c.evaluation.paper;
   std::cerr << fmt::format(
-      "cycle {:3d} {:7s} Kp={:<10.5g} Ki={:<10.5g} Kd={:<10.5g} os={:<8.3g}% tr={:<8s} tt={:<8s} "
+      "cycle {:3d} {:7s} Kp={:<10.5g} Ki={:<10.5g} Kd={:<10.5g} os={:<9s} tr={:<8s} tt={:<8s} "
       "J={:<10.4g} {:8s} next: {}\n",
-      c.cycle, c.phase, c.gains.kp, c.gains.ki, c.gains.kd, c.evaluation.standard.overshoot,
-      optional_time(p.rise_time), optional_time(p.settling_time), c.cost,
+      c.cycle, c.phase, c.gains.kp, c.gains.ki, c.gains.kd,
+      optional_percent(c.evaluation.standard.overshoot), optional_time(p.rise_time),
+      optional_time(p.settling_time), c.cost,
       c.diverged ? "diverged" : (c.accepted ? "accepted" : "rejected"),
       c.refiner.empty() ? c.move : c.move + " (" + c.refiner + ")");
 }
@@ -69,7 +79,7 @@ int run_tune(const TuneOptions& o) {
                    LearningMethod::random, LearningMethod::ziegler_nichols, LearningMethod::simc,
                    LearningMethod::amigo, LearningMethod::mrac})
       if (to_string(m) == o.method) ro_case.method = m, known = true;
-    if (!known) throw UsageError("--method: unknown method '" + o.method + "'");
+    if (!known) throw UsageError("--method: unknown method '" + shown_input(o.method) + "'");
   }
   if (ro_case.method.value_or(tc.learning.method) == LearningMethod::uslc)
     ro_case.policy_path =
@@ -78,11 +88,12 @@ int run_tune(const TuneOptions& o) {
     ro_case.on_cycle = print_cycle;
     ro_case.on_plant_change = [](const Plant& p) { std::cerr << "plant changed: " << p.describe() << "\n"; };
   }
-  if (!o.plant_process.empty()) {
+  if (o.plant_process) {
     ProcessOptions po;
-    std::istringstream words(o.plant_process);
+    std::istringstream words(*o.plant_process);
     for (std::string w; words >> w;) po.argv.push_back(w);
-    if (po.argv.empty()) throw UsageError("--plant-process: no program given");
+    // An empty value must not fall back to the simulation: the user meant the rig.
+    if (po.argv.empty()) throw UsageError("--plant-process: no program given (the value is empty)");
     po.timeout = o.plant_timeout;
     if (!o.out.empty()) {
       // The transcript is written line by line, so a failing peer loses nothing.
@@ -110,12 +121,15 @@ int run_tune(const TuneOptions& o) {
     std::cout << fmt::format("{}: {} after {} cycles ({} experiments), stop: {}\n", tc.name,
                              result.converged ? "converged" : "not converged", result.cycles,
                              result.experiments, result.stop_reason);
-    std::cout << fmt::format("  initial  Kp={:.6g} Ki={:.6g} Kd={:.6g}  J={:.4g}  overshoot={:.3g}%\n",
-                             result.initial_gains.kp, result.initial_gains.ki, result.initial_gains.kd,
-                             result.initial_cost, result.initial.standard.overshoot);
-    std::cout << fmt::format("  learned  Kp={:.6g} Ki={:.6g} Kd={:.6g}  J={:.4g}  overshoot={:.3g}%\n",
-                             b.kp, b.ki, b.kd, result.best_cost, result.best.standard.overshoot);
-    std::cout << fmt::format("  max overshoot while learning {:.3g}%\n", result.max_overshoot_during_learning);
+    std::cout << fmt::format("  initial  Kp={:.6g} Ki={:.6g} Kd={:.6g}  J={:.4g}  overshoot={}\n",
+                             result.initial_gains.kp, result.initial_gains.ki,
+                             result.initial_gains.kd, result.initial_cost,
+                             shown_percent(result.initial.standard.overshoot));
+    std::cout << fmt::format("  learned  Kp={:.6g} Ki={:.6g} Kd={:.6g}  J={:.4g}  overshoot={}\n",
+                             b.kp, b.ki, b.kd, result.best_cost,
+                             shown_percent(result.best.standard.overshoot));
+    std::cout << fmt::format("  max overshoot while learning {}\n",
+                             shown_percent(result.max_overshoot_during_learning));
     if (!o.out.empty()) std::cout << "  report: " << o.out << "/index.html\n";
   }
   return 0;
@@ -128,7 +142,8 @@ Action add_tune_command(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("tune", "Learn the PID of a case online (Algorithm 1)");
   cmd->add_option("case", opt->case_file, "Case file (TOML), e.g. cases/g1-paper.toml")->required();
   cmd->add_option("--method", opt->method, "uslc | nelder-mead | bobyqa | random | ziegler-nichols | simc | amigo | mrac");
-  cmd->add_option("--seed", opt->seed, "Seed of the plant's uncertainty and the noise");
+  cmd->add_option("--seed", opt->seed, "Seed of the plant's uncertainty and the noise")
+      ->check(whole_at_least(0));
   cmd->add_option("--out", opt->out, "Write cycles.csv, responses.csv, report.json, figures and index.html here");
   cmd->add_option("--policy", opt->policy, "Policy model file (default: the case's, models/uslc-policy.json)");
   cmd->add_option("--plant-process", opt->plant_process,
@@ -136,7 +151,7 @@ Action add_tune_command(CLI::App& app) {
                   "simulating the case's plant; arguments separated by spaces");
   cmd->add_option("--plant-timeout", opt->plant_timeout,
                   "Longest wait for the plant process to answer one experiment [s]")
-      ->check(CLI::PositiveNumber);
+      ->check(above(0.0));
   cmd->add_flag("--json", opt->json, "Print the result as one JSON object");
   cmd->add_flag("--quiet", opt->quiet, "No line per cycle on stderr");
   return [opt] { return run_tune(*opt); };

@@ -108,7 +108,7 @@ expect_dataset_error() {  # expect_dataset_error NAME PATTERN ARGS...
 expect_dataset_error "dataset shard index" "index must be in" --plants 4 --shard 2/2 --out "$work/bad.csv"
 expect_dataset_error "dataset shard syntax" "expected I/N" --plants 4 --shard 2 --out "$work/bad.csv"
 expect_dataset_error "dataset shard number" "not an integer" --plants 4 --shard a/2 --out "$work/bad.csv"
-expect_dataset_error "dataset plants" "plants must be >= 1" --plants 0 --out "$work/bad.csv"
+expect_dataset_error "dataset plants" "plants must be in \[1, 100000000\], got 0" --plants 0 --out "$work/bad.csv"
 expect_dataset_error "dataset rows" "rows-per-plant" --plants 2 --rows-per-plant 0 --out "$work/bad.csv"
 expect_dataset_error "dataset bias" "bias" --plants 2 --bias 1.5 --out "$work/bad.csv"
 expect_dataset_error "dataset out" "out" --plants 2

@@ -499,14 +499,19 @@ TEST(ProcessEnvironment, EndlessLineIsRefusedAtTheBoundOfTheSamplesAsked) {
   EXPECT_LT(seconds, 4.0);
 }
 
-TEST(ProcessEnvironment, OneSampleIsAccepted) {
-  // docs/PROTOCOL.md: at least one sample; a window that ended at once is still a response.
-  ProcessEnvironment env(scripted(R"({"type":"response","id":1,"t":[0],"y":[0.25],"u":[1]})"),
+TEST(ProcessEnvironment, OneSampleIsRefusedTwoAreAccepted) {
+  // docs/PROTOCOL.md: at least two samples (the step indicators need two).
+  ProcessEnvironment one(scripted(R"({"type":"response","id":1,"t":[0],"y":[0.25],"u":[1]})"),
                          PidSettings{}, four_samples());
-  const StepResponse r = env.run({1, 0, 0, 100});
-  ASSERT_EQ(r.t.size(), 1u);
-  EXPECT_EQ(r.y[0], 0.25);
-  EXPECT_EQ(r.e[0], 0.75);
+  const std::string message = runtime_error_of([&] { one.run({1, 0, 0, 100}); });
+  EXPECT_NE(message.find("experiment 1: 1 sample: at least 2 are needed"), std::string::npos)
+      << message;
+  ProcessEnvironment two(
+      scripted(R"({"type":"response","id":1,"t":[0,1e-3],"y":[0.25,0.5],"u":[1,1]})"),
+      PidSettings{}, four_samples());
+  const StepResponse r = two.run({1, 0, 0, 100});
+  ASSERT_EQ(r.t.size(), 2u);
+  EXPECT_EQ(r.e[1], 0.5);
   EXPECT_FALSE(r.diverged);
 }
 

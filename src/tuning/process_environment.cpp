@@ -602,6 +602,8 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
     out.y = numbers(reply, "y", true);
     out.u = numbers(reply, "u", true);
     if (out.t.empty()) throw BadReply{"no samples"};
+    // The indicators need the step and at least one sample of the response.
+    if (out.t.size() == 1) throw BadReply{"1 sample: at least 2 are needed"};
     if (out.t.size() > asked) {
       throw BadReply{"t has " + std::to_string(out.t.size()) + " samples, more than the " +
                      std::to_string(asked) + " asked for"};

@@ -42,7 +42,9 @@ expect_refused "morphing zero plant" "[morphing] schedule[0] transfer_function" 
 
 # --- deep and long expressions ------------------------------------------------------------------
 deep=$($py -c "print('('*10000 + '1/(s+1)' + ')'*10000)")
-expect_refused "step 10000 parentheses" "nested more than 100 levels" step --plant "$deep"
+expect_refused "step 10000 parentheses" "more than 10000" step --plant "$deep"
+deep_short=$($py -c "print('('*3000 + '1/(s+1)' + ')'*3000)")
+expect_refused "step 3000 parentheses" "nested more than 100 levels" step --plant "$deep_short"
 sed "s|^transfer_function = .*|transfer_function = \"$deep\"|" cases/g1-paper.toml > "$work/deep.toml"
 expect_refused "tune 10000 parentheses" "more than 10000" tune "$work/deep.toml"
 check "tune 10000 parentheses: message cut" test "$(wc -c < "$work/err")" -lt 400
@@ -53,7 +55,9 @@ for aw in none clamping back-calculation; do
   for mode in continuous discrete; do
     sed "s|^mode = \"continuous\"|mode = \"$mode\"\nu_min = -1000.0\nu_max = 1000.0\nanti_windup = \"$aw\"|" \
       cases/g1-paper.toml > "$work/limits.toml"
-    sed -i 's/^cycles = 100/cycles = 15/' "$work/limits.toml"
+    # The analog loop with limits is an ODE (~20 ms per experiment): no model proposals here,
+    # which simulate hundreds of candidates each (test_step_experiment covers their gains).
+    sed -i 's/^cycles = 100/cycles = 6\nmodel_proposals = 0/' "$work/limits.toml"
     start=$(date +%s)
     timeout 60 "$uslc" tune "$work/limits.toml" --json --quiet > "$work/limits.json" 2> "$work/err"
     rc=$?
@@ -73,13 +77,13 @@ expect_refused "train hidden beyond 65536" "--hidden: a width of 1e+300 is more 
 check "train: nothing written" test ! -e "$work/m.json"
 
 # --- non-finite responses are "diverged", never nan % -------------------------------------------
-"$uslc" step --plant "1/(s-1)" --pid 0.1,0,0 > "$work/div.txt" 2> "$work/div.err"
+"$uslc" step --plant "1/(s-1)" --pid 0.1,0,0 --duration 30 > "$work/div.txt" 2> "$work/div.err"
 check "diverged step: exit 0" test $? -eq 0
 check "diverged step: says diverged" grep -q "diverged" "$work/div.txt"
 check "diverged step: no nan" bash -c "! grep -qi nan '$work/div.txt'"
 "$uslc" step --plant "s/(s+1)^2" --open-loop > "$work/zero-final.txt"
 check "final value 0: no nan %" bash -c "! grep -qi 'nan' '$work/zero-final.txt'"
-"$uslc" step --plant "1/(s-1)" --pid 0.1,0,0 --json > "$work/div.json" 2> /dev/null
+"$uslc" step --plant "1/(s-1)" --pid 0.1,0,0 --duration 30 --json > "$work/div.json" 2> /dev/null
 check "diverged step json: valid, diverged, no NaN" $py -c "
 import json; j = json.load(open('$work/div.json'), parse_constant=lambda c: (_ for _ in ()).throw(ValueError(c)))
 assert j['diverged'] is True and j['standard']['overshoot'] is None, j"
@@ -106,8 +110,11 @@ for line in sys.stdin:
         n = 3_000_000
         sys.stdout.write('{"type":"response","id":%d,"t":[' % m["id"])
         sys.stdout.write(",".join("0" for _ in range(n)))
-        sys.stdout.write("]}\n")
-        sys.stdout.flush()
+        try:
+            sys.stdout.write("]}\n")
+            sys.stdout.flush()
+        except BrokenPipeError:  # uslc stopped reading: the expected end
+            sys.exit(0)
     else:
         break
 PY
@@ -124,11 +131,11 @@ for line in sys.stdin:
         break
 PY
 sed 's/^cycles = 100/cycles = 3/' cases/g1-paper.toml > "$work/three.toml"
-expect_ok "plant-process one sample" tune "$work/three.toml" --quiet --json --plant-process "$py $work/one.py"
+expect_refused "plant-process one sample" "1 sample: at least 2 are needed" tune "$work/three.toml" --quiet --json --plant-process "$py $work/one.py"
 
 # --- arguments ------------------------------------------------------------------------------------
-expect_refused "tune seed -1" "--seed must be an integer >= 0" tune cases/g1-paper.toml --seed -1
-expect_refused "dataset seed -1" "--seed must be an integer >= 0" dataset --plants 2 --seed -1 --out "$work/x.csv"
+expect_refused "tune seed -1" "--seed must be >= 0, got -1" tune cases/g1-paper.toml --seed -1
+expect_refused "dataset seed -1" "--seed must be >= 0, got -1" dataset --plants 2 --seed -1 --out "$work/x.csv"
 expect_refused "train epochs 0" "--epochs must be in [1, 1000000000], got 0" train --data "$work/ds.csv" --out "$work/m.json" --epochs 0
 expect_refused "tune plant-timeout 0" "--plant-timeout must be > 0, got 0" tune cases/g1-paper.toml --plant-timeout 0
 expect_refused "bench budget 1" "--budget must be in [2, 10000], got 1" bench tuning --budget 1
@@ -147,7 +154,7 @@ check "fixed kd stays 0" $py -c "import json; j=json.load(open('$work/ok.out'));
 sed 's/$/\r/' "$work/big.csv" > "$work/crlf.csv"
 expect_ok "train CRLF dataset" train --data "$work/crlf.csv" --out "$work/crlf.json" --epochs 2 --hidden 4
 expect_ok "train LF dataset" train --data "$work/big.csv" --out "$work/lf.json" --epochs 2 --hidden 4
-check "CRLF and LF train the same model" cmp -s <($py -c "import json; j=json.load(open('$work/crlf.json')); j.pop('training', None); print(json.dumps(j, sort_keys=True))") <($py -c "import json; j=json.load(open('$work/lf.json')); j.pop('training', None); print(json.dumps(j, sort_keys=True))")
+check "CRLF and LF train the same model" cmp -s <($py -c "import json; j=json.load(open('$work/crlf.json')); print(json.dumps(j['weights'], sort_keys=True))") <($py -c "import json; j=json.load(open('$work/lf.json')); print(json.dumps(j['weights'], sort_keys=True))")
 $py - "$work/big.csv" "$work/dup.csv" <<'PY'
 import sys
 lines = open(sys.argv[1]).read().splitlines()

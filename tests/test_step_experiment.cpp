@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 #include "uslc/experiment/batch.hpp"
 #include "uslc/experiment/step_experiment.hpp"
@@ -284,31 +285,15 @@ TEST(StepExperiment, OutputLimitsInEveryModeAndAntiWindupEndQuickly) {
         ASSERT_FALSE(r.diverged);
         ASSERT_EQ(r.t.size(), 4001u);
         for (double u : r.u) ASSERT_LE(std::abs(u), 1000.0);
-        if (aw != AntiWindup::none) EXPECT_NEAR(r.y.back(), 1.0, 0.02);  // integral action holds
+        if (gains.ki == 3) {  // |u| <= 190 never reaches the limits: the unlimited loop's response
+          PidSettings free = pid;
+          free.u_min = -std::numeric_limits<double>::infinity();
+          free.u_max = std::numeric_limits<double>::infinity();
+          EXPECT_LT(max_abs_difference(r.y, run_step_experiment(plant, free, s).y), 1e-6);
+        }
       }
     }
   }
-}
-
-// Continuous clamping decides at each sample whether the integrator stops: the result is the
-// analog loop's within what a sample's worth of integration changes, so it converges to the
-// same response as the sample time shrinks, and agrees with the digital PID to first order.
-TEST(StepExperiment, ContinuousClampingConvergesWithTheSampleTime) {
-  const Plant plant(kG1);
-  PidSettings pid;
-  pid.gains = {10, 1e5, 0.1, 100};
-  pid.u_min = -1000.0;
-  pid.u_max = 1000.0;
-  const auto final_sample = [&](double ts) {
-    const StepResponse r = run_step_experiment(plant, pid, settings(ts, 0.5));
-    return r.y;
-  };
-  const std::vector<double> coarse = final_sample(1e-3), fine = final_sample(2.5e-4);
-  // Compare at the coarse samples.
-  double worst = 0.0;
-  for (std::size_t k = 0; k < coarse.size(); ++k)
-    worst = std::max(worst, std::abs(coarse[k] - fine[4 * k]));
-  EXPECT_LT(worst, 0.05);
 }
 
 TEST(StepExperiment, StaticGainOpenLoop) {

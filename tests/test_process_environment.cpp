@@ -528,6 +528,7 @@ TEST(ProcessEnvironment, PeerMessagesAreCutInErrors) {
                          PidSettings{}, four_samples());
   const std::string message = runtime_error_of([&] { env.run({1, 0, 0, 100}); });
   EXPECT_NE(message.find("reported an error for experiment 1"), std::string::npos) << message;
-  EXPECT_LT(message.size(), 300u) << message;
+  // The peer's message and each of the command's three arguments are cut to 80 characters.
+  EXPECT_LT(message.size(), 400u) << message;
   EXPECT_NE(message.find("(5000 characters)"), std::string::npos) << message;
 }

@@ -269,13 +269,15 @@ std::string parse_error_of(const std::string& text) {
 }
 
 TEST(TransferFunctionParser, DeepNestingIsRefusedNotAStackOverflow) {
-  const std::string deep = std::string(10000, '(') + "1" + std::string(10000, ')');
+  // 4,000 levels: under the 10,000-character limit, so the depth limit is what refuses it.
+  const std::string deep = std::string(4000, '(') + "1" + std::string(4000, ')');
   EXPECT_NE(parse_error_of(deep).find("nested more than 100 levels"), std::string::npos);
   const std::string signs = std::string(5000, '-') + "1/(s+1)";
   EXPECT_NE(parse_error_of(signs).find("nested more than 100 levels"), std::string::npos);
   std::string exps;
-  for (int i = 0; i < 3000; ++i) exps += "exp(";
-  EXPECT_NE(parse_error_of(exps).find("nested more than"), std::string::npos);
+  for (int i = 0; i < 2000; ++i) exps += "exp(";
+  // Refused at the second exp( (one delay factor only), before any depth is reached.
+  EXPECT_NE(parse_error_of(exps).find("only one exp(-L*s)"), std::string::npos);
   // 60 levels of parentheses are fine.
   const TransferFunction ok =
       parse_transfer_function(std::string(60, '(') + "1/(s+1)" + std::string(60, ')'));

@@ -37,30 +37,6 @@ PidSettings parse_pid(const std::string& text) {
   return pid;
 }
 
-//! The known final value: from the model where the loop is LTI, otherwise the final sample.
-std::optional<double> known_steady_state(const Plant& plant, const PidSettings& pid,
-                                         const ExperimentSettings& s) {
-  if (!plant.is_lti() || s.mode != ControllerMode::continuous) return std::nullopt;
-  const double nan = std::numeric_limits<double>::quiet_NaN();
-  if (s.open_loop) {
-    const auto g = plant.dc_gain();
-    if (!g) return std::nullopt;
-    const Eigen::VectorXcd poles = plant.lti().a.eigenvalues();
-    for (const auto& p : poles)
-      if (p.real() >= 0.0) return nan;  // no finite final value
-    return *g * s.amplitude;
-  }
-  StateSpace plant_ss = plant.lti();
-  plant_ss.delay = 0.0;  // the delay does not change the final value
-  const StateSpace loop = closed_loop_state_space(plant_ss, pid);
-  if (plant.delay() > 0.0) return std::nullopt;  // stability is not decided by these poles
-  const Eigen::VectorXcd poles = loop.a.eigenvalues();
-  for (const auto& p : poles)
-    if (p.real() >= 0.0) return nan;
-  const Eigen::MatrixXd dc = loop.d - loop.c * loop.a.fullPivLu().solve(loop.b);
-  return dc(0, 0) * s.amplitude;
-}
-
 std::string time_text(double v) { return std::isfinite(v) ? fmt::format("{:.6g} s", v) : "n/a"; }
 std::string time_text(const std::optional<double>& v) {
   return v ? time_text(*v) : std::string("not reached");

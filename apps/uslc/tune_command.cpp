@@ -12,22 +12,16 @@
 #include "uslc/report/tuning_report.hpp"
 #include "uslc/tuning/case_file.hpp"
 #include "uslc/tuning/case_runner.hpp"
-
-#ifndef USLC_SOURCE_DIR
-#define USLC_SOURCE_DIR "."
-#endif
+#include "uslc/tuning/data_files.hpp"
 
 namespace uslc::cli {
 
 std::filesystem::path find_data_file(const std::filesystem::path& path) {
-  namespace fs = std::filesystem;
-  if (path.is_absolute() || fs::exists(path)) {
-    if (!fs::exists(path)) throw UsageError("file not found: " + path.string());
-    return path;
+  try {
+    return uslc::find_data_file(path);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
   }
-  const fs::path in_source = fs::path(USLC_SOURCE_DIR) / path;
-  if (fs::exists(in_source)) return in_source;
-  throw UsageError("file not found: " + path.string() + " (looked in . and " + USLC_SOURCE_DIR + ")");
 }
 
 namespace {
@@ -60,7 +54,7 @@ void print_cycle(const CycleRecord& c) {
 }
 
 int run_tune(const TuneOptions& o) {
-  const TuningCase tc = load_case(o.case_file);
+  const TuningCase tc = load_case(find_data_file(o.case_file));
   RunCaseOptions ro_case;
   ro_case.seed = o.seed;
   if (!o.method.empty()) {

@@ -551,4 +551,27 @@ StepResponse run_step_experiment(const Plant& plant, const PidSettings& pid,
   return out;
 }
 
+std::optional<double> known_steady_state(const Plant& plant, const PidSettings& pid,
+                                         const ExperimentSettings& s) {
+  if (!plant.is_lti() || s.mode != ControllerMode::continuous) return std::nullopt;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  if (s.open_loop) {
+    const auto g = plant.dc_gain();
+    if (!g) return std::nullopt;
+    const Eigen::VectorXcd poles = plant.lti().a.eigenvalues();
+    for (const auto& p : poles)
+      if (p.real() >= 0.0) return nan;  // no finite final value
+    return *g * s.amplitude;
+  }
+  StateSpace plant_ss = plant.lti();
+  plant_ss.delay = 0.0;  // the delay does not change the final value
+  const StateSpace loop = closed_loop_state_space(plant_ss, pid);
+  if (plant.delay() > 0.0) return std::nullopt;  // stability is not decided by these poles
+  const Eigen::VectorXcd poles = loop.a.eigenvalues();
+  for (const auto& p : poles)
+    if (p.real() >= 0.0) return nan;
+  const Eigen::MatrixXd dc = loop.d - loop.c * loop.a.fullPivLu().solve(loop.b);
+  return dc(0, 0) * s.amplitude;
+}
+
 }  // namespace uslc

@@ -1,5 +1,7 @@
 #include "uslc/tuning/case_file.hpp"
 
+#include <toml++/toml.h>
+
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -7,11 +9,11 @@
 #include <set>
 #include <sstream>
 #include <stdexcept>
-#include <toml++/toml.h>
 
 #include "uslc/plant/nonlinear_plant.hpp"
 #include "uslc/plant/transfer_function.hpp"
 #include "uslc/plant/uncertainty.hpp"
+#include "uslc/tuning/case_table.hpp"
 
 namespace uslc {
 namespace {
@@ -430,6 +432,11 @@ TuningCase parse_case(std::string_view toml_text, std::string_view source_name) 
                                 std::to_string(e.source().begin.column) +
                                 ": TOML syntax error: " + std::string(e.description()));
   }
+  return parse_case(root, source_name);
+}
+
+TuningCase parse_case(const toml::table& root, std::string_view source_name, bool require_plant) {
+  const std::string source(source_name);
   Section top(root, "", source);
   TuningCase c;
   c.source = source;
@@ -437,8 +444,9 @@ TuningCase parse_case(std::string_view toml_text, std::string_view source_name) 
   c.description = top.string("description").value_or("");
 
   const toml::table* plant = top.table("plant");
-  if (plant == nullptr) top.fail("[plant]", "missing (the plant table is required)");
-  {
+  if (plant == nullptr && require_plant)
+    top.fail("[plant]", "missing (the plant table is required)");
+  if (plant != nullptr) {
     Section s(*plant, "[plant]", source);
     c.plant = read_plant(s, CasePlant{});
     s.finish();

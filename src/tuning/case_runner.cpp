@@ -6,6 +6,7 @@
 #include "uslc/baselines/black_box.hpp"
 #include "uslc/baselines/mrac.hpp"
 #include "uslc/baselines/tuning_rules.hpp"
+#include "uslc/tuning/data_files.hpp"
 
 namespace uslc {
 
@@ -36,58 +37,86 @@ TunerSettings make_tuner_settings(const TuningCase& tc) {
   return t;
 }
 
-CaseRun run_case(const TuningCase& tuning_case, const RunCaseOptions& options) {
+namespace {
+
+//! The case's method (overrides applied) in an environment.
+TuningResult run_method(Environment& env, const TuningCase& c, const TunerSettings& tuner,
+                        const PidGains& initial, const RunCaseOptions& options,
+                        const CycleCallback& on_cycle) {
+  switch (c.learning.method) {
+    case LearningMethod::uslc: {
+      // A copy per run: Policy::predict uses the network's workspace (one thread per Policy).
+      const Policy policy = options.policy ? *options.policy
+                                           : Policy::load(options.policy_path.empty()
+                                                              ? find_data_file(c.learning.policy)
+                                                              : options.policy_path);
+      const Predictor predictor = [&policy](std::span<const double, kFeatureCount> f,
+                                            std::span<double, 3> d) { policy.predict(f, d); };
+      return tune(env, predictor, policy.label_space(), initial, tuner, on_cycle);
+    }
+    case LearningMethod::nelder_mead:
+    case LearningMethod::bobyqa:
+    case LearningMethod::random: {
+      const BlackBoxMethod m =
+          c.learning.method == LearningMethod::nelder_mead ? BlackBoxMethod::nelder_mead
+          : c.learning.method == LearningMethod::bobyqa    ? BlackBoxMethod::bobyqa
+                                                           : BlackBoxMethod::random;
+      BlackBoxOptions bo;
+      bo.seed = c.plant.seed + 1;  // the random search follows --seed too
+      bo.restarts = options.black_box_restarts;
+      return tune_black_box(env, m, initial, tuner, bo, on_cycle);
+    }
+    case LearningMethod::ziegler_nichols:
+    case LearningMethod::simc:
+    case LearningMethod::amigo: {
+      const TuningRule rule = c.learning.method == LearningMethod::ziegler_nichols
+                                  ? TuningRule::ziegler_nichols
+                              : c.learning.method == LearningMethod::simc ? TuningRule::simc
+                                                                          : TuningRule::amigo;
+      return tune_by_rule(env, rule, initial, tuner, on_cycle);
+    }
+    case LearningMethod::mrac:
+      return tune_mrac(env, initial, tuner, {}, on_cycle);
+  }
+  throw std::invalid_argument(c.source + ": unknown learning method");
+}
+
+//! The case with the options' method and seed.
+TuningCase with_overrides(const TuningCase& tuning_case, const RunCaseOptions& options) {
   TuningCase tc = tuning_case;
   if (options.method) tc.learning.method = *options.method;
   if (options.seed) {
     tc.plant.seed = *options.seed;
     tc.experiment.noise_seed = *options.seed;
   }
+  return tc;
+}
+
+}  // namespace
+
+TuningResult run_case_in(Environment& environment, const TuningCase& tuning_case,
+                         const RunCaseOptions& options) {
+  const TuningCase tc = with_overrides(tuning_case, options);
+  if (!tc.morphing.empty())
+    throw std::invalid_argument(
+        tc.source + ": [morphing] needs a simulated plant; your own plant changes itself");
+  if (options.plant_process)
+    throw std::invalid_argument(tc.source +
+                                ": a plant process and an environment of your own are two plants");
+  TunerSettings tuner = make_tuner_settings(tc);
+  if (options.adjust_tuner) options.adjust_tuner(tuner);
+  return run_method(environment, tc, tuner, tc.controller.gains, options, options.on_cycle);
+}
+
+CaseRun run_case(const TuningCase& tuning_case, const RunCaseOptions& options) {
+  TuningCase tc = with_overrides(tuning_case, options);
   Plant plant = make_plant(tc);  // Plant has no empty state: build it before the run record
   CaseRun run{tc, tc.learning.method, std::move(plant), make_controller(tc), make_experiment(tc),
               make_tuner_settings(tc), make_morphing_schedule(tc), {}};
   const TuningCase& c = run.tuning_case;
   if (options.adjust_tuner) options.adjust_tuner(run.tuner);
-
-  // The chosen method through an environment, with a per-cycle callback.
-  const auto run_method = [&](Environment& env, const CycleCallback& on_cycle) {
-    switch (run.method) {
-      case LearningMethod::uslc: {
-        // A copy per run: Policy::predict uses the network's workspace (one thread per Policy).
-        const Policy policy = options.policy
-                                  ? *options.policy
-                                  : Policy::load(options.policy_path.empty() ? c.learning.policy
-                                                                             : options.policy_path);
-        const Predictor predictor = [&policy](std::span<const double, kFeatureCount> f,
-                                              std::span<double, 3> d) { policy.predict(f, d); };
-        run.result = tune(env, predictor, policy.label_space(), run.controller.gains, run.tuner, on_cycle);
-        break;
-      }
-      case LearningMethod::nelder_mead:
-      case LearningMethod::bobyqa:
-      case LearningMethod::random: {
-        const BlackBoxMethod m = run.method == LearningMethod::nelder_mead ? BlackBoxMethod::nelder_mead
-                                 : run.method == LearningMethod::bobyqa    ? BlackBoxMethod::bobyqa
-                                                                           : BlackBoxMethod::random;
-        BlackBoxOptions bo;
-        bo.seed = c.plant.seed + 1;  // the random search follows --seed too
-        bo.restarts = options.black_box_restarts;
-        run.result = tune_black_box(env, m, run.controller.gains, run.tuner, bo, on_cycle);
-        break;
-      }
-      case LearningMethod::ziegler_nichols:
-      case LearningMethod::simc:
-      case LearningMethod::amigo: {
-        const TuningRule rule = run.method == LearningMethod::ziegler_nichols ? TuningRule::ziegler_nichols
-                                : run.method == LearningMethod::simc          ? TuningRule::simc
-                                                                              : TuningRule::amigo;
-        run.result = tune_by_rule(env, rule, run.controller.gains, run.tuner, on_cycle);
-        break;
-      }
-      case LearningMethod::mrac:
-        run.result = tune_mrac(env, run.controller.gains, run.tuner, {}, on_cycle);
-        break;
-    }
+  const auto run_method_in = [&](Environment& env, const CycleCallback& on_cycle) {
+    run.result = run_method(env, c, run.tuner, run.controller.gains, options, on_cycle);
   };
 
   if (options.plant_process) {
@@ -95,7 +124,7 @@ CaseRun run_case(const TuningCase& tuning_case, const RunCaseOptions& options) {
       throw std::invalid_argument(c.source + ": [morphing] needs a simulated plant; a plant process changes its plant itself");
     ProcessEnvironment env(*options.plant_process, run.controller, run.experiment);
     run.simulated = false;
-    run_method(env, options.on_cycle);
+    run_method_in(env, options.on_cycle);
     return run;
   }
   SimulatedEnvironment env(run.plant, run.controller, run.experiment);
@@ -109,7 +138,7 @@ CaseRun run_case(const TuningCase& tuning_case, const RunCaseOptions& options) {
     }
   };
 
-  run_method(env, on_cycle);
+  run_method_in(env, on_cycle);
   return run;
 }
 

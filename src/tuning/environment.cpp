@@ -1,6 +1,65 @@
 #include "uslc/tuning/environment.hpp"
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+#include <string>
+
 namespace uslc {
+namespace {
+
+std::string num(double v) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%g", v);
+  return buffer;
+}
+
+}  // namespace
+
+void complete_external_response(StepResponse& out, const ExperimentSettings& s) {
+  if (out.t.empty()) throw std::invalid_argument("no samples");
+  if (out.y.size() != out.t.size() || out.u.size() != out.t.size()) {
+    throw std::invalid_argument("t, y and u differ in length (" + std::to_string(out.t.size()) +
+                                ", " + std::to_string(out.y.size()) + ", " +
+                                std::to_string(out.u.size()) + ")");
+  }
+  for (std::size_t k = 0; k < out.t.size(); ++k) {
+    if (!std::isfinite(out.t[k]))
+      throw std::invalid_argument("t[" + std::to_string(k) + "] is not finite");
+    if (k > 0 && !(out.t[k] > out.t[k - 1]))
+      throw std::invalid_argument("t is not strictly increasing at t[" + std::to_string(k) + "]");
+  }
+  const double tolerance = 1e-9 * s.sample_time;
+  if (out.t.front() > s.t0 + tolerance)
+    throw std::invalid_argument("the first sample t = " + num(out.t.front()) +
+                                " is after the step t0");
+  if (!out.diverged && out.t.back() < s.t0 - tolerance)
+    throw std::invalid_argument("the last sample t = " + num(out.t.back()) +
+                                " is before the step t0");
+  // Divergence as run_step_experiment decides it: the arrays end at the first such sample.
+  const double limit = s.divergence_limit * std::max(1.0, std::abs(s.amplitude));
+  std::size_t used = out.t.size();
+  for (std::size_t k = 0; k < out.t.size(); ++k) {
+    if (!(std::abs(out.y[k]) <= limit) || !std::isfinite(out.u[k])) {
+      used = k + 1;
+      out.diverged = true;
+      break;
+    }
+  }
+  out.t.resize(used);
+  out.y.resize(used);
+  out.u.resize(used);
+  out.r.resize(used);
+  out.e.resize(used);
+  for (std::size_t k = 0; k < used; ++k) {
+    out.r[k] = out.t[k] >= s.t0 - tolerance ? s.amplitude : 0.0;
+    out.e[k] = out.r[k] - out.y[k];
+  }
+  out.duration = s.duration;
+  out.t0 = s.t0;
+  out.amplitude = s.amplitude;
+}
 
 SimulatedEnvironment::SimulatedEnvironment(Plant plant, PidSettings controller,
                                            ExperimentSettings settings)

@@ -510,19 +510,9 @@ std::string ProcessEnvironment::describe() const {
   return text;
 }
 
-StepResponse ProcessEnvironment::run(const PidGains& gains) {
-  Peer& peer = *peer_;
-  const int id = ++experiments_;
-  const std::string what = "experiment " + std::to_string(id);
-  if (!peer.failure.empty())
-    throw std::runtime_error(peer.prefix() + " cannot run " + what + ": " + peer.failure);
-  for (double g : {gains.kp, gains.ki, gains.kd, gains.n}) {
-    if (!std::isfinite(g))
-      throw std::invalid_argument("process environment: gains must be finite, got " + num(g));
-  }
-  const ExperimentSettings& s = settings_;
-  const PidSettings& c = controller_;
-  const json request = {
+json experiment_request(int id, const PidGains& gains, const ExperimentSettings& s,
+                        const PidSettings& c) {
+  return {
       {"type", "experiment"},
       {"id", id},
       {"gains", {{"kp", gains.kp}, {"ki", gains.ki}, {"kd", gains.kd}, {"n", gains.n}}},
@@ -548,6 +538,20 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
         {"setpoint_weight_d", c.setpoint_weight_d},
         {"anti_windup", anti_windup_name(c.anti_windup)},
         {"tracking_gain", c.tracking_gain}}}};
+}
+
+StepResponse ProcessEnvironment::run(const PidGains& gains) {
+  Peer& peer = *peer_;
+  const int id = ++experiments_;
+  const std::string what = "experiment " + std::to_string(id);
+  if (!peer.failure.empty())
+    throw std::runtime_error(peer.prefix() + " cannot run " + what + ": " + peer.failure);
+  for (double g : {gains.kp, gains.ki, gains.kd, gains.n}) {
+    if (!std::isfinite(g))
+      throw std::invalid_argument("process environment: gains must be finite, got " + num(g));
+  }
+  const ExperimentSettings& s = settings_;
+  const json request = experiment_request(id, gains, settings_, controller_);
   const Clock::time_point deadline = deadline_after(options_.timeout);
   peer.send(request.dump(), deadline, what);
   const json reply = peer.read_reply(deadline, options_.timeout, what);
@@ -567,54 +571,19 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
   if (id_it == reply.end()) peer.bad_reply(what, "no \"id\"", reply);
 
   StepResponse out;
-  out.duration = s.duration;
-  out.t0 = s.t0;
-  out.amplitude = s.amplitude;
   try {
     out.t = numbers(reply, "t", false);
     out.y = numbers(reply, "y", true);
     out.u = numbers(reply, "u", true);
-    if (out.t.empty()) throw BadReply{"no samples"};
-    if (out.y.size() != out.t.size() || out.u.size() != out.t.size()) {
-      throw BadReply{"t, y and u differ in length (" + std::to_string(out.t.size()) + ", " +
-                     std::to_string(out.y.size()) + ", " + std::to_string(out.u.size()) + ")"};
-    }
-    for (std::size_t k = 0; k < out.t.size(); ++k) {
-      if (!std::isfinite(out.t[k]))
-        throw BadReply{"t[" + std::to_string(k) + "] is not finite"};
-      if (k > 0 && !(out.t[k] > out.t[k - 1]))
-        throw BadReply{"t is not strictly increasing at t[" + std::to_string(k) + "]"};
-    }
     if (const auto d = reply.find("diverged"); d != reply.end()) {
       if (!d->is_boolean()) throw BadReply{"\"diverged\" is not a boolean"};
       out.diverged = d->get<bool>();
     }
-    const double tolerance = 1e-9 * s.sample_time;
-    if (out.t.front() > s.t0 + tolerance)
-      throw BadReply{"the first sample t = " + num(out.t.front()) + " is after the step t0"};
-    if (!out.diverged && out.t.back() < s.t0 - tolerance)
-      throw BadReply{"the last sample t = " + num(out.t.back()) + " is before the step t0"};
+    complete_external_response(out, s);
   } catch (const BadReply& bad) {
     peer.bad_reply(what, bad.what, reply);
-  }
-  // Divergence as run_step_experiment decides it: the arrays end at the first such sample.
-  const double limit = s.divergence_limit * std::max(1.0, std::abs(s.amplitude));
-  std::size_t used = out.t.size();
-  for (std::size_t k = 0; k < out.t.size(); ++k) {
-    if (!(std::abs(out.y[k]) <= limit) || !std::isfinite(out.u[k])) {
-      used = k + 1;
-      out.diverged = true;
-      break;
-    }
-  }
-  out.t.resize(used);
-  out.y.resize(used);
-  out.u.resize(used);
-  out.r.resize(used);
-  out.e.resize(used);
-  for (std::size_t k = 0; k < used; ++k) {
-    out.r[k] = out.t[k] >= s.t0 - 1e-9 * s.sample_time ? s.amplitude : 0.0;
-    out.e[k] = out.r[k] - out.y[k];
+  } catch (const std::invalid_argument& bad) {
+    peer.bad_reply(what, bad.what(), reply);
   }
   return out;
 }

@@ -3,6 +3,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <vector>
 
 #include "uslc/control/pid.hpp"
@@ -52,6 +53,13 @@ StepResponse run_step_experiment(const Plant& plant, const PidSettings& pid,
 //! the form for loops that run many experiments.
 void run_step_experiment(const Plant& plant, const PidSettings& pid,
                          const ExperimentSettings& settings, StepResponse& out);
+
+//! The final value of the response where the model decides it: the LTI loop's (or, open loop,
+//! the plant's) DC gain times the amplitude, NaN when that loop is unstable; nullopt where it
+//! does not (a nonlinear plant, a discrete controller, a delayed closed loop): the indicators
+//! then take the final sample. What `uslc step` and uslc.step measure against.
+std::optional<double> known_steady_state(const Plant& plant, const PidSettings& pid,
+                                         const ExperimentSettings& settings);
 
 //! The continuous closed loop with an LTI plant and no delay as one state space:
 //! inputs [r, w] (w adds to the measured output), outputs [y_measured, u].

@@ -23,7 +23,8 @@ struct RunCaseOptions {
   std::optional<std::uint64_t> seed;
   //! The policy of method uslc: a loaded one if set (copied per run, so one options object may
   //! serve several threads), else loaded from policy_path, else from the case's [learning]
-  //! policy as written (relative to the working directory). Unused by the baselines.
+  //! policy as written, found by find_data_file (the working directory, then the installed or
+  //! source tree's data folder: tuning/data_files.hpp). Unused by the baselines.
   std::optional<Policy> policy;
   std::filesystem::path policy_path;
   CycleCallback on_cycle;                           //!< after every experiment (progress)
@@ -57,6 +58,15 @@ struct CaseRun {
 //! The tuner settings of a case: cycles, threshold, alpha, indicators and cost; with [morphing],
 //! monitoring until the last change has been learned.
 TunerSettings make_tuner_settings(const TuningCase& tuning_case);
+
+//! Runs the case's method (or options.method) in an environment of the caller's own (a simulator
+//! or driver in the same process, e.g. a Python function), from the case's initial gains with its
+//! tuner settings; the case's [plant] is not used (it may be absent, see case_table.hpp). The
+//! environment should run the case's make_experiment and make_controller settings. Refuses a
+//! case with [morphing] and options.plant_process (std::invalid_argument). Exceptions of the
+//! environment's run() propagate.
+TuningResult run_case_in(Environment& environment, const TuningCase& tuning_case,
+                         const RunCaseOptions& options = {});
 
 //! Runs the case. Throws std::invalid_argument for an invalid case or option and
 //! std::runtime_error for a policy file that cannot be loaded (naming it).

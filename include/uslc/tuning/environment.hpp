@@ -31,6 +31,15 @@ class Environment {
   int experiments_ = 0;  //!< incremented by every run()
 };
 
+//! Completes a response measured outside uslc (a plant process, a Python function): `response`
+//! holds t, y, u and perhaps diverged. Checks that t, y and u have one length, t is finite and
+//! strictly increasing and spans the step t0, and throws std::invalid_argument naming the
+//! problem ("t is not strictly increasing at t[3]"). Then, as run_step_experiment decides
+//! divergence, cuts the arrays at the first sample where y or u is not finite or
+//! |y| > divergence_limit * max(1, |amplitude|) (marking it diverged), and fills r (the step
+//! from t0 on), e = r - y, duration, t0 and amplitude from the settings.
+void complete_external_response(StepResponse& response, const ExperimentSettings& settings);
+
 //! A simulated plant (with its uncertainty already applied). Measurement noise, if any, gets a
 //! fresh seed per experiment (settings.noise_seed + experiment index): repeatable runs.
 class SimulatedEnvironment : public Environment {

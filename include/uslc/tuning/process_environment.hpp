@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <filesystem>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -37,6 +38,11 @@ struct ProcessOptions {
   //! Throws std::invalid_argument naming the bad value (empty argv, non-positive timeouts).
   void validate() const;
 };
+
+//! The protocol's experiment request (docs/PROTOCOL.md): {"type": "experiment", "id", "gains",
+//! "settings", "controller"}; the noise seed is the settings' plus id - 1.
+nlohmann::json experiment_request(int id, const PidGains& gains, const ExperimentSettings& settings,
+                                  const PidSettings& controller);
 
 //! Starts the peer, shakes hands and runs every experiment by one request and one reply.
 //! Every failure of the peer (it exits, hangs past the timeout, answers garbage or a reply

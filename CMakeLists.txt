@@ -13,6 +13,18 @@ option(USLC_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
 option(USLC_BUILD_APPS "Build the uslc command-line tool" ON)
 option(USLC_BUILD_EXAMPLES "Build the example programs (the tests use the example plant peer)" ON)
 option(USLC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+# The Python module (python/), for Debian's /usr/bin/python3 (the python3 first on PATH may be
+# another interpreter without numpy): on when pybind11 is found; off in the sanitizer build (an
+# ASan module does not load into a plain interpreter).
+set(USLC_PYTHON_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "The interpreter the Python module is built for")
+set(USLC_PYTHON_DEFAULT OFF)
+if(NOT USLC_SANITIZE AND NOT DEFINED USLC_BUILD_PYTHON OR USLC_BUILD_PYTHON)
+  set(PYTHON_EXECUTABLE ${USLC_PYTHON_EXECUTABLE})  # pybind11's FindPythonLibsNew
+  set(Python_EXECUTABLE ${USLC_PYTHON_EXECUTABLE})  # FindPython
+  find_package(pybind11 CONFIG QUIET)
+  set(USLC_PYTHON_DEFAULT ${pybind11_FOUND})
+endif()
+option(USLC_BUILD_PYTHON "Build the Python module uslc (pybind11)" ${USLC_PYTHON_DEFAULT})
 option(USLC_CCACHE "Compile through ccache when it is installed (repeated builds, CI)" ON)
 if(USLC_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
   find_program(USLC_CCACHE_PROGRAM ccache)
@@ -50,6 +62,21 @@ target_link_libraries(uslc PUBLIC Eigen3::Eigen Boost::headers Threads::Threads 
 target_compile_options(uslc PRIVATE -Wall -Wextra -Wpedantic)
 set_target_properties(uslc PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
+# Where the data files (the shipped policy, the cases) are installed, and where the library
+# looks for them relative to the installed CLI and Python module (tuning/data_files.hpp).
+set(USLC_DATA_INSTALL_DIR ${CMAKE_INSTALL_DATADIR}/uslc)
+set(USLC_PYTHON_INSTALL_DIR lib/python3/dist-packages CACHE STRING
+    "Install folder of the Python package, relative to the prefix (Debian's /usr/bin/python3 layout)")
+file(RELATIVE_PATH USLC_DATA_FROM_BINDIR /prefix/${CMAKE_INSTALL_BINDIR} /prefix/${USLC_DATA_INSTALL_DIR})
+file(RELATIVE_PATH USLC_DATA_FROM_PYTHONDIR /prefix/${USLC_PYTHON_INSTALL_DIR}/uslc /prefix/${USLC_DATA_INSTALL_DIR})
+set_property(SOURCE src/tuning/data_files.cpp APPEND PROPERTY COMPILE_DEFINITIONS
+  USLC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  USLC_INSTALL_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/uslc"
+  USLC_DATA_FROM_BINDIR="${USLC_DATA_FROM_BINDIR}"
+  USLC_DATA_FROM_PYTHONDIR="${USLC_DATA_FROM_PYTHONDIR}")
+install(FILES models/uslc-policy.json DESTINATION ${USLC_DATA_INSTALL_DIR}/models)
+install(DIRECTORY cases DESTINATION ${USLC_DATA_INSTALL_DIR} FILES_MATCHING PATTERN "*.toml")
+
 install(TARGETS uslc EXPORT uslcTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
@@ -82,6 +109,13 @@ if(USLC_BUILD_APPS)
     target_link_libraries(uslc_cli PRIVATE MPI::MPI_CXX)
     target_compile_definitions(uslc_cli PRIVATE USLC_WITH_MPI=1)
   endif()
+  install(TARGETS uslc_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
+
+if(USLC_BUILD_PYTHON AND USLC_SANITIZE)
+  message(STATUS "uslc: no Python module in the sanitizer build")
+elseif(USLC_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()
 
 # Before the tests: they use the example plant peer when it is built.

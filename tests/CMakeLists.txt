@@ -46,7 +46,15 @@ if(USLC_BUILD_APPS)
   set_tests_properties(cli_bench_sim PROPERTIES TIMEOUT 600)
 endif()
 
+# The Python package (tests/python, pytest), against the CLI's results.
+if(TARGET uslc_python AND TARGET uslc_cli)
+  add_test(NAME python COMMAND ${USLC_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python PROPERTIES TIMEOUT 600 ENVIRONMENT
+    "PYTHONPATH=${PROJECT_BINARY_DIR}/python;USLC_CLI=$<TARGET_FILE:uslc_cli>;USLC_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endif()
+
 # A consumer project built against the installed package.
 add_test(NAME install_consumer
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.sh ${PROJECT_BINARY_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/consumer)
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.sh ${PROJECT_BINARY_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/consumer
+          ${PROJECT_SOURCE_DIR}/examples $<$<TARGET_EXISTS:uslc_python>:${USLC_PYTHON_EXECUTABLE}>)
 set_tests_properties(install_consumer PROPERTIES TIMEOUT 600)

@@ -54,8 +54,16 @@ struct PreparedStep {
   EvaluationOptions evaluation;
 };
 
+Plant parse_plant(const std::string& text) {
+  try {
+    return Plant(parse_transfer_function(text));
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument("plant \"" + text + "\": " + e.what());
+  }
+}
+
 PreparedStep prepare_step(const StepRequest& r) {
-  PreparedStep p{Plant(parse_transfer_function(r.plant)), {}, {}, {}};
+  PreparedStep p{parse_plant(r.plant), {}, {}, {}};
   if (!r.open_loop) {
     if (r.pid.size() != 3 && r.pid.size() != 4)
       throw std::invalid_argument("pid: expected (kp, ki, kd) or (kp, ki, kd, n), got " +
@@ -251,14 +259,15 @@ PYBIND11_MODULE(_core, m) {
   using namespace uslc;
   using namespace uslc::python;
   m.doc() = "uslc: tune a PID loop without a plant model (the compiled part; use the package uslc)";
-  static py::exception<std::runtime_error> error(m, "Error");
+  // Never destroyed: a Python object must not be released after the interpreter has finalised.
+  static auto* const error = new py::exception<std::runtime_error>(m, "Error");
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const std::invalid_argument& e) {
       PyErr_SetString(PyExc_ValueError, e.what());
     } catch (const std::exception& e) {
-      error(e.what());
+      (*error)(e.what());
     }
   });
 

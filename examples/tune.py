@@ -20,6 +20,9 @@ def main():
         "exp(-2*s)/(10*s+1)",
         experiment={"duration": 60.0, "sample_time": 0.02},
         controller={"kp": 1.0, "ki": 0.1, "kd": 0.5},
+        # The paper's target (a 34 ms rise) is out of reach behind a 2 s dead time: ask for
+        # 95 % of the step by 6 s, all of it by 8 s, at most 2 % overshoot.
+        target={"overshoot": 0.02, "error": 0.01, "rise_time": 8.0, "settling_time": 6.0},
         learning={"cycles": args.cycles},
     )
     print(f"initial {tuple(result.initial_gains)}  J = {result.initial_cost:.4g}")

@@ -8,7 +8,7 @@
 #include "uslc/tuning/data_files.hpp"
 
 int main() {
-  const uslc::TuningCase tc = uslc::parse_case(R"(
+  const uslc::TuningCase tc = uslc::parse_case(R"toml(
     [plant]
     transfer_function = "exp(-2*s)/(10*s+1)"
     [controller]
@@ -20,7 +20,7 @@ int main() {
     sample_time = 0.02
     [learning]
     cycles = 30
-  )", "tune_plant");
+  )toml", "tune_plant");
   const uslc::TuningResult r = uslc::run_case(tc).result;
   const uslc::PidGains& g = r.best_gains;
   std::printf("policy %s\n", uslc::shipped_policy_path().c_str());

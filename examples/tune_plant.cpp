@@ -20,7 +20,8 @@ int main() {
     sample_time = 0.02
     [learning]
     cycles = 30
-  )toml", "tune_plant");
+  )toml",
+                                               "tune_plant");
   const uslc::TuningResult r = uslc::run_case(tc).result;
   const uslc::PidGains& g = r.best_gains;
   std::printf("policy %s\n", uslc::shipped_policy_path().c_str());

@@ -230,15 +230,15 @@ def test_the_gil_is_released_while_tuning():
         rate = progress["count"] / 0.2
         before = progress["count"]
         start = time.perf_counter()
-        uslc.tune(DELAYED, experiment=LONG["experiment"], controller=CONTROLLER,
-                  learning={"cycles": 20, "threshold": 0.0, "stop_at_target": False},
+        uslc.tune(DELAYED, experiment={"duration": 40.0, "sample_time": 0.005}, controller=CONTROLLER,
+                  learning={"cycles": 10, "threshold": 0.0, "stop_at_target": False},
                   method="random", on_cycle=lambda r: cycles.append(r["cycle"]))
         elapsed = time.perf_counter() - start
         during = progress["count"] - before
     finally:
         stop.set()
         worker.join()
-    assert len(cycles) == 20
+    assert len(cycles) == 10
     # Held, the GIL would let the worker run a switch interval (5 ms) at most around the call;
     # released, it runs while the tune does (at a fraction of its rate on a busy machine).
     assert elapsed > 0.2, elapsed

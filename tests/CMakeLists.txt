@@ -48,6 +48,12 @@ endif()
 
 # The Python package (tests/python, pytest), against the CLI's results.
 if(TARGET uslc_python AND TARGET uslc_cli)
+  execute_process(COMMAND ${USLC_PYTHON_EXECUTABLE} -c "import pytest, numpy"
+                  RESULT_VARIABLE USLC_NO_PYTEST OUTPUT_QUIET ERROR_QUIET)
+  if(USLC_NO_PYTEST)
+    message(WARNING "uslc: ${USLC_PYTHON_EXECUTABLE} lacks pytest or numpy (scripts/setup installs them): "
+                    "the test 'python' fails until they are installed")
+  endif()
   add_test(NAME python COMMAND ${USLC_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
   set_tests_properties(python PROPERTIES TIMEOUT 600 ENVIRONMENT
     "PYTHONPATH=${PROJECT_BINARY_DIR}/python;USLC_CLI=$<TARGET_FILE:uslc_cli>;USLC_SOURCE_DIR=${PROJECT_SOURCE_DIR}")

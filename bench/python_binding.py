@@ -72,12 +72,11 @@ def main():
     parser.add_argument("--write-doc", metavar="FILE", help="write the section into FILE")
     args = parser.parse_args()
 
-    request = _core._StepRequest()
-    request.plant, request.pid, request.duration, request.ts = PLANT, list(PID), DURATION, TS
+    arguments = (PLANT, PID, DURATION, TS, "continuous", 1.0, 0.02, False)
     samples = len(uslc.step(PLANT, PID, duration=DURATION, ts=TS).t)
     python, cpp = [], []
     for _ in range(args.rounds):
-        cpp.extend(_core.time_step_in_cpp(request, args.repeats))
+        cpp.extend(_core.time_step_in_cpp(*arguments, args.repeats))
         for _ in range(args.repeats):
             start = time.perf_counter()
             uslc.step(PLANT, PID, duration=DURATION, ts=TS)

@@ -98,7 +98,8 @@ StepOutput run_prepared(const PreparedStep& p) {
   return out;
 }
 
-py::dict step_experiment(const StepRequest& request) {
+//! (indicators, t, r, y, u, e): a tuple, the cheapest to build and to unpack.
+py::tuple step_experiment(const StepRequest& request) {
   StepOutput out;
   {
     py::gil_scoped_release release;
@@ -106,14 +107,10 @@ py::dict step_experiment(const StepRequest& request) {
   }
   nlohmann::json indicators = to_json(out.evaluation);
   indicators["diverged"] = out.response.diverged;
-  py::dict d;
-  d["indicators"] = to_python(indicators);
-  d["t"] = to_numpy(std::move(out.response.t));
-  d["r"] = to_numpy(std::move(out.response.r));
-  d["y"] = to_numpy(std::move(out.response.y));
-  d["u"] = to_numpy(std::move(out.response.u));
-  d["e"] = to_numpy(std::move(out.response.e));
-  return d;
+  StepResponse& x = out.response;
+  return py::make_tuple(to_python(indicators), to_numpy(std::move(x.t)), to_numpy(std::move(x.r)),
+                        to_numpy(std::move(x.y)), to_numpy(std::move(x.u)),
+                        to_numpy(std::move(x.e)));
 }
 
 //! The C++ call uslc.step makes, timed in C++: `repeats` runs, each time in seconds (the
@@ -271,19 +268,29 @@ PYBIND11_MODULE(_core, m) {
     }
   });
 
-  py::class_<StepRequest>(m, "_StepRequest")
-      .def(py::init<>())
-      .def_readwrite("plant", &StepRequest::plant)
-      .def_readwrite("pid", &StepRequest::pid)
-      .def_readwrite("duration", &StepRequest::duration)
-      .def_readwrite("ts", &StepRequest::ts)
-      .def_readwrite("amplitude", &StepRequest::amplitude)
-      .def_readwrite("band", &StepRequest::band)
-      .def_readwrite("mode", &StepRequest::mode)
-      .def_readwrite("open_loop", &StepRequest::open_loop);
-  m.def("step", &step_experiment,
-        "One step experiment: dict of t, r, y, u, e arrays and indicators");
-  m.def("time_step_in_cpp", &time_step_in_cpp, py::arg("request"), py::arg("repeats"));
+  // One call with plain arguments: a request object built from Python costs another call.
+  const auto request = [](std::string plant, std::vector<double> pid, double duration, double ts,
+                          std::string mode, double amplitude, double band, bool open_loop) {
+    return StepRequest{std::move(plant), std::move(pid), duration,        ts,
+                       amplitude,        band,           std::move(mode), open_loop};
+  };
+  m.def(
+      "step",
+      [request](std::string plant, std::vector<double> pid, double duration, double ts,
+                std::string mode, double amplitude, double band, bool open_loop) {
+        return step_experiment(request(std::move(plant), std::move(pid), duration, ts,
+                                       std::move(mode), amplitude, band, open_loop));
+      },
+      "One step experiment: (indicators, t, r, y, u, e), the arrays numpy views");
+  m.def(
+      "time_step_in_cpp",
+      [request](std::string plant, std::vector<double> pid, double duration, double ts,
+                std::string mode, double amplitude, double band, bool open_loop, int repeats) {
+        return time_step_in_cpp(request(std::move(plant), std::move(pid), duration, ts,
+                                        std::move(mode), amplitude, band, open_loop),
+                                repeats);
+      },
+      "The C++ call of step, timed in C++: `repeats` times in seconds (bench/python_binding.py)");
 
   py::class_<TuningCase>(m, "Case")
       .def_readonly("name", &TuningCase::name)

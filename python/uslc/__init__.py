@@ -42,14 +42,14 @@ class StepResult:
     (standard, paper, iae, ise, itae, itse, energy, peak_u, cost, diverged) as attributes and
     in the dict `indicators`."""
 
-    def __init__(self, raw):
-        self.indicators = raw.pop("indicators")
-        for name, array in raw.items():
-            setattr(self, name, array)
+    __slots__ = ("indicators", "t", "r", "y", "u", "e")
 
-    def __getattr__(self, name):
+    def __init__(self, indicators, t, r, y, u, e):
+        self.indicators, self.t, self.r, self.y, self.u, self.e = indicators, t, r, y, u, e
+
+    def __getattr__(self, name):  # only for names that are not slots: the indicators
         try:
-            return self.__dict__["indicators"][name]
+            return self.indicators[name]
         except KeyError:
             raise AttributeError(name) from None
 
@@ -64,12 +64,8 @@ def step(plant, pid=(1.0, 0.0, 0.0), *, duration=10.0, ts=0.001, mode="continuou
     plant: a transfer function string ("exp(-2*s)/(10*s+1)") or (num, den).
     pid: (kp, ki, kd) or (kp, ki, kd, n), n defaulting to 100 rad/s.
     """
-    request = _core._StepRequest()
-    request.plant = _plant_text(plant)
-    request.pid = [] if open_loop else [float(g) for g in pid]
-    request.duration, request.ts, request.amplitude, request.band = duration, ts, amplitude, band
-    request.mode, request.open_loop = mode, open_loop
-    return StepResult(_core.step(request))
+    return StepResult(*_core.step(_plant_text(plant), [] if open_loop else pid, duration, ts,
+                                  mode, amplitude, band, open_loop))
 
 
 class TuneResult:

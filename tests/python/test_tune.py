@@ -245,6 +245,21 @@ def test_the_gil_is_released_while_tuning():
     assert during > 0.05 * rate, (during, rate, elapsed)
 
 
+def test_tunes_in_threads_at_once_give_the_sequential_result(cli_result):
+    results = [None, None]
+
+    def run(k):
+        results[k] = uslc.tune(DELAYED, experiment=EXPERIMENT, controller=CONTROLLER,
+                               learning=LEARNING).json
+
+    threads = [threading.Thread(target=run, args=(k,)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert results[0] == cli_result and results[1] == cli_result
+
+
 def test_ctrl_c_stops_a_tune_between_experiments():
     cycles = []
     started = threading.Event()

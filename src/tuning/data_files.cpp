@@ -25,13 +25,17 @@ namespace fs = std::filesystem;
 namespace {
 
 //! The folder of the executable or shared object this function was linked into ("" if unknown).
+//! A shared object (the Python module) is named by the loader with its path; the executable is
+//! named as it was started (argv[0]: "uslc" when found in PATH), so it is read from /proc.
 fs::path folder_of_this_code() {
   Dl_info info{};
-  if (dladdr(reinterpret_cast<void*>(&folder_of_this_code), &info) == 0 ||
-      info.dli_fname == nullptr)
-    return {};
   std::error_code ec;
-  const fs::path file = fs::canonical(fs::path(info.dli_fname), ec);
+  fs::path file;
+  if (dladdr(reinterpret_cast<void*>(&folder_of_this_code), &info) != 0 && info.dli_fname != nullptr)
+    file = info.dli_fname;
+  if (!file.is_absolute() || !fs::exists(file, ec)) file = fs::read_symlink("/proc/self/exe", ec);
+  if (ec || file.empty()) return {};
+  file = fs::canonical(file, ec);
   return ec ? fs::path{} : file.parent_path();
 }
 

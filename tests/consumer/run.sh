@@ -40,7 +40,8 @@ print('python: installed package, gains', tuple(r.gains))
 fi
 # Breaking the installed policy must break the CLI: the file it read is the installed one.
 echo '{"broken": true}' >"$policy"
-if (cd "$work/elsewhere" && "$prefix/bin/uslc" tune "$prefix/share/uslc/cases/g1-paper.toml" --quiet 2>"$work/err"); then
+# Started through PATH (argv[0] is then "uslc"), it still finds its installation.
+if (cd "$work/elsewhere" && PATH="$prefix/bin:$PATH" uslc tune cases/g1-paper.toml --quiet 2>"$work/err"); then
   echo "the CLI did not read the installed policy" >&2
   exit 1
 fi

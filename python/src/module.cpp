@@ -195,11 +195,7 @@ py::dict tune_case(const TuningCase& tc, const TuneOptions& o) {
   ro.on_cycle = [&](const CycleRecord& c) {
     // Between experiments: Ctrl-C is checked here, and the caller's callback runs.
     errors.call([&] {
-      if (report_cycles) {
-        TuningResult one;
-        one.history.push_back(c);
-        o.on_cycle(to_python(tuning_json(one)["history"][0]));
-      }
+      if (report_cycles) o.on_cycle(to_python(cycle_json(c)));
     });
   };
   std::optional<TuningResult> result;

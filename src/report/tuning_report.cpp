@@ -97,24 +97,26 @@ std::string surface_csv(const TuningResult& result, const ReportOptions& o, doub
 
 }  // namespace
 
+nlohmann::json cycle_json(const CycleRecord& c) {
+  return {{"cycle", c.cycle},
+          {"phase", c.phase},
+          {"gains", to_json(c.gains)},
+          {"cost", c.cost},
+          {"best_cost", c.best_cost},
+          {"accepted", c.accepted},
+          {"diverged", c.diverged},
+          {"predicted", c.predicted},
+          {"step", c.step},
+          {"move", c.move},
+          {"refiner", c.refiner},
+          {"identified_model", c.identified_model},
+          {"next", to_json(c.next)},
+          {"indicators", to_json(c.evaluation)}};
+}
+
 nlohmann::json tuning_json(const TuningResult& r) {
   nlohmann::json history = nlohmann::json::array();
-  for (const auto& c : r.history) {
-    history.push_back({{"cycle", c.cycle},
-                       {"phase", c.phase},
-                       {"gains", to_json(c.gains)},
-                       {"cost", c.cost},
-                       {"best_cost", c.best_cost},
-                       {"accepted", c.accepted},
-                       {"diverged", c.diverged},
-                       {"predicted", c.predicted},
-                       {"step", c.step},
-                       {"move", c.move},
-                       {"refiner", c.refiner},
-                       {"identified_model", c.identified_model},
-                       {"next", to_json(c.next)},
-                       {"indicators", to_json(c.evaluation)}});
-  }
+  for (const auto& c : r.history) history.push_back(cycle_json(c));
   return {{"converged", r.converged},
           {"stop_reason", r.stop_reason},
           {"cycles", r.cycles},

@@ -22,8 +22,11 @@ def cli_result(tmp_path_factory):
 
 
 def test_tune_matches_the_cli_bit_for_bit(cli_result):
-    result = uslc.tune(DELAYED, experiment=EXPERIMENT, controller=CONTROLLER, learning=LEARNING)
+    records = []
+    result = uslc.tune(DELAYED, experiment=EXPERIMENT, controller=CONTROLLER, learning=LEARNING,
+                       on_cycle=records.append)
     assert result.json == cli_result  # every field of every cycle, floats exactly
+    assert records == result.history  # on_cycle saw each record as it ended
     assert result.history == cli_result["history"]
     assert tuple(result.gains) == tuple(cli_result["best"]["gains"][k] for k in ("kp", "ki", "kd", "n"))
     assert result.cost == cli_result["best"]["cost"]

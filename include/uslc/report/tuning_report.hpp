@@ -17,6 +17,9 @@ namespace uslc {
 //! "predicted", "step", "next", "indicators"}]}; indicators have the shape of `uslc step --json`.
 nlohmann::json tuning_json(const TuningResult& result);
 
+//! One entry of tuning_json's "history" (what uslc.tune's on_cycle receives).
+nlohmann::json cycle_json(const CycleRecord& cycle);
+
 //! cycle,phase,kp,ki,kd,cost,best_cost,accepted,diverged,overshoot,rise_time,settling_time,
 //! paper_overshoot,paper_error,paper_rise_time,paper_settling_time,d1,d2,d3,step
 std::string cycles_csv(const TuningResult& result);

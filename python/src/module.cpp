@@ -229,9 +229,10 @@ py::tuple predict(const Policy& policy,
                                         : std::vector<py::ssize_t>{rows, kPolicyOutputCount});
   std::vector<std::string> status(static_cast<std::size_t>(rows));
   {
+    // With the GIL held: Policy::predict uses the network's workspace (one thread per Policy),
+    // and a query is about a microsecond (docs/POLICY.md).
     const double* in = x.data();
     double* o = out.mutable_data();
-    py::gil_scoped_release release;
     for (py::ssize_t i = 0; i < rows; ++i) {
       std::span<const double, kFeatureCount> f(in + i * kFeatureCount, kFeatureCount);
       std::span<double, kPolicyOutputCount> d(o + i * kPolicyOutputCount, kPolicyOutputCount);

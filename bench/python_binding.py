@@ -41,7 +41,7 @@ def section(result):
         "same C++ call (parse, simulate, evaluate, indicators as JSON) timed in C++ in the same",
         f"process; medians of {result['calls']} calls each, in interleaved rounds. The binding adds",
         "the keyword handling, the indicators as a dict and the arrays handed to numpy (no copy):",
-        "about 20 us a call; on a loaded machine the ratio moves by a few points between runs.",
+        "20 to 40 us a call; on a loaded machine the ratio moves by a few points between runs.",
         "",
         "| samples | C++ [ms] | uslc.step [ms] | overhead | target |",
         "|---|---|---|---|---|",

@@ -14,6 +14,7 @@
 #include "uslc/plant/transfer_function.hpp"
 #include "uslc/plant/uncertainty.hpp"
 #include "uslc/support/shown_input.hpp"
+#include "uslc/tuning/case_table.hpp"
 
 namespace uslc {
 namespace {
@@ -455,6 +456,11 @@ TuningCase parse_case(std::string_view toml_text, std::string_view source_name) 
                                 std::to_string(e.source().begin.column) +
                                 ": TOML syntax error: " + std::string(e.description()));
   }
+  return parse_case(root, source_name);
+}
+
+TuningCase parse_case(const toml::table& root, std::string_view source_name, bool require_plant) {
+  const std::string source(source_name);
   Section top(root, "", source);
   TuningCase c;
   c.source = source;
@@ -462,8 +468,9 @@ TuningCase parse_case(std::string_view toml_text, std::string_view source_name) 
   c.description = top.string("description").value_or("");
 
   const toml::table* plant = top.table("plant");
-  if (plant == nullptr) top.fail("[plant]", "missing (the plant table is required)");
-  {
+  if (plant == nullptr && require_plant)
+    top.fail("[plant]", "missing (the plant table is required)");
+  if (plant != nullptr) {
     Section s(*plant, "[plant]", source);
     c.plant = read_plant(s, CasePlant{});
     s.finish();

@@ -9,7 +9,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "uslc/report/files.hpp"
+#include "uslc/io/files.hpp"
 
 namespace uslc {
 namespace {

@@ -1,16 +1,12 @@
 #pragma once
-//! Files are written whole or not at all: to a temporary name, then renamed.
+//! Data files of reports; they are written with write_file_atomically (uslc/io/files.hpp).
 
-#include <filesystem>
-#include <string_view>
+#include <string>
 
 #include "uslc/experiment/step_experiment.hpp"
+#include "uslc/io/files.hpp"
 
 namespace uslc {
-
-//! Writes content to path through a temporary file in the same folder and a rename.
-//! Throws std::runtime_error naming the path on failure; the target is then untouched.
-void write_file_atomically(const std::filesystem::path& path, std::string_view content);
 
 //! CSV with header t,r,y,u and one line per sample (%.17g: round-trips exactly).
 std::string response_csv(const StepResponse& response);

@@ -2,13 +2,13 @@
 
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
-#include <fstream>
 #include <sstream>
 #include <stdexcept>
 
 #include "uslc/experiment/batch.hpp"
 #include "uslc/report/files.hpp"
+#include "uslc/report/gnuplot.hpp"
+#include "uslc/report/html.hpp"
 #include "uslc/report/json.hpp"
 
 namespace uslc {
@@ -29,33 +29,19 @@ nlohmann::json side(const PidGains& g, double cost, const StepEvaluation& e) {
   return {{"gains", to_json(g)}, {"cost", cost}, {"indicators", to_json(e)}};
 }
 
-//! Runs gnuplot on a script; the figure is written to a temporary name and renamed.
-void plot(const fs::path& dir, const std::string& name, const std::string& body) {
-  const fs::path svg = dir / (name + ".svg");
-  const fs::path tmp = dir / (name + ".svg.tmp");
-  const fs::path script = dir / (name + ".gp.tmp");
-  std::ostringstream gp;
-  gp << "set terminal svg size 900,560 dynamic enhanced font 'sans,13' background rgb 'white'\n"
-     << "set output '" << tmp.string() << "'\n"
-     << "set datafile separator ','\nset datafile missing 'nan'\nset grid\nset key outside right\n"
-     << body;
-  write_file_atomically(script, gp.str());
-  const std::string command = "gnuplot '" + script.string() + "' 2>&1";
-  FILE* pipe = ::popen(command.c_str(), "r");
-  std::string output;
-  if (pipe) {
-    char buffer[4096];
-    for (std::size_t n; (n = std::fread(buffer, 1, sizeof buffer, pipe)) > 0;) output.append(buffer, n);
-  }
-  const int status = pipe ? ::pclose(pipe) : -1;
-  fs::remove(script);
-  if (status != 0 || !fs::exists(tmp)) {
-    std::error_code ignored;
-    fs::remove(tmp, ignored);
-    throw std::runtime_error("report: gnuplot failed for " + svg.string() +
-                             (output.empty() ? " (is gnuplot installed? run scripts/setup)" : ": " + output));
-  }
-  fs::rename(tmp, svg);
+//! Draws NAME.svg in the report folder: gnuplot runs there and reads the script on stdin, so no
+//! path is written into the script and nothing goes through a shell.
+void plot(const fs::path& folder, const std::string& name, const std::string& body) {
+  const std::string script =
+      "set terminal svg size 900,560 dynamic enhanced font 'sans,13' background rgb 'white'\n"
+      "set output " + gnuplot_string(name + ".svg") + "\n"
+      "set datafile separator ','\nset datafile missing 'nan'\nset grid\nset key outside right\n" + body;
+  run_gnuplot(folder, script, "report: the figure " + (folder / (name + ".svg")).string());
+}
+
+//! "set title '<case>: <what>' noenhanced": the case's name is plain text, whatever it holds.
+std::string title_line(const std::string& title, const std::string& what) {
+  return "set title " + gnuplot_string(title + ": " + what) + " noenhanced\n";
 }
 
 std::string surface_csv(const TuningResult& result, const ReportOptions& o, double& kp_lo,
@@ -158,9 +144,13 @@ std::string responses_csv(const TuningResult& r) {
 }
 
 void write_tuning_report(const fs::path& dir, const TuningResult& result, const ReportOptions& o) {
+  StagedFolder folder(dir, "report");
+  write_tuning_report_files(folder.path(), result, o);
+  folder.commit();
+}
+
+void write_tuning_report_files(const fs::path& dir, const TuningResult& result, const ReportOptions& o) {
   std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (ec) throw std::runtime_error("report: cannot create " + dir.string() + ": " + ec.message());
   write_file_atomically(dir / "cycles.csv", cycles_csv(result));
   write_file_atomically(dir / "responses.csv", responses_csv(result));
   write_file_atomically(dir / "report.json", tuning_json(result).dump(2) + "\n");
@@ -171,36 +161,37 @@ void write_tuning_report(const fs::path& dir, const TuningResult& result, const 
   for (std::size_t k = 0; k < result.history.size(); ++k)
     if (result.history[k].accepted && result.history[k].phase != "monitor") best_index = k;
   std::ostringstream responses;
-  responses << "set title '" << o.title << ": step responses while learning (learned: thick red)'\n"
+  responses << title_line(o.title, "step responses while learning (learned: thick red)")
             << "set xlabel 't [s]'\nset ylabel 'y'\nunset key\nplot ";
   const fs::path resp_dir = dir / "responses";
   fs::create_directories(resp_dir, ec);
+  if (ec) throw std::runtime_error("report: cannot create " + resp_dir.string() + ": " + ec.message());
   for (std::size_t k = 0; k < result.responses.size(); ++k) {
     const auto& x = result.responses[k];
     std::string csv;
     for (std::size_t i = 0; i < x.t.size(); ++i) csv += number(x.t[i]) + "," + number(x.y[i]) + "\n";
-    const fs::path f = resp_dir / ("experiment-" + std::to_string(k) + ".csv");
-    write_file_atomically(f, csv);
-    responses << "'" << f.string() << "' using 1:2 with lines lw 1 lc rgb '#9fb6cd', ";
+    const std::string f = "responses/experiment-" + std::to_string(k) + ".csv";
+    write_file_atomically(dir / f, csv);
+    responses << gnuplot_string(f) << " using 1:2 with lines lw 1 lc rgb '#9fb6cd', ";
   }
   if (!result.responses.empty())
-    responses << "'" << (resp_dir / ("experiment-" + std::to_string(best_index) + ".csv")).string()
-              << "' using 1:2 with lines lw 4 lc rgb '#d62728'\n";
+    responses << gnuplot_string("responses/experiment-" + std::to_string(best_index) + ".csv")
+              << " using 1:2 with lines lw 4 lc rgb '#d62728'\n";
   plot(dir, "responses", responses.str());
 
-  const std::string cycles = (dir / "cycles.csv").string();
+  const std::string cycles = gnuplot_string("cycles.csv");
   plot(dir, "cost",
-       "set title '" + o.title + ": cost per cycle'\nset xlabel 'cycle'\nset ylabel 'J'\n"
-       "set logscale y\nplot '" + cycles + "' skip 1 using 1:6 with linespoints pt 7 ps 0.6 title 'J of the experiment', "
+       title_line(o.title, "cost per cycle") + "set xlabel 'cycle'\nset ylabel 'J'\n"
+       "set logscale y\nplot " + cycles + " skip 1 using 1:6 with linespoints pt 7 ps 0.6 title 'J of the experiment', "
        "'' skip 1 using 1:7 with lines lw 3 title 'best J'\n");
   plot(dir, "delta",
-       "set title '" + o.title + ": predicted update per cycle'\nset xlabel 'cycle'\nset ylabel 'policy output'\n"
-       "plot '" + cycles + "' skip 1 using 1:17 with linespoints pt 7 ps 0.5 title 'dK1 (Kp)', "
+       title_line(o.title, "predicted update per cycle") + "set xlabel 'cycle'\nset ylabel 'policy output'\n"
+       "plot " + cycles + " skip 1 using 1:17 with linespoints pt 7 ps 0.5 title 'dK1 (Kp)', "
        "'' skip 1 using 1:18 with linespoints pt 7 ps 0.5 title 'dK2 (Ki)', "
        "'' skip 1 using 1:19 with linespoints pt 7 ps 0.5 title 'dK3 (Kd)'\n");
   plot(dir, "gains",
-       "set title '" + o.title + ": gains per cycle'\nset xlabel 'cycle'\nset ylabel 'gain'\nset logscale y\n"
-       "plot '" + cycles + "' skip 1 using 1:3 with linespoints pt 7 ps 0.5 title 'Kp', "
+       title_line(o.title, "gains per cycle") + "set xlabel 'cycle'\nset ylabel 'gain'\nset logscale y\n"
+       "plot " + cycles + " skip 1 using 1:3 with linespoints pt 7 ps 0.5 title 'Kp', "
        "'' skip 1 using 1:4 with linespoints pt 7 ps 0.5 title 'Ki', "
        "'' skip 1 using 1:5 with linespoints pt 7 ps 0.5 title 'Kd'\n");
 
@@ -213,19 +204,19 @@ void write_tuning_report(const fs::path& dir, const TuningResult& result, const 
       if (c.phase != "monitor") path += number(c.gains.kp) + "," + number(c.gains.kd) + "\n";
     write_file_atomically(dir / "path.csv", path);
     plot(dir, "surface",
-         "set title '" + o.title + ": log10 J over (Kp, Kd) at the learned Ki, with the learning path'\n"
+         title_line(o.title, "log10 J over (Kp, Kd) at the learned Ki, with the learning path") +
          "set xlabel 'Kp'\nset ylabel 'Kd'\nset logscale xy\nset view map\nset pm3d map interpolate 0,0\n"
          "set palette rgbformulae 33,13,10\nset cblabel 'log10 J'\n"
-         "splot '" + (dir / "surface.csv").string() + "' using 1:2:3 with pm3d notitle, "
-         "'" + (dir / "path.csv").string() + "' using 1:2:(0) with linespoints lw 2 pt 7 lc rgb 'black' title 'learning path'\n");
+         "splot 'surface.csv' using 1:2:3 with pm3d notitle, "
+         "'path.csv' using 1:2:(0) with linespoints lw 2 pt 7 lc rgb 'black' title 'learning path'\n");
   }
 
   std::ostringstream html;
   const auto& b = result.best_gains;
-  html << "<!doctype html><html><head><meta charset='utf-8'><title>" << o.title
+  html << "<!doctype html><html><head><meta charset='utf-8'><title>" << html_escape(o.title)
        << "</title><style>body{font-family:sans-serif;max-width:980px;margin:2em auto}"
           "img{width:100%;border:1px solid #ddd;margin:.5em 0}td,th{padding:.2em .8em}</style></head><body>"
-       << "<h1>" << o.title << "</h1><table>"
+       << "<h1>" << html_escape(o.title) << "</h1><table>"
        << "<tr><th></th><th>Kp</th><th>Ki</th><th>Kd</th><th>cost J</th><th>overshoot [%]</th></tr>"
        << "<tr><td>initial</td><td>" << number(result.initial_gains.kp) << "</td><td>"
        << number(result.initial_gains.ki) << "</td><td>" << number(result.initial_gains.kd)
@@ -234,7 +225,7 @@ void write_tuning_report(const fs::path& dir, const TuningResult& result, const 
        << "<tr><td>learned</td><td>" << number(b.kp) << "</td><td>" << number(b.ki) << "</td><td>"
        << number(b.kd) << "</td><td>" << number(result.best_cost) << "</td><td>"
        << number(result.best.standard.overshoot) << "</td></tr></table>"
-       << "<p>" << (result.converged ? "converged" : "not converged") << " (" << result.stop_reason
+       << "<p>" << (result.converged ? "converged" : "not converged") << " (" << html_escape(result.stop_reason)
        << ") after " << result.cycles << " learning cycles, " << result.experiments
        << " experiments; max overshoot while learning " << number(result.max_overshoot_during_learning)
        << " %.</p>";

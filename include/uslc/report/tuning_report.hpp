@@ -35,11 +35,18 @@ struct ReportOptions {
   TunerSettings tuner;             //!< cost definition for the surface
 };
 
-//! Writes cycles.csv, responses.csv, report.json, the figures (responses.svg, cost.svg,
-//! delta.svg, gains.svg and, with a model, surface.svg) and index.html into dir (created).
-//! Every file is written whole through a temporary name. Throws std::runtime_error naming the
-//! file that failed (gnuplot missing included).
+//! Writes the report folder dir whole or not at all: cycles.csv, responses.csv, report.json,
+//! responses/, the figures (responses.svg, cost.svg, delta.svg, gains.svg and, with a model,
+//! surface.svg) and index.html are built in a fresh temporary sibling folder that then replaces
+//! dir (StagedFolder, uslc/io/files.hpp): no file of an earlier report stays, and on an error no
+//! part of the new one. Throws std::runtime_error naming the file that failed (gnuplot missing
+//! included). The title is plain text in the figures and the page, whatever it holds.
 void write_tuning_report(const std::filesystem::path& dir, const TuningResult& result,
                          const ReportOptions& options);
+
+//! The same files, written into folder: a fresh folder the caller owns (a StagedFolder's
+//! path(), where fixed names are safe) and commits.
+void write_tuning_report_files(const std::filesystem::path& folder, const TuningResult& result,
+                               const ReportOptions& options);
 
 }  // namespace uslc

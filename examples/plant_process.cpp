@@ -4,16 +4,23 @@
 //
 //   uslc_plant_process [--plant TF] [--name NAME] [--crash-after K] [--hang-after K]
 //                      [--garbage-after K] [--error-after K] [--protocol P]
+//                      [--slow-after K --delay S] [--bye-log FILE]
 //
 // TF defaults to G1 = 8/(s^2+0.878*s+21.5). After answering K experiments, the next request
 // makes it exit with status 3 (--crash-after), stop answering (--hang-after), answer a line
 // that is not JSON (--garbage-after), or answer that one request with an error message and carry on (--error-after).
+// --slow-after K waits S seconds (--delay, default 2) before each answer after the first K, as
+// a slow rig does. On bye it says on stderr which gains uslc leaves the plant on; --bye-log
+// FILE also appends the bye line there (for tests of uslc's last word).
 
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
 #include <iostream>
+#include <thread>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -31,13 +38,17 @@ struct Options {
   std::string plant = "8/(s^2+0.878*s+21.5)";
   std::string name = "uslc example plant";
   int crash_after = kNever, hang_after = kNever, garbage_after = kNever, error_after = kNever;
+  int slow_after = kNever;
+  double delay = 2.0;
+  std::string bye_log;
   int protocol = 1;
 };
 
 [[noreturn]] void usage(const std::string& problem) {
   std::cerr << "uslc_plant_process: " << problem
             << "\nusage: uslc_plant_process [--plant TF] [--name NAME] [--crash-after K]"
-               " [--hang-after K] [--garbage-after K] [--error-after K] [--protocol P]\n";
+               " [--hang-after K] [--garbage-after K] [--error-after K] [--protocol P]"
+               " [--slow-after K --delay S] [--bye-log FILE]\n";
   std::exit(2);
 }
 
@@ -62,6 +73,9 @@ Options parse(int argc, char** argv) {
     else if (flag == "--garbage-after") o.garbage_after = count(flag, value);
     else if (flag == "--error-after") o.error_after = count(flag, value);
     else if (flag == "--protocol") o.protocol = count(flag, value);
+    else if (flag == "--slow-after") o.slow_after = count(flag, value);
+    else if (flag == "--delay") o.delay = std::atof(value);
+    else if (flag == "--bye-log") o.bye_log = value;
     else usage("unknown flag " + flag);
   }
   return o;
@@ -139,9 +153,14 @@ int main(int argc, char** argv) {
     if (type == "hello") {
       send({{"type", "hello"}, {"protocol", o.protocol}, {"name", o.name}});
     } else if (type == "bye") {
+      if (const auto g = request.find("gains"); g != request.end()) {
+        std::cerr << "uslc_plant_process: bye: leaving the plant on " << g->dump() << '\n';
+        if (!o.bye_log.empty()) std::ofstream(o.bye_log, std::ios::app) << line << '\n';
+      }
       return 0;
     } else if (type == "experiment") {
       if (answered >= o.crash_after) std::_Exit(3);
+      if (answered >= o.slow_after) std::this_thread::sleep_for(std::chrono::duration<double>(o.delay));
       if (answered >= o.hang_after) {
         for (;;) pause();
       }

@@ -450,3 +450,89 @@ TEST(ProcessEnvironment, PythonPeerFromTheProtocolDocument) {
 }
 
 }  // namespace
+
+// --- uslc's last word: bye with the safe gains, on every outcome -------------------------------
+
+namespace {
+
+//! The gains of the bye lines the example peer logged (it appends one per bye it read).
+std::vector<PidGains> byes_logged(const fs::path& path) {
+  std::vector<PidGains> out;
+  std::ifstream in(path);
+  for (std::string line; std::getline(in, line);) {
+    const json g = json::parse(line).at("gains");
+    out.push_back({g.at("kp").get<double>(), g.at("ki").get<double>(), g.at("kd").get<double>(),
+                   g.at("n").get<double>()});
+  }
+  return out;
+}
+
+bool same_gains(const PidGains& a, const PidGains& b) {
+  return a.kp == b.kp && a.ki == b.ki && a.kd == b.kd && a.n == b.n;
+}
+
+}  // namespace
+
+TEST(ProcessEnvironment, ByeLeavesThePlantOnTheSafeGains) {
+  REQUIRE_PEER();
+  const fs::path dir = scratch("bye");
+  ProcessOptions o = peer_options({"--bye-log", (dir / "bye.jsonl").string()});
+  PidSettings initial;
+  initial.gains = {90, 3, 1, 100};
+  {
+    ProcessEnvironment env(o, initial, g1_settings());
+    EXPECT_TRUE(same_gains(env.safe_gains(), initial.gains));  // at first: the initial gains
+    env.run({50, 5, 2, 100});
+    env.set_safe_gains({50, 5, 2, 100});
+    env.run({500, 5, 2, 100});  // a later experiment that did not become the best
+    EXPECT_THROW(env.set_safe_gains({NAN, 1, 1, 100}), std::invalid_argument);
+    EXPECT_THROW(env.set_safe_gains({1, 1, 1, 0}), std::invalid_argument);
+  }
+  const auto byes = byes_logged(dir / "bye.jsonl");
+  ASSERT_EQ(byes.size(), 1u);
+  EXPECT_TRUE(same_gains(byes[0], {50, 5, 2, 100}));
+  fs::remove_all(dir);
+}
+
+TEST(ProcessEnvironment, APeerPastTheTimeoutStillHearsTheSafeGains) {
+  REQUIRE_PEER();
+  const fs::path dir = scratch("slow");
+  ProcessOptions o = peer_options({"--slow-after", "1", "--delay", "1.0", "--bye-log", (dir / "bye.jsonl").string()});
+  o.timeout = 0.3;
+  o.exit_timeout = 4.0;  // time for the slow rig to finish, read bye and exit
+  o.log = dir / "transcript.jsonl";
+  PidSettings initial;
+  initial.gains = {90, 3, 1, 100};
+  ProcessEnvironment env(o, initial, g1_settings());
+  env.run({90, 3, 1, 100});
+  env.set_safe_gains({80, 4, 1.5, 100});
+  const std::string message = runtime_error_of([&] { env.run({200, 3, 1, 100}); });
+  EXPECT_NE(message.find("did not answer experiment 2 within 0.3 s (timeout)"), std::string::npos) << message;
+  const auto byes = byes_logged(dir / "bye.jsonl");
+  ASSERT_EQ(byes.size(), 1u);
+  EXPECT_TRUE(same_gains(byes[0], {80, 4, 1.5, 100}));
+  const std::vector<json> log = read_log(o.log);
+  EXPECT_EQ(count_messages(log, "sent", "bye"), 1);
+  fs::remove_all(dir);
+}
+
+TEST(ProcessEnvironment, AStopRequestEndsTheWaitAndTellsTheSafeGains) {
+  REQUIRE_PEER();
+  const fs::path dir = scratch("stop");
+  ProcessOptions o = peer_options({"--slow-after", "1", "--delay", "0.8", "--bye-log", (dir / "bye.jsonl").string()});
+  o.timeout = 30.0;
+  o.exit_timeout = 4.0;
+  const auto start = std::chrono::steady_clock::now();
+  o.stop_requested = [&] { return std::chrono::steady_clock::now() - start > std::chrono::milliseconds(300); };
+  ProcessEnvironment env(o, PidSettings{}, g1_settings());
+  env.run({90, 3, 1, 100});
+  env.set_safe_gains({70, 2, 1, 100});
+  const std::string message = runtime_error_of([&] { env.run({200, 3, 1, 100}); });
+  EXPECT_NE(message.find("was interrupted while waiting for the answer to experiment 2"), std::string::npos)
+      << message;
+  const auto byes = byes_logged(dir / "bye.jsonl");
+  ASSERT_EQ(byes.size(), 1u);
+  EXPECT_TRUE(same_gains(byes[0], {70, 2, 1, 100}));
+  EXPECT_FALSE(env.running());
+  fs::remove_all(dir);
+}

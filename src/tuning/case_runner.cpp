@@ -95,7 +95,13 @@ CaseRun run_case(const TuningCase& tuning_case, const RunCaseOptions& options) {
       throw std::invalid_argument(c.source + ": [morphing] needs a simulated plant; a plant process changes its plant itself");
     ProcessEnvironment env(*options.plant_process, run.controller, run.experiment);
     run.simulated = false;
-    run_method(env, options.on_cycle);
+    // The peer's last word (bye) leaves the rig on the best gains so far, whatever ends the run.
+    const CycleCallback on_cycle = [&](const CycleRecord& c) {
+      if (c.accepted && !c.diverged) env.set_safe_gains(c.gains);
+      if (options.on_cycle) options.on_cycle(c);
+    };
+    run_method(env, on_cycle);
+    env.set_safe_gains(run.result.best_gains);
     return run;
   }
   SimulatedEnvironment env(run.plant, run.controller, run.experiment);

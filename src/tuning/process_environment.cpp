@@ -151,6 +151,7 @@ struct ProcessEnvironment::Peer {
   Clock::time_point start = Clock::now();
   std::string name;
   std::string failure;  // set once the peer is gone for good
+  PidGains safe_gains;  // what the last word (bye) leaves the plant on
 
   explicit Peer(const ProcessOptions& o) : options(o), command(command_text(o.argv)) {}
   ~Peer() { stop(true); }
@@ -158,8 +159,43 @@ struct ProcessEnvironment::Peer {
   [[noreturn]] void fail(const std::string& message) {
     failure = message;
     record_event("error", message);
+    last_word();
     kill_child();
     throw std::runtime_error(message);
+  }
+
+  std::string bye_line() const {
+    const PidGains& g = safe_gains;
+    return json{{"type", "bye"}, {"gains", {{"kp", g.kp}, {"ki", g.ki}, {"kd", g.kd}, {"n", g.n}}}}.dump();
+  }
+
+  //! A peer still alive (hung, out of step, or interrupted) is told the safe gains before it is
+  //! stopped: bye, its stdin closed, then exit_timeout for it to read them and exit. Its output
+  //! meanwhile is read and dropped, so it cannot block on a full pipe.
+  void last_word() noexcept {
+    if (pid < 0 || to_child < 0) return;
+    try {
+      record_sent(bye_line());
+      bool timed_out = false;
+      write_line(bye_line(), deadline_after(std::min(options.exit_timeout, 1.0)), timed_out);
+    } catch (...) {
+    }
+    ::close(to_child);
+    to_child = -1;
+    const Clock::time_point deadline = deadline_after(options.exit_timeout);
+    char chunk[1 << 16];
+    while (pid >= 0 && Clock::now() < deadline) {
+      if (wait_exit(0.0)) return;
+      if (from_child < 0) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+        continue;
+      }
+      pollfd p{from_child, POLLIN, 0};
+      if (::poll(&p, 1, 10) > 0 && ::read(from_child, chunk, sizeof chunk) == 0) {
+        ::close(from_child);
+        from_child = -1;
+      }
+    }
   }
 
   std::string prefix() const { return "plant process '" + command + "'"; }
@@ -234,7 +270,10 @@ struct ProcessEnvironment::Peer {
     sigemptyset(&none);
     posix_spawnattr_setsigdefault(&attr, &defaults);
     posix_spawnattr_setsigmask(&attr, &none);
-    posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGDEF | POSIX_SPAWN_SETSIGMASK);
+    // Its own process group: a Ctrl-C at the terminal reaches uslc alone, which then gives the
+    // peer its last word (the safe gains) instead of the peer dying mid-experiment.
+    posix_spawnattr_setpgroup(&attr, 0);
+    posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGDEF | POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETPGROUP);
     std::vector<char*> args;
     for (const std::string& a : options.argv) args.push_back(const_cast<char*>(a.c_str()));
     args.push_back(nullptr);
@@ -305,7 +344,7 @@ struct ProcessEnvironment::Peer {
     try {
       if (pid >= 0 && to_child >= 0 && say_bye && failure.empty()) {
         try {
-          send(R"({"type":"bye"})", deadline_after(std::min(options.exit_timeout, 1.0)));
+          send(bye_line(), deadline_after(std::min(options.exit_timeout, 1.0)));
         } catch (const std::exception&) {
           // the peer is gone already: its exit status is collected below
         }
@@ -415,7 +454,9 @@ struct ProcessEnvironment::Peer {
              " s (timeout); stopped it");
       }
       pollfd p{from_child, POLLIN, 0};
-      const int ready = ::poll(&p, 1, ms);
+      const int ready = ::poll(&p, 1, std::min(ms, 100));
+      if (options.stop_requested && options.stop_requested())
+        fail(prefix() + " was interrupted while waiting for the answer to " + what);
       if (ready < 0) {
         if (errno == EINTR) continue;
         fail(prefix() + ": poll failed: " + std::strerror(errno));
@@ -491,6 +532,7 @@ ProcessEnvironment::ProcessEnvironment(ProcessOptions options, PidSettings contr
   controller_.validate();
   settings_.validate();
   peer_ = std::make_unique<Peer>(options_);
+  peer_->safe_gains = controller_.gains;
   peer_->spawn();
   peer_->handshake();
 }
@@ -498,6 +540,17 @@ ProcessEnvironment::ProcessEnvironment(ProcessOptions options, PidSettings contr
 ProcessEnvironment::~ProcessEnvironment() = default;
 
 void ProcessEnvironment::close() noexcept { peer_->stop(true); }
+
+void ProcessEnvironment::set_safe_gains(const PidGains& gains) {
+  for (double g : {gains.kp, gains.ki, gains.kd, gains.n})
+    if (!std::isfinite(g))
+      throw std::invalid_argument("process environment: safe gains must be finite, got " + num(g));
+  if (!(gains.n > 0.0))
+    throw std::invalid_argument("process environment: safe gains need n > 0, got " + num(gains.n));
+  peer_->safe_gains = gains;
+}
+
+const PidGains& ProcessEnvironment::safe_gains() const { return peer_->safe_gains; }
 
 const std::string& ProcessEnvironment::peer_name() const { return peer_->name; }
 int ProcessEnvironment::pid() const { return peer_->pid; }

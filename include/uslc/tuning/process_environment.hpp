@@ -5,6 +5,7 @@
 
 #include <cstddef>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -34,11 +35,18 @@ struct ProcessOptions {
   std::size_t max_line_bytes = std::size_t{256} << 20;
   //! Keep the transcript in memory as well (transcript()); off saves memory on long runs.
   bool keep_transcript = true;
+  //! Asked every 100 ms while waiting for the peer (and between experiments); when it returns
+  //! true (the user pressed Ctrl-C), the wait ends as a failure: run() throws, the peer gets its
+  //! last word (bye with the safe gains) and is stopped. Empty: never.
+  std::function<bool()> stop_requested;
   //! Throws std::invalid_argument naming the bad value (empty argv, non-positive timeouts).
   void validate() const;
 };
 
 //! Starts the peer, shakes hands and runs every experiment by one request and one reply.
+//! uslc's last word to a peer still alive, on every outcome (the end, an error, a timeout, an
+//! interruption), is {"type":"bye","gains":...}: the safe gains (set_safe_gains(); at first
+//! the controller's initial gains) the plant is to be left on.
 //! Every failure of the peer (it exits, hangs past the timeout, answers garbage or a reply
 //! that breaks the protocol) throws std::runtime_error naming the program, the experiment and
 //! the cause; the peer is then stopped and every later run() throws. A reply of type "error"
@@ -78,6 +86,10 @@ class ProcessEnvironment : public Environment {
   const std::vector<std::string>& transcript() const;
   //! Says bye and stops the peer now (as the destructor does); later run() calls throw.
   void close() noexcept;
+  //! The gains the last word (bye) leaves the plant on: the best safe gains seen so far. Throws
+  //! std::invalid_argument for non-finite gains or n <= 0.
+  void set_safe_gains(const PidGains& gains);
+  const PidGains& safe_gains() const;
 
  private:
   struct Peer;

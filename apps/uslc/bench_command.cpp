@@ -9,19 +9,21 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <random>
 #include <sstream>
 
 #include "commands.hpp"
 #include "uslc/experiment/batch.hpp"
 #include "uslc/experiment/step_experiment.hpp"
+#include "uslc/io/files.hpp"
+#include "uslc/io/process.hpp"
 #include "uslc/report/files.hpp"
 
 #ifndef USLC_SOURCE_DIR
@@ -69,44 +71,45 @@ nlohmann::json matrix_json(const Eigen::MatrixXd& m) {
   return rows;
 }
 
-std::string read_stream(FILE* pipe) {
-  std::string text;
-  char buffer[65536];
-  for (std::size_t n; (n = std::fread(buffer, 1, sizeof buffer, pipe)) > 0;) text.append(buffer, n);
-  return text;
-}
-
-//! Runs a peer on request; returns its {"systems": [{"median_us", "y"}, ...]} reply.
-//! scipy reads the request on stdin and answers on stdout; Octave (whose stdout also carries
-//! package messages) reads and writes files named on its command line.
+//! Runs a peer on request; returns its {"systems": [{"median_us", "y"}, ...]} reply. Both run
+//! without a shell. scipy reads the request on stdin and answers on stdout; Octave (whose stdout
+//! also carries package messages) reads and writes files named on its command line, in a fresh
+//! private temporary folder (mkdtemp), never at a guessable name.
 nlohmann::json run_peer(const std::string& peer, const nlohmann::json& request) {
   namespace fs = std::filesystem;
   const bool octave = peer == "octave";
   const std::string script = octave ? "octave_lsim.m" : "scipy_lsim.py";
   const fs::path path = peers_dir() / script;
   if (!fs::exists(path)) throw std::runtime_error("bench: peer script not found: " + path.string());
-  const fs::path tmp = fs::temp_directory_path() / fmt::format("uslc-bench-{}-{}.json", peer, ::getpid());
-  const fs::path reply_path = fs::temp_directory_path() / fmt::format("uslc-bench-{}-{}.reply.json", peer, ::getpid());
-  write_file_atomically(tmp, request.dump());
-  const std::string command =
-      octave ? fmt::format("octave-cli --no-gui --norc --quiet --no-history '{}' '{}' '{}' >&2", path.string(), tmp.string(),
-                           reply_path.string())
-             : fmt::format("/usr/bin/python3 '{}' < '{}'", path.string(), tmp.string());
-  FILE* pipe = ::popen(command.c_str(), "r");
-  if (!pipe) throw std::runtime_error("bench: cannot start " + command);
-  std::string reply = read_stream(pipe);
-  const int status = ::pclose(pipe);
-  fs::remove(tmp);
-  if (octave && fs::exists(reply_path)) {
-    std::ifstream in(reply_path);
+  ProgramRun run;
+  run.stderr_to = ProgramOutput::inherit;
+  std::optional<StagedFolder> scratch;  // never committed: removed on every outcome
+  if (octave) {
+    scratch.emplace(fs::temp_directory_path() / "uslc-bench-octave", "bench");
+    write_file_atomically(scratch->path() / "request.json", request.dump());
+    run.argv = {"octave-cli", "--no-gui", "--norc", "--quiet", "--no-history", path.string(),
+                (scratch->path() / "request.json").string(), (scratch->path() / "reply.json").string()};
+  } else {
+    run.argv = {"/usr/bin/python3", path.string()};
+    run.input = request.dump();
+  }
+  ProgramResult result;
+  try {
+    result = run_program(run);
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(fmt::format("bench: {} (is {} installed? run scripts/setup)", e.what(),
+                                         octave ? "octave-control" : "python3-scipy"));
+  }
+  std::string reply = result.out;
+  if (octave && fs::exists(scratch->path() / "reply.json")) {
+    std::ifstream in(scratch->path() / "reply.json");
     std::stringstream text;
     text << in.rdbuf();
     reply = text.str();
-    fs::remove(reply_path);
   }
-  if (status != 0)
-    throw std::runtime_error(fmt::format("bench: {} failed (is {} installed? run scripts/setup)", script,
-                                         octave ? "octave-control" : "python3-scipy"));
+  if (!result.succeeded())
+    throw std::runtime_error(fmt::format("bench: {} {} (is {} installed? run scripts/setup)", script,
+                                         result.describe(), octave ? "octave-control" : "python3-scipy"));
   try {
     nlohmann::json j = nlohmann::json::parse(reply);
     if (j.at("systems").size() != request.at("systems").size()) throw std::runtime_error("wrong number of systems");

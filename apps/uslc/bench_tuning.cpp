@@ -25,7 +25,10 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
+#include "interrupt.hpp"
 #include "uslc/baselines/black_box.hpp"
+#include "uslc/io/files.hpp"
+#include "uslc/report/gnuplot.hpp"
 #include "uslc/experiment/batch.hpp"
 #include "uslc/report/files.hpp"
 #include "uslc/report/json.hpp"
@@ -392,30 +395,21 @@ void family_figure(const fs::path& dir, const std::string& family, const std::ve
     }
     csv += "\n";
   }
-  const fs::path data = dir / ("family-" + family + ".csv");
-  write_file_atomically(data, csv);
-  const fs::path svg = dir / ("family-" + family + ".svg");
-  const fs::path tmp = dir / ("family-" + family + ".svg.tmp");
+  // dir is the run's fresh temporary folder: gnuplot runs there, the script names no path.
+  const std::string data = "family-" + family + ".csv";
+  write_file_atomically(dir / data, csv);
   std::string gp = fmt::format(
       "set terminal svg size 900,560 dynamic enhanced font 'sans,13' background rgb 'white'\n"
-      "set output '{}'\nset datafile separator ','\nset grid\nset key outside right\nset logscale y\n"
-      "set title 'family {} ({} plants): median best-so-far J / best known J'\n"
+      "set output {}\nset datafile separator ','\nset grid\nset key outside right\nset logscale y\n"
+      "set title {} noenhanced\n"
       "set xlabel 'experiments'\nset ylabel 'J / J_{{best}}'\nplot ",
-      tmp.string(), family, plants.size());
+      gnuplot_string("family-" + family + ".svg"),
+      gnuplot_string(fmt::format("family {} ({} plants): median best-so-far J / best known J", family, plants.size())));
   for (std::size_t m = 0; m < methods.size(); ++m)
-    gp += fmt::format("{}'{}' using 1:{} with lines lw {} title '{}'", m ? ", " : "", data.string(), m + 2,
-                      methods[m] == "uslc" ? 3 : 1.5, methods[m]);
+    gp += fmt::format("{}{} using 1:{} with lines lw {} title {} noenhanced", m ? ", " : "", gnuplot_string(data),
+                      m + 2, methods[m] == "uslc" ? 3 : 1.5, gnuplot_string(methods[m]));
   gp += ", 1.05 with lines dt 2 lc rgb 'gray' title 'within 5 %'\n";
-  const fs::path script = dir / ("family-" + family + ".gp.tmp");
-  write_file_atomically(script, gp);
-  const int status = std::system(("gnuplot '" + script.string() + "' 2>/dev/null").c_str());
-  fs::remove(script);
-  if (status != 0 || !fs::exists(tmp)) {
-    std::error_code ignored;
-    fs::remove(tmp, ignored);
-    throw std::runtime_error("bench tuning: gnuplot failed for " + svg.string() + " (is gnuplot installed? run scripts/setup)");
-  }
-  fs::rename(tmp, svg);
+  run_gnuplot(dir, gp, "bench tuning: the figure family-" + family + ".svg");
 }
 
 //! The expert's robust reference K_ref (training/expert.hpp: min IAE with Ms <= 1.6, overshoot
@@ -573,7 +567,12 @@ int bench_tuning(const BenchTuningOptions& o) {
   std::optional<Policy> policy;
   if (std::find(method_names.begin(), method_names.end(), "uslc") != method_names.end())
     policy = Policy::load(find_data_file(o.policy));
-  if (!o.out.empty()) fs::create_directories(o.out);
+  // The output folder is checked (and its temporary sibling made) before the first experiment.
+  if (!o.reference.empty() && !o.out.empty() && inside_folder(o.reference, o.out))
+    throw UsageError("--reference " + o.reference + " is inside --out " + o.out +
+                     ", which the run replaces whole: copy it elsewhere first");
+  std::optional<StagedFolder> out;
+  if (!o.out.empty()) out.emplace(o.out, "--out");
 
   const std::map<std::string, SavedReference> saved =
       o.reference.empty() ? std::map<std::string, SavedReference>{} : load_references(o.reference);
@@ -603,6 +602,7 @@ int bench_tuning(const BenchTuningOptions& o) {
     TuningCase tc = p.tc;
     tc.learning.cycles = budget;
     if (refinement) tc.learning.refinement = *refinement;
+    ro.on_cycle = [](const CycleRecord&) { throw_if_interrupted(); };
     const CaseRun run = run_case(tc, ro);
     p.outcomes[m] = measure(p, run);
     const std::lock_guard lock(progress);
@@ -614,6 +614,7 @@ int bench_tuning(const BenchTuningOptions& o) {
   // The best known cost: the model optimisation (optimise_reference, or an earlier run's) and
   // every method's final cost, whichever is lowest; the robust view's likewise.
   parallel_for(plants.size(), [&](std::size_t i) {
+    throw_if_interrupted();
     PlantRun& p = plants[i];
     TuningCase tc = p.tc;
     const Plant plant = make_plant(tc);
@@ -778,9 +779,11 @@ int bench_tuning(const BenchTuningOptions& o) {
                                {"reference", o.reference.empty() ? json(nullptr) : json(o.reference)}}},
                  {"plants", jplants}};
 
-  if (!o.out.empty()) {
-    write_file_atomically(fs::path(o.out) / "bench-tuning.json", result.dump(1) + "\n");
-    for (const auto& [family, list] : by_family) family_figure(o.out, family, list, method_names, budget);
+  if (out) {
+    write_file_atomically(out->path() / "bench-tuning.json", result.dump(1) + "\n");
+    for (const auto& [family, list] : by_family) family_figure(out->path(), family, list, method_names, budget);
+    throw_if_interrupted();
+    out->commit();
   }
   if (o.json) {
     std::cout << result.dump(2) << "\n";

@@ -161,6 +161,9 @@ int run_dataset(const DatasetCliOptions& opt) {
   if (!(opt.bias >= 0.0 && opt.bias < 1.0))
     throw UsageError("--bias must be in [0, 1), got " + std::to_string(opt.bias));
   if (opt.out.empty()) throw UsageError("--out: an output file is required");
+  refuse_overlapping_files({{"--out", opt.out}, {"--expert-log", opt.expert_log}}, {});
+  check_output_file(opt.out, "--out");
+  if (!opt.expert_log.empty()) check_output_file(opt.expert_log, "--expert-log");
 
   DatasetOptions options;
   options.seed = opt.seed;

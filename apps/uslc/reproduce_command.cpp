@@ -15,6 +15,9 @@
 #include <mutex>
 
 #include "commands.hpp"
+#include "interrupt.hpp"
+#include "uslc/io/files.hpp"
+#include "uslc/io/process.hpp"
 #include "uslc/experiment/batch.hpp"
 #include "uslc/report/files.hpp"
 #include "uslc/report/reproduction.hpp"
@@ -45,15 +48,22 @@ struct ReproduceOptions {
   bool quiet = false;
 };
 
-std::string shell_output(const std::string& command) {
-  FILE* pipe = ::popen(command.c_str(), "r");
-  if (!pipe) return {};
-  std::string text;
-  char buffer[4096];
-  for (std::size_t n; (n = std::fread(buffer, 1, sizeof buffer, pipe)) > 0;) text.append(buffer, n);
-  if (::pclose(pipe) != 0) return {};
-  while (!text.empty() && (text.back() == '\n' || text.back() == ' ')) text.pop_back();
-  return text;
+//! What `git -C <source> ARGS...` prints (started without a shell), or "" if it fails.
+std::string git_output(std::vector<std::string> args) {
+  args.insert(args.begin(), {"git", "-C", USLC_SOURCE_DIR});
+  ProgramRun run;
+  run.argv = std::move(args);
+  run.stderr_to = ProgramOutput::discard;
+  run.timeout = 60.0;
+  try {
+    const ProgramResult r = run_program(run);
+    if (!r.succeeded()) return {};
+    std::string text = r.out;
+    while (!text.empty() && (text.back() == '\n' || text.back() == ' ')) text.pop_back();
+    return text;
+  } catch (const std::runtime_error&) {
+    return {};  // no git
+  }
 }
 
 std::string machine() {
@@ -125,33 +135,41 @@ int run_reproduce(const ReproduceOptions& o) {
   }
   rep.cpus = static_cast<int>(::sysconf(_SC_NPROCESSORS_ONLN));
   rep.machine = machine();
-  const std::string commit = shell_output(fmt::format("git -C '{}' rev-parse --short HEAD 2>/dev/null", USLC_SOURCE_DIR));
+  const std::string commit = git_output({"rev-parse", "--short", "HEAD"});
   rep.commit = commit.empty() ? "unknown" : commit;
   // The binary may hold work not committed yet: say so, the numbers are not the commit's then.
   if (!commit.empty() &&
-      !shell_output(fmt::format("git -C '{}' status --porcelain -- src include apps models cases 2>/dev/null",
-                                USLC_SOURCE_DIR))
-           .empty())
+      !git_output({"status", "--porcelain", "--", "src", "include", "apps", "models", "cases"}).empty())
     rep.commit += " (with uncommitted changes in src, include, apps, models or cases)";
   const std::time_t now = std::time(nullptr);
   char date[32];
   std::strftime(date, sizeof date, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
   rep.date = date;
 
+  // Every output is checked before the first experiment; each case's report is built in a
+  // temporary folder, and all of them replace the earlier ones together at the end.
   const fs::path out(o.out);
   const fs::path figures = out / "reproduction";
-  fs::create_directories(figures);
+  std::error_code ec;
+  fs::create_directories(figures, ec);
+  if (ec) throw UsageError("--out " + o.out + ": cannot create " + figures.string() + ": " + ec.message());
+  check_output_file(out / "REPRODUCTION.md", "--out");
+  check_output_file(figures / "reproduction.json", "--out");
+  std::vector<StagedFolder> reports;
+  for (const auto& name : names) reports.emplace_back(figures / name, "--out");
 
   std::vector<TuningCase> cases;
   for (const auto& name : names) cases.push_back(load_case(find_data_file("cases/" + name + ".toml")));
   auto options_for = [&](const TuningCase& tc) {
     RunCaseOptions ro;
+    ro.on_cycle = [](const CycleRecord&) { throw_if_interrupted(); };
     ro.policy_path = find_data_file(o.policy.empty() ? tc.learning.policy : fs::path(o.policy));
     return ro;
   };
 
   std::vector<TuningResult> uslc_results;
-  for (const auto& tc : cases) {
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    const TuningCase& tc = cases[i];
     progress(tc.name);
     const RunCaseOptions ro = options_for(tc);
     const auto start = std::chrono::steady_clock::now();
@@ -162,7 +180,7 @@ int run_reproduce(const ReproduceOptions& o) {
     rc.description = tc.description;
     rc.case_file = "cases/" + tc.name + ".toml";
     rc.threshold = run.tuner.threshold;
-    rc.report_dir = "reproduction/" + tc.name;
+    rc.report_dir = "reproduction/" + names[i];
     ReportOptions report;
     report.title = tc.name;
     report.model = run.plant;
@@ -172,20 +190,17 @@ int run_reproduce(const ReproduceOptions& o) {
     report.cost_surface = o.surface && run.morphing.empty();
     rc.surface = report.cost_surface;
     // The case's report replaces the previous one whole (no stale files of an older run).
-    const fs::path fresh = figures / (tc.name + ".tmp-new");
-    fs::remove_all(fresh);
+    const fs::path fresh = reports[i].path();
     if (o.keep_samples) {
-      write_tuning_report(fresh, run.result, report);
+      write_tuning_report_files(fresh, run.result, report);
     } else {
       // Every sample of every experiment is tens of MB per case: too much for docs/.
       TuningResult thinned = run.result;
       thin_for_figures(thinned, 1000);
-      write_tuning_report(fresh, thinned, report);
+      write_tuning_report_files(fresh, thinned, report);
       fs::remove(fresh / "responses.csv");
       fs::remove_all(fresh / "responses");
     }
-    fs::remove_all(figures / tc.name);
-    fs::rename(fresh, figures / tc.name);
     if (tc.name == "g1-paper") {
       // The speed figure: median of three runs of the same (deterministic) tune.
       std::vector<double> walls{rc.wall_seconds};
@@ -250,6 +265,8 @@ int run_reproduce(const ReproduceOptions& o) {
     }
   }
 
+  throw_if_interrupted();
+  for (StagedFolder& r : reports) r.commit();
   write_file_atomically(figures / "reproduction.json", reproduction_json(rep).dump(2) + "\n");
   write_file_atomically(out / "REPRODUCTION.md", reproduction_markdown(rep));
   std::cout << "wrote " << (out / "REPRODUCTION.md").string() << " and " << figures.string() << "/\n";

@@ -112,6 +112,7 @@ Action add_step_command(CLI::App& app) {
   cmd->add_flag("--json", opt->json, "Print one JSON object");
   cmd->add_option("--csv", opt->csv, "Write t,r,y,u samples to FILE");
   return [opt] {
+    if (!opt->csv.empty()) check_output_file(opt->csv, "--csv");
     const Plant plant(parse_transfer_function(opt->plant));
     const PidSettings pid = opt->open_loop ? PidSettings{} : parse_pid(opt->pid);
     ExperimentSettings s;

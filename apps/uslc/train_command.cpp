@@ -13,6 +13,7 @@
 #include <unistd.h>
 
 #include "commands.hpp"
+#include "uslc/io/files.hpp"
 #include "uslc/policy/policy.hpp"
 #include "uslc/policy/trainer.hpp"
 
@@ -109,6 +110,8 @@ struct TrainOptions {
 int run_train(const TrainOptions& o) {
   const auto space = parse_label_space(o.labels);
   if (!space) throw UsageError("--labels: expected log_gain or paper_delta, got '" + o.labels + "'");
+  refuse_overlapping_files({{"--out", o.out}}, {{"--data", o.data}});
+  check_output_file(o.out, "--out");
   const DatasetTable t = read_dataset(o.data, "", o.exclude_family);
   if (t.features.rows() < 10) throw UsageError("--data: fewer than 10 rows to train on");
   TrainerOptions options;

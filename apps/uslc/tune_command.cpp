@@ -8,6 +8,8 @@
 #include <sstream>
 
 #include "commands.hpp"
+#include "interrupt.hpp"
+#include "uslc/io/files.hpp"
 #include "uslc/report/json.hpp"
 #include "uslc/report/tuning_report.hpp"
 #include "uslc/tuning/case_file.hpp"
@@ -31,6 +33,9 @@ std::filesystem::path find_data_file(const std::filesystem::path& path) {
 }
 
 namespace {
+
+//! The plant process's transcript in the report folder.
+const std::string kTranscript = "plant-transcript.jsonl";
 
 struct TuneOptions {
   std::string case_file;
@@ -74,35 +79,65 @@ int run_tune(const TuneOptions& o) {
   if (ro_case.method.value_or(tc.learning.method) == LearningMethod::uslc)
     ro_case.policy_path =
         find_data_file(o.policy.empty() ? tc.learning.policy : std::filesystem::path(o.policy));
-  if (!o.quiet) {
-    ro_case.on_cycle = print_cycle;
-    ro_case.on_plant_change = [](const Plant& p) { std::cerr << "plant changed: " << p.describe() << "\n"; };
+  // The report folder is checked and its temporary sibling made before the first experiment
+  // (on a rig, experiments cost); it replaces --out whole at the end, or is removed.
+  std::optional<StagedFolder> report;
+  if (!o.out.empty()) {
+    for (const auto& [option, path] :
+         {std::pair<std::string, std::filesystem::path>{"the case file", o.case_file},
+          {"the policy", ro_case.policy_path}})
+      if (!path.empty() && inside_folder(path, o.out))
+        throw UsageError("--out " + o.out + " holds " + option + " " + path.string() +
+                         ", and the report replaces the folder whole: choose another --out");
+    report.emplace(o.out, "--out");
   }
+  ro_case.on_cycle = [quiet = o.quiet](const CycleRecord& c) {
+    if (!quiet) print_cycle(c);
+    throw_if_interrupted();
+  };
+  if (!o.quiet)
+    ro_case.on_plant_change = [](const Plant& p) { std::cerr << "plant changed: " << p.describe() << "\n"; };
   if (!o.plant_process.empty()) {
     ProcessOptions po;
     std::istringstream words(o.plant_process);
     for (std::string w; words >> w;) po.argv.push_back(w);
     if (po.argv.empty()) throw UsageError("--plant-process: no program given");
+    if (report && po.argv[0].find('/') != std::string::npos && inside_folder(po.argv[0], o.out))
+      throw UsageError("--out " + o.out + " holds the plant program " + po.argv[0] +
+                       ", and the report replaces the folder whole: choose another --out");
     po.timeout = o.plant_timeout;
-    if (!o.out.empty()) {
-      // The transcript is written line by line, so a failing peer loses nothing.
-      std::filesystem::create_directories(o.out);
-      po.log = std::filesystem::path(o.out) / "plant-transcript.jsonl";
-    }
+    po.stop_requested = [] { return interrupt_signal() != 0; };
+    // Written line by line, so a failing peer loses nothing; it is kept on every outcome.
+    if (report) po.log = report->path() / kTranscript;
     ro_case.plant_process = std::move(po);
   }
-  const CaseRun run = run_case(tc, ro_case);
-  const TuningResult& result = run.result;
-  if (!o.out.empty()) {
-    ReportOptions ro;
-    ro.title = tc.name;
-    if (run.simulated) ro.model = run.plant;  // a plant process has no model here
-    ro.controller = run.controller;
-    ro.experiment = run.experiment;
-    ro.tuner = run.tuner;
-    ro.cost_surface = run.simulated && run.morphing.empty();
-    write_tuning_report(o.out, result, ro);
+  std::optional<CaseRun> run;
+  try {
+    run.emplace(run_case(tc, ro_case));
+    if (report) {
+      ReportOptions ro;
+      ro.title = tc.name;
+      if (run->simulated) ro.model = run->plant;  // a plant process has no model here
+      ro.controller = run->controller;
+      ro.experiment = run->experiment;
+      ro.tuner = run->tuner;
+      ro.cost_surface = run->simulated && run->morphing.empty();
+      write_tuning_report_files(report->path(), run->result, ro);
+      throw_if_interrupted();
+      report->commit();
+    }
+  } catch (const std::exception& e) {
+    // The record of what ran on the rig survives: --out then holds the transcript alone.
+    if (!report || !ro_case.plant_process || !std::filesystem::exists(report->path() / kTranscript)) throw;
+    const std::string kept = (std::filesystem::path(o.out) / kTranscript).string();
+    try {
+      report->commit_only({kTranscript});
+    } catch (const std::exception& commit_error) {
+      throw std::runtime_error(std::string(e.what()) + " (and the transcript was lost: " + commit_error.what() + ")");
+    }
+    throw std::runtime_error(std::string(e.what()) + " (the plant transcript is in " + kept + ")");
   }
+  const TuningResult& result = run->result;
   if (o.json) {
     std::cout << tuning_json(result).dump(2) << "\n";
   } else {

@@ -3,6 +3,9 @@
 
 #include <malloc.h>
 
+#include <csignal>
+#include <string>
+
 #include <charconv>
 #include <cstdio>
 #include <iostream>
@@ -65,7 +68,14 @@ int main(int argc, char** argv) {
     for (const auto& [name, run] : commands)
       if (app.got_subcommand(name)) return run();
   } catch (const std::exception& e) {
-    std::cerr << "uslc: error: " << e.what() << "\n";
+    // An error caused by Ctrl-C or a kill (a plant process's interrupted wait) says so.
+    const int sig = cli::interrupt_signal();
+    const std::string message = e.what();
+    const bool says_so = message.rfind("interrupted", 0) == 0;
+    std::cerr << "uslc: error: "
+              << (sig && !says_so ? std::string(sig == SIGINT ? "interrupted by SIGINT: " : "interrupted by SIGTERM: ")
+                                  : std::string())
+              << message << "\n";
     return 2;
   }
   return 2;

@@ -151,6 +151,19 @@ int run_reproduce(const ReproduceOptions& o) {
   const fs::path out(o.out);
   const fs::path figures = out / "reproduction";
   std::error_code ec;
+  // Folders this run creates are removed again if it fails (rmdir: only while empty).
+  std::vector<fs::path> created;
+  for (const fs::path& p : {out, figures})
+    if (!fs::exists(p)) created.insert(created.begin(), p);
+  struct RemoveIfEmpty {
+    const std::vector<fs::path>& folders;
+    bool keep = false;
+    ~RemoveIfEmpty() {
+      std::error_code ignored;
+      for (const fs::path& p : folders)
+        if (!keep) fs::remove(p, ignored);
+    }
+  } cleanup{created};
   fs::create_directories(figures, ec);
   if (ec) throw UsageError("--out " + o.out + ": cannot create " + figures.string() + ": " + ec.message());
   check_output_file(out / "REPRODUCTION.md", "--out");
@@ -269,6 +282,7 @@ int run_reproduce(const ReproduceOptions& o) {
   for (StagedFolder& r : reports) r.commit();
   write_file_atomically(figures / "reproduction.json", reproduction_json(rep).dump(2) + "\n");
   write_file_atomically(out / "REPRODUCTION.md", reproduction_markdown(rep));
+  cleanup.keep = true;
   std::cout << "wrote " << (out / "REPRODUCTION.md").string() << " and " << figures.string() << "/\n";
   return 0;
 }

@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <iostream>
 #include <stdexcept>
 
 namespace uslc {
@@ -57,9 +58,23 @@ int write_all_and_close(int fd, std::string_view content) {
 
 //! A FIFO, a device, a symlink: opened and written, never replaced.
 void write_through(const fs::path& path, std::string_view content) {
-  const int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC | O_NOCTTY);
+  int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC | O_NOCTTY);
   if (fd < 0) fail("cannot write", path, std::strerror(errno));
-  struct stat st {};
+  struct stat st {
+  }, out{};
+  // /dev/stdout redirected to a file: write through uslc's own stdout (its offset), so the
+  // samples and the printed results follow each other instead of overwriting each other.
+  if (::fstat(fd, &st) == 0 && ::fstat(STDOUT_FILENO, &out) == 0 && st.st_dev == out.st_dev &&
+      st.st_ino == out.st_ino && S_ISREG(st.st_mode)) {
+    ::close(fd);
+    std::cout.flush();
+    std::fflush(stdout);
+    fd = ::dup(STDOUT_FILENO);
+    if (fd < 0) fail("cannot write", path, std::strerror(errno));
+    if (const int err = write_all_and_close(fd, content))
+      fail("cannot write", path, std::strerror(err));
+    return;
+  }
   if (::fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && ::ftruncate(fd, 0) != 0) {
     const int err = errno;
     ::close(fd);

@@ -6,9 +6,13 @@ src=$2
 source "$(dirname "$0")/common.sh"
 cd "$src"
 
+# An earlier (longer) run's files in --out: the new run replaces the folder whole.
+mkdir -p "$work/out"
+echo stale > "$work/out/family-from-an-earlier-run.svg"
 "$uslc" bench tuning --quick --budget 12 --reference-evaluations 20 --plants lags-n2 --json --out "$work/out" \
   > "$work/bench.json" 2> "$work/err"
 check "bench tuning exits 0" test $? -eq 0
+check "--out replaced whole" test ! -e "$work/out/family-from-an-earlier-run.svg" -a -s "$work/out/bench-tuning.json"
 check "progress on stderr" grep -q "best known J" "$work/err"
 check "bench tuning --json shape" $py - "$work/bench.json" <<'PY'
 import json, sys, math

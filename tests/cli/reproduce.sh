@@ -6,8 +6,12 @@ src=$2
 source "$(dirname "$0")/common.sh"
 cd "$src"
 
+# An earlier run's files in the case's folder: the new report replaces it whole.
+mkdir -p "$work/out/reproduction/g1-paper/responses"
+echo stale > "$work/out/reproduction/g1-paper/responses/experiment-999.csv"
 "$uslc" reproduce --out "$work/out" --cases g1-paper --seeds 0 --quiet > /dev/null 2> "$work/err"
 check "reproduce exits 0" test $? -eq 0
+check "the case's report replaced whole" test ! -e "$work/out/reproduction/g1-paper/responses"
 check "doc written" test -s "$work/out/REPRODUCTION.md"
 check "numbers written" test -s "$work/out/reproduction/reproduction.json"
 for f in responses.svg cost.svg delta.svg gains.svg cycles.csv report.json index.html; do

@@ -36,7 +36,7 @@ void plot(const fs::path& folder, const std::string& name, const std::string& bo
       "set terminal svg size 900,560 dynamic enhanced font 'sans,13' background rgb 'white'\n"
       "set output " + gnuplot_string(name + ".svg") + "\n"
       "set datafile separator ','\nset datafile missing 'nan'\nset grid\nset key outside right\n" + body;
-  run_gnuplot(folder, script, "report: the figure " + (folder / (name + ".svg")).string());
+  run_gnuplot(folder, script, "report: the figure " + name + ".svg");
 }
 
 //! "set title '<case>: <what>' noenhanced": the case's name is plain text, whatever it holds.

@@ -539,6 +539,7 @@ std::map<std::string, SavedReference> load_references(const std::string& path) {
 }
 
 int bench_tuning(const BenchTuningOptions& o) {
+  install_interrupt_handlers();
   const int budget = o.budget > 0 ? o.budget : (o.quick ? 20 : 100);
   const int ref_evals = o.reference_evaluations > 0 ? o.reference_evaluations : (o.quick ? 60 : 300);
   std::vector<std::pair<std::string, LearningMethod>> methods;

@@ -44,7 +44,6 @@ int main(int argc, char** argv) {
   // freed memory in the heap instead of returning it to the kernel and faulting it back in.
   mallopt(M_TRIM_THRESHOLD, 256 << 20);
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
-  uslc::cli::install_interrupt_handlers();
   CLI::App app{"uslc: Universal Self-Learning Control - tune a PID loop without a plant model"};
   app.require_subcommand(1);
   namespace cli = uslc::cli;

@@ -105,6 +105,7 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
 }
 
 int run_reproduce(const ReproduceOptions& o) {
+  install_interrupt_handlers();
   namespace fs = std::filesystem;
   std::vector<std::string> names = kPaperCases;
   if (!o.cases.empty()) {

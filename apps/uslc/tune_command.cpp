@@ -65,6 +65,7 @@ void print_cycle(const CycleRecord& c) {
 }
 
 int run_tune(const TuneOptions& o) {
+  install_interrupt_handlers();
   const TuningCase tc = load_case(o.case_file);
   RunCaseOptions ro_case;
   ro_case.seed = o.seed;

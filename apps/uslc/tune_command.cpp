@@ -64,6 +64,67 @@ void print_cycle(const CycleRecord& c) {
       c.refiner.empty() ? c.move : c.move + " (" + c.refiner + ")");
 }
 
+//! Refuses an --out folder that holds an input of the run: the report replaces it whole.
+void refuse_inputs_inside(const std::string& out,
+                          const std::vector<std::pair<std::string, std::filesystem::path>>& inputs) {
+  for (const auto& [what, path] : inputs)
+    if (!path.empty() && inside_folder(path, out))
+      throw UsageError("--out " + out + " holds " + what + " " + path.string() +
+                       ", and the report replaces the folder whole: choose another --out");
+}
+
+//! The peer of --plant-process: split at whitespace, never through a shell; its transcript in
+//! the report's temporary folder, written line by line, so a failing peer loses nothing.
+ProcessOptions plant_process_options(const TuneOptions& o, const StagedFolder* report) {
+  ProcessOptions po;
+  std::istringstream words(o.plant_process);
+  for (std::string w; words >> w;) po.argv.push_back(w);
+  if (po.argv.empty()) throw UsageError("--plant-process: no program given");
+  if (report && po.argv[0].find('/') != std::string::npos)
+    refuse_inputs_inside(o.out, {{"the plant program", po.argv[0]}});
+  po.timeout = o.plant_timeout;
+  po.stop_requested = [] { return interrupt_signal() != 0; };
+  if (report) po.log = report->path() / kTranscript;
+  return po;
+}
+
+ReportOptions report_options(const TuningCase& tc, const CaseRun& run) {
+  ReportOptions ro;
+  ro.title = tc.name;
+  if (run.simulated) ro.model = run.plant;  // a plant process has no model here
+  ro.controller = run.controller;
+  ro.experiment = run.experiment;
+  ro.tuner = run.tuner;
+  ro.cost_surface = run.simulated && run.morphing.empty();
+  return ro;
+}
+
+//! After a failed run through a plant process: --out holds the transcript alone, the record of
+//! what ran on the rig, and the error says where it is.
+[[noreturn]] void keep_transcript(StagedFolder& report, const std::string& out, const std::exception& e) {
+  try {
+    report.commit_only({kTranscript});
+  } catch (const std::exception& commit_error) {
+    throw std::runtime_error(std::string(e.what()) + " (and the transcript was lost: " + commit_error.what() + ")");
+  }
+  throw std::runtime_error(std::string(e.what()) + " (the plant transcript is in " +
+                           (std::filesystem::path(out) / kTranscript).string() + ")");
+}
+
+void print_summary(const std::string& name, const TuningResult& result, const std::string& out) {
+  const auto& b = result.best_gains;
+  std::cout << fmt::format("{}: {} after {} cycles ({} experiments), stop: {}\n", name,
+                           result.converged ? "converged" : "not converged", result.cycles,
+                           result.experiments, result.stop_reason);
+  std::cout << fmt::format("  initial  Kp={:.6g} Ki={:.6g} Kd={:.6g}  J={:.4g}  overshoot={:.3g}%\n",
+                           result.initial_gains.kp, result.initial_gains.ki, result.initial_gains.kd,
+                           result.initial_cost, result.initial.standard.overshoot);
+  std::cout << fmt::format("  learned  Kp={:.6g} Ki={:.6g} Kd={:.6g}  J={:.4g}  overshoot={:.3g}%\n",
+                           b.kp, b.ki, b.kd, result.best_cost, result.best.standard.overshoot);
+  std::cout << fmt::format("  max overshoot while learning {:.3g}%\n", result.max_overshoot_during_learning);
+  if (!out.empty()) std::cout << "  report: " << out << "/index.html\n";
+}
+
 int run_tune(const TuneOptions& o) {
   install_interrupt_handlers();
   const TuningCase tc = load_case(o.case_file);
@@ -84,12 +145,7 @@ int run_tune(const TuneOptions& o) {
   // (on a rig, experiments cost); it replaces --out whole at the end, or is removed.
   std::optional<StagedFolder> report;
   if (!o.out.empty()) {
-    for (const auto& [option, path] :
-         {std::pair<std::string, std::filesystem::path>{"the case file", o.case_file},
-          {"the policy", ro_case.policy_path}})
-      if (!path.empty() && inside_folder(path, o.out))
-        throw UsageError("--out " + o.out + " holds " + option + " " + path.string() +
-                         ", and the report replaces the folder whole: choose another --out");
+    refuse_inputs_inside(o.out, {{"the case file", o.case_file}, {"the policy", ro_case.policy_path}});
     report.emplace(o.out, "--out");
   }
   ro_case.on_cycle = [quiet = o.quiet](const CycleRecord& c) {
@@ -98,62 +154,22 @@ int run_tune(const TuneOptions& o) {
   };
   if (!o.quiet)
     ro_case.on_plant_change = [](const Plant& p) { std::cerr << "plant changed: " << p.describe() << "\n"; };
-  if (!o.plant_process.empty()) {
-    ProcessOptions po;
-    std::istringstream words(o.plant_process);
-    for (std::string w; words >> w;) po.argv.push_back(w);
-    if (po.argv.empty()) throw UsageError("--plant-process: no program given");
-    if (report && po.argv[0].find('/') != std::string::npos && inside_folder(po.argv[0], o.out))
-      throw UsageError("--out " + o.out + " holds the plant program " + po.argv[0] +
-                       ", and the report replaces the folder whole: choose another --out");
-    po.timeout = o.plant_timeout;
-    po.stop_requested = [] { return interrupt_signal() != 0; };
-    // Written line by line, so a failing peer loses nothing; it is kept on every outcome.
-    if (report) po.log = report->path() / kTranscript;
-    ro_case.plant_process = std::move(po);
-  }
+  if (!o.plant_process.empty()) ro_case.plant_process = plant_process_options(o, report ? &*report : nullptr);
   std::optional<CaseRun> run;
   try {
     run.emplace(run_case(tc, ro_case));
     if (report) {
-      ReportOptions ro;
-      ro.title = tc.name;
-      if (run->simulated) ro.model = run->plant;  // a plant process has no model here
-      ro.controller = run->controller;
-      ro.experiment = run->experiment;
-      ro.tuner = run->tuner;
-      ro.cost_surface = run->simulated && run->morphing.empty();
-      write_tuning_report_files(report->path(), run->result, ro);
+      write_tuning_report_files(report->path(), run->result, report_options(tc, *run));
       throw_if_interrupted();
       report->commit();
     }
   } catch (const std::exception& e) {
-    // The record of what ran on the rig survives: --out then holds the transcript alone.
-    if (!report || !ro_case.plant_process || !std::filesystem::exists(report->path() / kTranscript)) throw;
-    const std::string kept = (std::filesystem::path(o.out) / kTranscript).string();
-    try {
-      report->commit_only({kTranscript});
-    } catch (const std::exception& commit_error) {
-      throw std::runtime_error(std::string(e.what()) + " (and the transcript was lost: " + commit_error.what() + ")");
-    }
-    throw std::runtime_error(std::string(e.what()) + " (the plant transcript is in " + kept + ")");
+    if (report && ro_case.plant_process && std::filesystem::exists(report->path() / kTranscript))
+      keep_transcript(*report, o.out, e);
+    throw;
   }
-  const TuningResult& result = run->result;
-  if (o.json) {
-    std::cout << tuning_json(result).dump(2) << "\n";
-  } else {
-    const auto& b = result.best_gains;
-    std::cout << fmt::format("{}: {} after {} cycles ({} experiments), stop: {}\n", tc.name,
-                             result.converged ? "converged" : "not converged", result.cycles,
-                             result.experiments, result.stop_reason);
-    std::cout << fmt::format("  initial  Kp={:.6g} Ki={:.6g} Kd={:.6g}  J={:.4g}  overshoot={:.3g}%\n",
-                             result.initial_gains.kp, result.initial_gains.ki, result.initial_gains.kd,
-                             result.initial_cost, result.initial.standard.overshoot);
-    std::cout << fmt::format("  learned  Kp={:.6g} Ki={:.6g} Kd={:.6g}  J={:.4g}  overshoot={:.3g}%\n",
-                             b.kp, b.ki, b.kd, result.best_cost, result.best.standard.overshoot);
-    std::cout << fmt::format("  max overshoot while learning {:.3g}%\n", result.max_overshoot_during_learning);
-    if (!o.out.empty()) std::cout << "  report: " << o.out << "/index.html\n";
-  }
+  if (o.json) std::cout << tuning_json(run->result).dump(2) << "\n";
+  else print_summary(tc.name, run->result, o.out);
   return 0;
 }
 

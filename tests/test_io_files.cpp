@@ -147,7 +147,7 @@ TEST(StagedFolder, ReplacesAnEarlierFolderWhole) {
   uslc::write_file_atomically(dir / "report" / "stale.csv", "old run\n");
   uslc::write_file_atomically(dir / "report" / "responses" / "experiment-99.csv", "old\n");
   {
-    StagedFolder f(dir / "report", "--out");
+    StagedFolder f(dir / "report", "--out", {});
     EXPECT_EQ(f.path().parent_path(), dir);
     EXPECT_NE(f.path().filename().string().find(".tmp."), std::string::npos);
     uslc::write_file_atomically(f.path() / "new.csv", "new run\n");
@@ -167,12 +167,12 @@ TEST(StagedFolder, WithoutCommitNothingChanges) {
   fs::create_directories(dir / "report");
   uslc::write_file_atomically(dir / "report" / "kept.csv", "earlier\n");
   {
-    StagedFolder f(dir / "report", "--out");
+    StagedFolder f(dir / "report", "--out", {});
     uslc::write_file_atomically(f.path() / "half.csv", "half written\n");
   }  // an error or an interruption unwinds here
   EXPECT_EQ(names_in(dir), std::vector<std::string>{"report"});
   EXPECT_EQ(read(dir / "report" / "kept.csv"), "earlier\n");
-  { StagedFolder f(dir / "fresh", "--out"); }
+  { StagedFolder f(dir / "fresh", "--out", {}); }
   EXPECT_FALSE(fs::exists(dir / "fresh"));
   fs::remove_all(dir);
 }
@@ -182,14 +182,14 @@ TEST(StagedFolder, CommitOnlyKeepsTheNamedFilesAlone) {
   fs::create_directories(dir / "report");
   uslc::write_file_atomically(dir / "report" / "index.html", "earlier report\n");
   {
-    StagedFolder f(dir / "report", "--out");
+    StagedFolder f(dir / "report", "--out", {});
     uslc::write_file_atomically(f.path() / "plant-transcript.jsonl", "{}\n");
     uslc::write_file_atomically(f.path() / "cycles.csv", "partial\n");
     f.commit_only({"plant-transcript.jsonl"});
   }
   EXPECT_EQ(names_in(dir / "report"), std::vector<std::string>{"plant-transcript.jsonl"});
   {
-    StagedFolder f(dir / "other", "--out");
+    StagedFolder f(dir / "other", "--out", {});
     uslc::write_file_atomically(f.path() / "cycles.csv", "partial\n");
     f.commit_only({"plant-transcript.jsonl"});  // nothing to keep: nothing committed
   }
@@ -200,14 +200,14 @@ TEST(StagedFolder, CommitOnlyKeepsTheNamedFilesAlone) {
 TEST(StagedFolder, RefusesAFileAndFollowsASymlinkToAFolder) {
   const fs::path dir = scratch("kinds");
   uslc::write_file_atomically(dir / "file", "x\n");
-  EXPECT_THROW(StagedFolder(dir / "file", "--out"), std::runtime_error);
+  EXPECT_THROW(StagedFolder(dir / "file", "--out", {}), std::runtime_error);
   ASSERT_EQ(::mkfifo((dir / "fifo").c_str(), 0600), 0);
-  EXPECT_THROW(StagedFolder(dir / "fifo", "--out"), std::runtime_error);
-  EXPECT_THROW(StagedFolder("/dev/null", "--out"), std::runtime_error);
+  EXPECT_THROW(StagedFolder(dir / "fifo", "--out", {}), std::runtime_error);
+  EXPECT_THROW(StagedFolder("/dev/null", "--out", {}), std::runtime_error);
   fs::create_directories(dir / "real");
   fs::create_symlink(dir / "real", dir / "link");
   {
-    StagedFolder f(dir / "link", "--out");
+    StagedFolder f(dir / "link", "--out", {});
     uslc::write_file_atomically(f.path() / "r.csv", "r\n");
     f.commit();
   }
@@ -220,7 +220,7 @@ TEST(StagedFolder, RefusesAFileAndFollowsASymlinkToAFolder) {
 TEST(StagedFolder, AParentThatCannotBeAFolderFailsBeforeAnyWork) {
   const fs::path dir = scratch("parent");
   uslc::write_file_atomically(dir / "file", "x\n");
-  EXPECT_THROW(StagedFolder(dir / "file" / "report", "--out"), std::runtime_error);
+  EXPECT_THROW(StagedFolder(dir / "file" / "report", "--out", {}), std::runtime_error);
   fs::remove_all(dir);
 }
 
@@ -228,7 +228,41 @@ TEST(StagedFolder, AnUnwritableParentFailsBeforeAnyWork) {
   if (::geteuid() == 0) GTEST_SKIP() << "root writes everywhere";
   const fs::path dir = scratch("readonly");
   ::chmod(dir.c_str(), 0500);
-  EXPECT_THROW(StagedFolder(dir / "report", "--out"), std::runtime_error);
+  EXPECT_THROW(StagedFolder(dir / "report", "--out", {}), std::runtime_error);
   ::chmod(dir.c_str(), 0700);
   fs::remove_all(dir);
+}
+
+TEST(StagedFolder, ReplacesOnlyAnEarlierReportOrAnEmptyFolder) {
+  const fs::path dir = scratch("guard");
+  fs::create_directories(dir / "home");
+  uslc::write_file_atomically(dir / "home" / "thesis.tex", "years of work\n");
+  try {
+    StagedFolder f(dir / "home", "--out", {"report.json"});
+    FAIL() << "no error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("is a folder of other files (no report.json"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(names_in(dir / "home"), std::vector<std::string>{"thesis.tex"});
+  EXPECT_EQ(names_in(dir), std::vector<std::string>{"home"});  // no temporary made
+  fs::create_directories(dir / "empty");
+  EXPECT_NO_THROW(StagedFolder(dir / "empty", "--out", {"report.json"}));
+  uslc::write_file_atomically(dir / "home" / "report.json", "{}\n");
+  EXPECT_NO_THROW(StagedFolder(dir / "home", "--out", {"report.json"}));
+  fs::remove_all(dir);
+}
+
+TEST(TemporaryFolder, PrivateAndRemovedWithItsFiles) {
+  fs::path made;
+  {
+    uslc::TemporaryFolder t("uslc-test-temporary");
+    made = t.path();
+    struct stat st {};
+    ASSERT_EQ(::stat(made.c_str(), &st), 0);
+    EXPECT_EQ(st.st_mode & 0777, 0700u);
+    uslc::write_file_atomically(made / "request.json", "{}");
+  }
+  EXPECT_FALSE(fs::exists(made));
 }

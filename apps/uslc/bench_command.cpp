@@ -83,9 +83,9 @@ nlohmann::json run_peer(const std::string& peer, const nlohmann::json& request) 
   if (!fs::exists(path)) throw std::runtime_error("bench: peer script not found: " + path.string());
   ProgramRun run;
   run.stderr_to = ProgramOutput::inherit;
-  std::optional<StagedFolder> scratch;  // never committed: removed on every outcome
+  std::optional<TemporaryFolder> scratch;  // removed on every outcome
   if (octave) {
-    scratch.emplace(fs::temp_directory_path() / "uslc-bench-octave", "bench");
+    scratch.emplace("uslc-bench-octave");
     write_file_atomically(scratch->path() / "request.json", request.dump());
     run.argv = {"octave-cli", "--no-gui", "--norc", "--quiet", "--no-history", path.string(),
                 (scratch->path() / "request.json").string(), (scratch->path() / "reply.json").string()};

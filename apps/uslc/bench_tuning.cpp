@@ -573,7 +573,7 @@ int bench_tuning(const BenchTuningOptions& o) {
     throw UsageError("--reference " + o.reference + " is inside --out " + o.out +
                      ", which the run replaces whole: copy it elsewhere first");
   std::optional<StagedFolder> out;
-  if (!o.out.empty()) out.emplace(o.out, "--out");
+  if (!o.out.empty()) out.emplace(o.out, "--out", std::vector<std::string>{"bench-tuning.json"});
 
   const std::map<std::string, SavedReference> saved =
       o.reference.empty() ? std::map<std::string, SavedReference>{} : load_references(o.reference);

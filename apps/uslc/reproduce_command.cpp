@@ -170,7 +170,7 @@ int run_reproduce(const ReproduceOptions& o) {
   check_output_file(out / "REPRODUCTION.md", "--out");
   check_output_file(figures / "reproduction.json", "--out");
   std::vector<StagedFolder> reports;
-  for (const auto& name : names) reports.emplace_back(figures / name, "--out");
+  for (const auto& name : names) reports.emplace_back(figures / name, "--out", std::vector<std::string>{"report.json"});
 
   std::vector<TuningCase> cases;
   for (const auto& name : names) cases.push_back(load_case(find_data_file("cases/" + name + ".toml")));

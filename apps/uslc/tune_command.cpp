@@ -146,7 +146,8 @@ int run_tune(const TuneOptions& o) {
   std::optional<StagedFolder> report;
   if (!o.out.empty()) {
     refuse_inputs_inside(o.out, {{"the case file", o.case_file}, {"the policy", ro_case.policy_path}});
-    report.emplace(o.out, "--out");
+    // An earlier report, or the transcript a failed plant run left.
+    report.emplace(o.out, "--out", std::vector<std::string>{"report.json", kTranscript});
   }
   ro_case.on_cycle = [quiet = o.quiet](const CycleRecord& c) {
     if (!quiet) print_cycle(c);

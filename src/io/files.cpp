@@ -185,7 +185,8 @@ void refuse_overlapping_files(const std::vector<NamedPath>& outputs,
 
 // ---------------------------------------------------------------------------------------------
 
-StagedFolder::StagedFolder(const fs::path& target, std::string_view what) {
+StagedFolder::StagedFolder(const fs::path& target, std::string_view what,
+                           const std::vector<std::string>& earlier_report) {
   const std::string name = std::string(what) + " " + quoted(target);
   if (target.empty()) throw std::runtime_error(std::string(what) + ": an empty path");
   target_ = fs::absolute(without_trailing_slash(target)).lexically_normal();
@@ -198,6 +199,14 @@ StagedFolder::StagedFolder(const fs::path& target, std::string_view what) {
     target_ = fs::canonical(target_);
   } else if (fs::exists(link) && !fs::is_directory(link)) {
     throw std::runtime_error(name + " exists and is not a folder");
+  }
+  if (!earlier_report.empty() && fs::is_directory(target_, ec) && !fs::is_empty(target_, ec)) {
+    bool earlier = false;
+    for (const std::string& f : earlier_report) earlier = earlier || fs::exists(target_ / f, ec);
+    if (!earlier)
+      throw std::runtime_error(
+          name + " is a folder of other files (no " + earlier_report.front() +
+          " of an earlier report); it would be replaced whole: give a new or empty folder");
   }
   const fs::path parent = target_.parent_path();
   fs::create_directories(parent, ec);
@@ -271,6 +280,19 @@ void StagedFolder::commit_only(const std::vector<std::string>& names) {
   if (kept) return commit();
   done_ = true;
   fs::remove_all(staging_, ec);
+}
+
+TemporaryFolder::TemporaryFolder(std::string_view prefix) {
+  std::string temp = (fs::temp_directory_path() / (std::string(prefix) + ".XXXXXX")).string();
+  if (::mkdtemp(temp.data()) == nullptr)
+    throw std::runtime_error("cannot create a temporary folder " + quoted(fs::path(temp)) + ": " +
+                             std::strerror(errno));
+  path_ = temp;
+}
+
+TemporaryFolder::~TemporaryFolder() {
+  std::error_code ignored;
+  fs::remove_all(path_, ignored);
 }
 
 }  // namespace uslc

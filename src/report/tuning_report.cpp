@@ -144,7 +144,7 @@ std::string responses_csv(const TuningResult& r) {
 }
 
 void write_tuning_report(const fs::path& dir, const TuningResult& result, const ReportOptions& o) {
-  StagedFolder folder(dir, "report");
+  StagedFolder folder(dir, "report", {"report.json"});
   write_tuning_report_files(folder.path(), result, o);
   folder.commit();
 }

@@ -96,7 +96,7 @@ done
 check "train --out over --data: the dataset is untouched" cmp -s "$work/data.csv" "$work/data.before"
 
 # --- 3. Whole or nothing ----------------------------------------------------------------------
-mkdir -p "$work/rep/responses"
+"$uslc" tune cases/g1-paper.toml --quiet --out "$work/rep" > /dev/null 2>&1  # an earlier report
 echo stale > "$work/rep/stale-from-an-earlier-run.csv"
 echo stale > "$work/rep/responses/experiment-9999.csv"
 ln -s ../victim "$work/rep/responses.svg.tmp"
@@ -107,6 +107,11 @@ check "earlier report replaced whole" test ! -e "$work/rep/stale-from-an-earlier
 check "the planted symlink's target untouched" test "$(head -1 "$work/victim")" = "t,r,y,u"
 no_temporaries "$work"; check "no temporaries after a replaced report" test $? -eq 0
 
+mkdir -p "$work/home"
+echo "years of work" > "$work/home/thesis.tex"
+expect_error "tune --out a folder of other files" "is a folder of other files" tune cases/g1-paper.toml \
+  --out "$work/home"
+check "tune --out a folder of other files: kept" test "$(ls -A "$work/home")" = "thesis.tex"
 echo "a file" > "$work/afile"
 expect_error "tune --out a regular file" "exists and is not a folder" tune cases/g1-paper.toml --out "$work/afile"
 check "tune --out a file: refused before the first experiment" test ! -s "$work/stdout"

@@ -51,9 +51,12 @@ void refuse_overlapping_files(const std::vector<NamedPath>& outputs,
 class StagedFolder {
  public:
   //! Checks the target (not an existing file that is not a folder; its parent creatable and
-  //! writable), creates the parent folders and the temporary folder. Throws std::runtime_error
-  //! naming `what` (e.g. "--out") and the path.
-  StagedFolder(const std::filesystem::path& target, std::string_view what);
+  //! writable), creates the parent folders and the temporary folder. An existing target that is
+  //! not empty is replaced only if it holds one of `earlier_report` (e.g. "report.json": it is
+  //! an earlier report), so `--out .` or `--out ~` never wipes a folder of other files; an empty
+  //! list allows any folder. Throws std::runtime_error naming `what` (e.g. "--out") and the path.
+  StagedFolder(const std::filesystem::path& target, std::string_view what,
+               const std::vector<std::string>& earlier_report);
   ~StagedFolder();
   StagedFolder(StagedFolder&& other) noexcept;
   StagedFolder& operator=(StagedFolder&&) = delete;
@@ -75,6 +78,20 @@ class StagedFolder {
  private:
   std::filesystem::path target_, staging_;
   bool done_ = false;
+};
+
+//! A fresh private folder in the system's temporary folder (mkdtemp, "PREFIX.XXXXXX"), removed
+//! with everything in it when destroyed. Throws std::runtime_error if it cannot be made.
+class TemporaryFolder {
+ public:
+  explicit TemporaryFolder(std::string_view prefix);
+  ~TemporaryFolder();
+  TemporaryFolder(const TemporaryFolder&) = delete;
+  TemporaryFolder& operator=(const TemporaryFolder&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
 };
 
 }  // namespace uslc

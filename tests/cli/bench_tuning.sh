@@ -9,6 +9,7 @@ cd "$src"
 # An earlier (longer) run's files in --out: the new run replaces the folder whole.
 mkdir -p "$work/out"
 echo stale > "$work/out/family-from-an-earlier-run.svg"
+echo '{}' > "$work/out/bench-tuning.json"
 "$uslc" bench tuning --quick --budget 12 --reference-evaluations 20 --plants lags-n2 --json --out "$work/out" \
   > "$work/bench.json" 2> "$work/err"
 check "bench tuning exits 0" test $? -eq 0

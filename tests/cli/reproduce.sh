@@ -9,6 +9,7 @@ cd "$src"
 # An earlier run's files in the case's folder: the new report replaces it whole.
 mkdir -p "$work/out/reproduction/g1-paper/responses"
 echo stale > "$work/out/reproduction/g1-paper/responses/experiment-999.csv"
+echo '{}' > "$work/out/reproduction/g1-paper/report.json"
 "$uslc" reproduce --out "$work/out" --cases g1-paper --seeds 0 --quiet > /dev/null 2> "$work/err"
 check "reproduce exits 0" test $? -eq 0
 check "the case's report replaced whole" test ! -e "$work/out/reproduction/g1-paper/responses"

@@ -4,6 +4,9 @@
 #include <fmt/format.h>
 #include <malloc.h>
 
+#include <csignal>
+#include <string>
+
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -15,6 +18,7 @@
 
 #include "commands.hpp"
 #include "uslc/support/shown_input.hpp"
+#include "interrupt.hpp"
 
 namespace uslc::cli {
 
@@ -147,7 +151,14 @@ int main(int argc, char** argv) {
                  "samples) is larger than this machine can hold\n";
     return 2;
   } catch (const std::exception& e) {
-    std::cerr << "uslc: error: " << e.what() << "\n";
+    // An error caused by Ctrl-C or a kill (a plant process's interrupted wait) says so.
+    const int sig = cli::interrupt_signal();
+    const std::string message = e.what();
+    const bool says_so = message.rfind("interrupted", 0) == 0;
+    std::cerr << "uslc: error: "
+              << (sig && !says_so ? std::string(sig == SIGINT ? "interrupted by SIGINT: " : "interrupted by SIGTERM: ")
+                                  : std::string())
+              << message << "\n";
     return 2;
   }
   return 2;

@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "commands.hpp"
+#include "uslc/io/files.hpp"
 #include "uslc/policy/policy.hpp"
 #include "uslc/policy/trainer.hpp"
 #include "uslc/support/shown_input.hpp"
@@ -136,6 +137,8 @@ int run_train(const TrainOptions& o) {
   if (!space)
     throw UsageError("--labels: expected log_gain or paper_delta, got '" + shown_input(o.labels) +
                      "'");
+  refuse_overlapping_files({{"--out", o.out}}, {{"--data", o.data}});
+  check_output_file(o.out, "--out");
   const DatasetTable t = read_dataset(o.data, "", o.exclude_family);
   if (!o.exclude_family.empty() && t.families_in_file.count(o.exclude_family) == 0)
     throw UsageError("--exclude-family: no row of family '" + shown_input(o.exclude_family) +

@@ -141,7 +141,13 @@ CaseRun run_case(const TuningCase& tuning_case, const RunCaseOptions& options) {
       throw std::invalid_argument(c.source + ": [morphing] needs a simulated plant; a plant process changes its plant itself");
     ProcessEnvironment env(*options.plant_process, run.controller, run.experiment);
     run.simulated = false;
-    run_method_in(env, options.on_cycle);
+    // The peer's last word (bye) leaves the rig on the best gains so far, whatever ends the run.
+    const CycleCallback on_cycle = [&](const CycleRecord& cycle) {
+      if (cycle.accepted && !cycle.diverged) env.set_safe_gains(cycle.gains);
+      if (options.on_cycle) options.on_cycle(cycle);
+    };
+    run_method_in(env, on_cycle);
+    env.set_safe_gains(run.result.best_gains);
     return run;
   }
   SimulatedEnvironment env(run.plant, run.controller, run.experiment);

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "uslc/training/dataset.hpp"
+#include "uslc/training/dataset_reader.hpp"
 
 namespace uslc {
 namespace {
@@ -168,6 +169,40 @@ TEST(Dataset, CsvIsWellFormed) {
   std::getline(again, line);
   const auto kp_column = std::find(header.begin(), header.end(), "kstar_kp") - header.begin();
   EXPECT_EQ(std::stod(split(line)[static_cast<std::size_t>(kp_column)]), plants[0].expert.best.kp);
+}
+
+// The reader takes back what the writer wrote, row for row, and names a bad line.
+TEST(Dataset, ReaderReadsTheWrittenCsvAndRefusesBadLines) {
+  const DatasetOptions o = small(1);
+  const std::vector<PlantRows> plants = generate_dataset(o, {0, o.plants});
+  const std::string csv = csv_of(plants);
+  std::istringstream in(csv);
+  const DatasetTable t = read_dataset_csv(in, "data.csv");
+  const std::size_t rows = o.rows_per_plant * (1 + o.augmented_copies);
+  ASSERT_EQ(t.features.rows(), static_cast<Eigen::Index>(rows));
+  EXPECT_EQ(t.features.cols(), kFeatureCount);
+  EXPECT_EQ(t.family.size(), rows);
+  std::istringstream only(csv);
+  EXPECT_EQ(read_dataset_csv(only, "data.csv", {"", t.family.front()}).features.rows(), 0);
+
+  auto message = [](const std::string& text) {
+    std::istringstream bad(text);
+    try {
+      read_dataset_csv(bad, "bad.csv");
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  EXPECT_EQ(message(""), "bad.csv: empty file");
+  EXPECT_NE(message("plant_id,family\n1,x\n").find("bad.csv: no column '"), std::string::npos);
+  const std::string header = csv.substr(0, csv.find('\n') + 1);
+  EXPECT_NE(message(header + "1,2\n").find("bad.csv:2: 2 fields, the header has "), std::string::npos);
+  std::string row = csv.substr(header.size(), csv.find('\n', header.size()) + 1 - header.size());
+  const std::size_t last_comma = row.rfind(',');
+  row = row.substr(0, last_comma + 1) + "1x\n";
+  EXPECT_NE(message(header + row).find("bad.csv:2: column dlnk_kd is not a number: '1x'"), std::string::npos)
+      << message(header + row);
 }
 
 TEST(Dataset, HistoryCsvHasOneLinePerEvaluation) {

@@ -449,4 +449,39 @@ TEST(ProcessEnvironment, PythonPeerFromTheProtocolDocument) {
   fs::remove_all(dir);
 }
 
+// One reply line, without a peer: every kind of answer, and the response as run() returns it.
+TEST(ExperimentReply, ParsesOneLine) {
+  using Kind = uslc::ExperimentReply::Kind;
+  ExperimentSettings s;
+  s.t0 = 0.0;
+  s.amplitude = 2.0;
+  s.sample_time = 0.1;
+  const auto parse = [&](const std::string& line) { return uslc::parse_experiment_reply(line, 3, s); };
+  const uslc::ExperimentReply ok =
+      parse(R"({"type":"response","id":3,"t":[0,0.1,0.2],"y":[0,1,null],"u":[4,3,2]})");
+  ASSERT_EQ(ok.kind, Kind::response) << ok.problem;
+  EXPECT_EQ(ok.response.t.size(), 3u);  // cut at the null y, marked diverged
+  EXPECT_TRUE(ok.response.diverged);
+  EXPECT_EQ(ok.response.r[0], 2.0);
+  EXPECT_EQ(ok.response.e[1], 1.0);
+  EXPECT_EQ(parse("{{ not json").kind, Kind::not_json);
+  EXPECT_EQ(parse(R"({"id":3})").kind, Kind::not_message);
+  const uslc::ExperimentReply error = parse(R"({"type":"error","id":3,"message":"sensor offline"})");
+  EXPECT_EQ(error.kind, Kind::peer_error);
+  EXPECT_EQ(error.problem, "sensor offline");
+  const std::pair<std::string, std::string> invalid[] = {
+      {R"({"type":"response","id":4,"t":[0],"y":[0],"u":[0]})", "id 4 does not match 3"},
+      {R"({"type":"response","t":[0],"y":[0],"u":[0]})", "no \"id\""},
+      {R"({"type":"hello","id":3})", "unexpected message type \"hello\""},
+      {R"({"type":"response","id":3,"t":[0,0],"y":[0,0],"u":[0,0]})", "t is not strictly increasing at t[1]"},
+      {R"({"type":"response","id":3,"t":[0,1],"y":[0],"u":[0,0]})", "t, y and u differ in length (2, 1, 2)"},
+      {R"({"type":"response","id":3,"t":[],"y":[],"u":[]})", "no samples"},
+  };
+  for (const auto& [line, problem] : invalid) {
+    const uslc::ExperimentReply r = parse(line);
+    EXPECT_EQ(r.kind, Kind::invalid) << line;
+    EXPECT_EQ(r.problem, problem) << line;
+  }
+}
+
 }  // namespace

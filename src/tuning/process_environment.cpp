@@ -550,23 +550,46 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
         {"tracking_gain", c.tracking_gain}}}};
   const Clock::time_point deadline = deadline_after(options_.timeout);
   peer.send(request.dump(), deadline, what);
-  const json reply = peer.read_reply(deadline, options_.timeout, what);
+  const std::string line = peer.read_line(deadline, options_.timeout, what);
+  ExperimentReply reply = parse_experiment_reply(line, id, s);
+  if (reply.kind == ExperimentReply::Kind::not_json) {
+    peer.record_invalid(line);
+    peer.fail(peer.prefix() + " answered " + what + " with a line that is not JSON: " + quote(line));
+  }
+  peer.record_received(line);
+  switch (reply.kind) {
+    case ExperimentReply::Kind::response:
+      return std::move(reply.response);
+    case ExperimentReply::Kind::peer_error:
+      throw std::runtime_error(peer.prefix() + " reported an error for " + what + ": " + reply.problem);
+    case ExperimentReply::Kind::not_message:
+      peer.fail(peer.prefix() + " answered " + what +
+                " with JSON that is not a message (no \"type\"): " + quote(line));
+    default:
+      peer.fail(peer.prefix() + " sent an invalid reply to " + what + ": " + reply.problem + ": " +
+                quote(line));
+  }
+}
 
+ExperimentReply parse_experiment_reply(std::string_view line, int id, const ExperimentSettings& s) {
+  using Kind = ExperimentReply::Kind;
+  ExperimentReply result;
+  const json reply = json::parse(line, nullptr, false);
+  if (reply.is_discarded()) return {Kind::not_json, {}, {}};
+  if (!reply.is_object() || !reply.contains("type") || !reply["type"].is_string())
+    return {Kind::not_message, {}, {}};
   const std::string type = reply["type"].get<std::string>();
   const auto id_it = reply.find("id");
-  if (id_it != reply.end() && !(id_it->is_number_integer() && id_it->get<long long>() == id)) {
-    peer.bad_reply(what, "id " + id_it->dump() + " does not match " + std::to_string(id), reply);
-  }
+  if (id_it != reply.end() && !(id_it->is_number_integer() && id_it->get<long long>() == id))
+    return {Kind::invalid, "id " + id_it->dump() + " does not match " + std::to_string(id), {}};
   if (type == "error") {
     const auto m = reply.find("message");
-    const std::string message =
-        m != reply.end() && m->is_string() ? m->get<std::string>() : std::string("(no message)");
-    throw std::runtime_error(peer.prefix() + " reported an error for " + what + ": " + message);
+    return {Kind::peer_error, m != reply.end() && m->is_string() ? m->get<std::string>() : "(no message)", {}};
   }
-  if (type != "response") peer.bad_reply(what, "unexpected message type \"" + type + "\"", reply);
-  if (id_it == reply.end()) peer.bad_reply(what, "no \"id\"", reply);
+  if (type != "response") return {Kind::invalid, "unexpected message type \"" + type + "\"", {}};
+  if (id_it == reply.end()) return {Kind::invalid, "no \"id\"", {}};
 
-  StepResponse out;
+  StepResponse& out = result.response;
   out.duration = s.duration;
   out.t0 = s.t0;
   out.amplitude = s.amplitude;
@@ -595,7 +618,7 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
     if (!out.diverged && out.t.back() < s.t0 - tolerance)
       throw BadReply{"the last sample t = " + num(out.t.back()) + " is before the step t0"};
   } catch (const BadReply& bad) {
-    peer.bad_reply(what, bad.what, reply);
+    return {Kind::invalid, bad.what, {}};
   }
   // Divergence as run_step_experiment decides it: the arrays end at the first such sample.
   const double limit = s.divergence_limit * std::max(1.0, std::abs(s.amplitude));
@@ -616,7 +639,8 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
     out.r[k] = out.t[k] >= s.t0 - 1e-9 * s.sample_time ? s.amplitude : 0.0;
     out.e[k] = out.r[k] - out.y[k];
   }
-  return out;
+  result.kind = Kind::response;
+  return result;
 }
 
 }  // namespace uslc

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "uslc/tuning/environment.hpp"
@@ -37,6 +38,24 @@ struct ProcessOptions {
   //! Throws std::invalid_argument naming the bad value (empty argv, non-positive timeouts).
   void validate() const;
 };
+
+//! What one reply line to an experiment request says (parse_experiment_reply).
+struct ExperimentReply {
+  enum class Kind {
+    response,     //!< a valid response: `response` holds it
+    peer_error,   //!< a message of type "error": `problem` holds the peer's message
+    not_json,     //!< the line is not JSON
+    not_message,  //!< JSON without a string "type"
+    invalid       //!< a message that breaks the protocol: `problem` says how
+  };
+  Kind kind = Kind::invalid;
+  std::string problem;
+  StepResponse response;  //!< cut at the first diverged sample, r and e filled
+};
+
+//! Parses and checks one reply line of the peer to experiment `id` run under `settings`
+//! (docs/PROTOCOL.md). Any line gives an answer; only std::bad_alloc is thrown.
+ExperimentReply parse_experiment_reply(std::string_view line, int id, const ExperimentSettings& settings);
 
 //! Starts the peer, shakes hands and runs every experiment by one request and one reply.
 //! Every failure of the peer (it exits, hangs past the timeout, answers garbage or a reply

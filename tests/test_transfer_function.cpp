@@ -143,6 +143,14 @@ TEST(TransferFunctionParser, ReportsPositions) {
   EXPECT_EQ(error_position("1/(s+1e999)"), 5u);
   EXPECT_EQ(error_position("2 3"), 2u);
   EXPECT_EQ(error_position("1/(s+1)^200"), 8u);
+  // The degree after expansion is bounded like a power (found by fuzzing: (s^20)^19 parsed to
+  // s^380, which to_string() wrote as text the parser refuses; ((s^100)^100)^100 never ended).
+  EXPECT_EQ(error_position("8/(s^20)^19"), 9u);
+  EXPECT_EQ(error_position("((s^100)^100)^100"), 9u);
+  EXPECT_EQ(error_position("1/((s+1)^60*(s+2)^60)"), 11u);
+  EXPECT_EQ(error_position("1/(s^60+1/(s^60+1))"), 7u);
+  EXPECT_EQ(error_position("1/(s+1)^100"), std::string::npos);
+  EXPECT_EQ(error_position("1/((s+1)^50*(s+2)^50)"), std::string::npos);
   try {
     parse_transfer_function("(s+1");
     FAIL() << "no error";

@@ -28,6 +28,9 @@ namespace {
 using Poly = std::vector<double>;  // ascending powers: p[i] multiplies s^i
 
 constexpr unsigned kMaxPower = 100;  // guards against accidental huge expansions
+// The same bound on the degree after expansion: (s^100)^100 would take minutes and gigabytes,
+// and to_string() writes the result with powers that must parse again.
+constexpr std::size_t kMaxDegree = kMaxPower;
 
 void trim(Poly& p) {
   while (p.size() > 1 && p.back() == 0.0) p.pop_back();
@@ -140,6 +143,9 @@ class Parser {
       if (r.den == t.den) {
         r.num = add(r.num, t.num, sign);
       } else {
+        require_degree(r.num.size() + t.den.size(), op_pos);
+        require_degree(t.num.size() + r.den.size(), op_pos);
+        require_degree(r.den.size() + t.den.size(), op_pos);
         r.num = add(multiply(r.num, t.den), multiply(t.num, r.den), sign);
         r.den = multiply(r.den, t.den);
       }
@@ -151,18 +157,19 @@ class Parser {
     for (;;) {
       skip_ws();
       const char c = peek();
+      const std::size_t op_pos = pos_;
       if (c == '*') {
         ++pos_;
-        r = multiply(r, unary());
+        r = product(r, unary(), op_pos);
       } else if (c == '/') {
         ++pos_;
         skip_ws();
         const std::size_t divisor_pos = pos_;
         const Rational d = unary();
         if (is_zero(d.num)) throw ParseError(divisor_pos, "division by zero");
-        r = multiply(r, Rational{d.den, d.num, -d.exponent, d.has_exp});
+        r = product(r, Rational{d.den, d.num, -d.exponent, d.has_exp}, op_pos);
       } else if (starts_implicit_factor()) {
-        r = multiply(r, power());
+        r = product(r, power(), op_pos);
       } else {
         return r;
       }
@@ -207,11 +214,27 @@ class Parser {
     if (n > kMaxPower) {
       throw ParseError(power_pos, "the power exceeds " + std::to_string(kMaxPower));
     }
+    const std::size_t degree = std::max(base.num.size(), base.den.size()) - 1;
+    if (degree * n > kMaxDegree) throw degree_error(power_pos);
     Rational result;
     result.num = {1.0};
     result.has_exp = base.has_exp;
     for (unsigned i = 0; i < n; ++i) result = multiply(result, base);
     return result;
+  }
+
+  //! a * b, refused at `at` if a polynomial of it would exceed kMaxDegree.
+  static Rational product(const Rational& a, const Rational& b, std::size_t at) {
+    require_degree(a.num.size() + b.num.size(), at);
+    require_degree(a.den.size() + b.den.size(), at);
+    return multiply(a, b);
+  }
+  //! The product of polynomials of these coefficient counts, summed, stays within kMaxDegree.
+  static void require_degree(std::size_t sizes, std::size_t at) {
+    if (sizes - 2 > kMaxDegree) throw degree_error(at);
+  }
+  static ParseError degree_error(std::size_t at) {
+    return ParseError(at, "the expanded polynomial exceeds degree " + std::to_string(kMaxDegree));
   }
 
   Rational primary() {

@@ -50,3 +50,16 @@ endif()
 add_test(NAME install_consumer
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.sh ${PROJECT_BINARY_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/consumer)
 set_tests_properties(install_consumer PROPERTIES TIMEOUT 600)
+
+# The fuzz targets (tests/fuzz/targets/, built with libFuzzer by tests/fuzz/run.sh) as plain
+# programs replaying their seed corpus and every regression input: fuzz_<target>.
+file(GLOB USLC_FUZZ_TARGETS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/targets/*.cpp)
+foreach(source ${USLC_FUZZ_TARGETS})
+  get_filename_component(name ${source} NAME_WE)
+  add_executable(fuzz_replay_${name} ${source} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/replay_main.cpp)
+  target_link_libraries(fuzz_replay_${name} PRIVATE uslc)
+  target_compile_options(fuzz_replay_${name} PRIVATE -Wall -Wextra -Wpedantic)
+  add_test(NAME fuzz_${name} COMMAND fuzz_replay_${name} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${name}
+                                     ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions/${name})
+  set_tests_properties(fuzz_${name} PROPERTIES TIMEOUT 120)
+endforeach()

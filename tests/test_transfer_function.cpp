@@ -197,6 +197,12 @@ TEST(TransferFunctionParser, RoundTripThroughToString) {
   }
 }
 
+// Found by fuzzing: "-0." printed as "(-0)/(1)", which parses to +0 and prints as "(0)/(1)".
+TEST(TransferFunctionParser, NegativeZeroPrintsAsZero) {
+  EXPECT_EQ(parse_transfer_function("-0.").to_string(), "(0)/(1)");
+  EXPECT_EQ(parse_transfer_function("(-0*s - 1)/(s+1)").to_string(), "(-1)/(1*s + 1)");
+}
+
 TEST(TransferFunctionParser, RandomRoundTrip) {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> coefficient(-1e3, 1e3);

@@ -26,6 +26,7 @@ bool all_finite(const std::vector<double>& p) {
 // %.17g round-trips every double exactly through strtod/from_chars.
 std::string format_number(double v) {
   char buffer[40];
+  if (v == 0.0) v = 0.0;  // -0 prints as 0: "(-0)/(1)" parses to +0 and would print differently
   std::snprintf(buffer, sizeof buffer, "%.17g", v);
   return buffer;
 }

@@ -343,50 +343,61 @@ TEST(RuntimeSafety, UnstableCandidatesAreAbortedAndNeverAccepted) {
   EXPECT_TRUE(stable_on(plant, controller, loop.gains()));
 }
 
-// Sensor NaN bursts: the output is held during the burst, the window is aborted (bad_input),
-// the same candidate runs again later, and tuning still completes.
-// MISSES (2026-12-14, Nelder–Mead refinement, rest of two windows): ends failed, not_calm, after
-// 2 cycles. A burst aborts a window 1.7 s in and the revert to the best gains
-// (Pid::set_gains_in_transient) charges the integrator with (Kp_cand - Kp_best) x the error of
-// the next tick (-A, the excitation is off): with Ki = 3 that is a 0.4 A offset that decays for
-// 120 s; a second one with the next best (Ki/Kp = 0.016 1/s) outlasts the calm timeout. Every
-// safety check passes (finite gains, accepted sets stable, revert rule). Before the rest change
-// it passed by timing (the bursts fell elsewhere); before Nelder–Mead it missed verification
-// by 0.5 %. Without the revert's P transfer it ends too_many_aborts instead: at a 4 s rest the
-// retries lock onto the 7.9 s burst phase. See docs/RUNTIME.md "Known misses".
-// Disabled to keep CI green. Run with --gtest_also_run_disabled_tests.
-// Shared by the two NaN-burst tests: 20 ms bursts about every 8 s for 3000 s.
-LoopRun run_with_nan_bursts(rt::HostSelfTuningPid<double>& loop, const G1& g1) {
+// Sensor NaN bursts: the output is held during a burst; a burst inside a window aborts it
+// (bad_input) and the same candidate runs again later; a burst during a rest starts the rest
+// over, so with bursts every 7.9 s the windows fall between them.
+// Shared by the two NaN-burst tests: 20 ms bursts about every 8 s for 3000 s. Every NaN tick
+// that finds a window open must abort it, the excitation off and the best gains back at once.
+struct NanBurstRun {
+  LoopRun run;
+  long hits = 0;            //!< NaN ticks that found a window open
+  bool every_hit_aborted = true;
+};
+NanBurstRun run_with_nan_bursts(rt::HostSelfTuningPid<double>& loop, const G1& g1) {
   test::TickingPlant plant(g1.plant, kDt);
   loop.start();
-  return run_loop(loop, plant, 3000.0, [&](long k, auto&, auto&, double&, double& y) {
-    if (k % 7919 < 20) y = NAN;
+  NanBurstRun out;
+  bool pending = false;  // a NaN was fed to an open window on the previous call
+  out.run = run_loop(loop, plant, 3000.0, [&](long k, auto& l, auto&, double&, double& y) {
+    // The previous tick's update: its event and the excitation after it.
+    if (pending && !(l.last_event() == rt::Event::window_aborted &&
+                     l.last_abort() == rt::AbortReason::bad_input && l.excitation() == 0.0))
+      out.every_hit_aborted = false;
+    pending = false;
+    if (k % 7919 < 20) {
+      y = NAN;
+      pending = l.status() == rt::Status::exciting || l.status() == rt::Status::verifying;
+      out.hits += pending;
+    }
   });
+  return out;
 }
 
 // The fault property: whatever the bursts do to learning, the loop ends in a terminal
-// state with finite gains, every burst aborts its window, the revert rule holds and no accepted
-// controller is unstable.
+// state with finite gains, every burst that meets a window aborts it, the revert rule holds and
+// no accepted controller is unstable. (It asked for bad_input aborts > 0 until the rests started
+// over at a fault: the windows now fall between the bursts, see NanInsideAWindowAbortsIt.)
 TEST(RuntimeFaults, SensorNanBurstsEndSafely) {
   G1 g1;
   auto s = g1.settings();
-  s.safety.max_aborts = 100;  // bursts every 8 s abort about one window in three
+  s.safety.max_aborts = 100;  // at most one window in four could meet a burst
   rt::HostSelfTuningPid<double> loop(s, shipped_policy());
-  const LoopRun r = run_with_nan_bursts(loop, g1);
+  const NanBurstRun r = run_with_nan_bursts(loop, g1);
   EXPECT_GT(loop.counters().bad_inputs, 0u);
-  EXPECT_GT(loop.counters().aborts[int(rt::AbortReason::bad_input)], 0u);
-  EXPECT_TRUE(r.revert_rule_held);
+  EXPECT_EQ(loop.counters().aborts[int(rt::AbortReason::bad_input)] > 0, r.hits > 0);
+  EXPECT_TRUE(r.every_hit_aborted);
+  EXPECT_TRUE(r.run.revert_rule_held);
   expect_finite(loop.gains());
-  for (const auto& g : r.accepted) EXPECT_TRUE(stable_on(g1.plant, g1.controller, g));
+  for (const auto& g : r.run.accepted) EXPECT_TRUE(stable_on(g1.plant, g1.controller, g));
   EXPECT_TRUE(loop.status() == rt::Status::done || loop.status() == rt::Status::failed)
       << rt::to_string(loop.status());
 }
 
-// Missed (docs/RUNTIME.md): learning should still finish under the bursts. At the default
-// two-window rest it ends failed/not_calm after 2 cycles: the revert after an aborted window
-// moves (Kp_candidate - Kp_best) x A into the integrator, an offset Ki = 3 takes ~120 s to
-// bleed off, so the loop is never calm enough to start the next window in time.
-TEST(RuntimeFaults, DISABLED_SensorNanBurstsStillLearn) {
+// Learning still finishes under the bursts. It used to end failed/not_calm after 2 cycles:
+// the revert after an aborted window moved (Kp_candidate - Kp_best) x A into the integrator, an
+// offset Ki = 3 took ~120 s to bleed off; without that, the retries locked onto the bursts'
+// phase (rest, calm wait and window together one burst period long) and hit a burst each time.
+TEST(RuntimeFaults, SensorNanBurstsStillLearn) {
   G1 g1;
   auto s = g1.settings();
   s.safety.max_aborts = 100;
@@ -394,6 +405,80 @@ TEST(RuntimeFaults, DISABLED_SensorNanBurstsStillLearn) {
   run_with_nan_bursts(loop, g1);
   EXPECT_EQ(loop.status(), rt::Status::done) << rt::to_string(loop.status());
   EXPECT_LT(loop.best_cost(), 0.1);
+}
+
+// A NaN burst 1.7 s into a window of 2 s: the window is aborted at once (bad_input), the best
+// gains run again without charging the integrator (the loop is calm again within a few
+// seconds, not minutes), and the same candidate runs again after a rest of its own.
+TEST(RuntimeFaults, NanInsideAWindowAbortsIt) {
+  G1 g1;
+  rt::HostSelfTuningPid<double> loop(g1.settings(), shipped_policy());
+  test::TickingPlant plant(g1.plant, kDt);
+  loop.start();
+  long k = 0;
+  auto tick = [&](double y) {
+    plant.advance(loop.update(0.0, y, kDt));
+    ++k;
+  };
+  // The second window runs the policy's first candidate.
+  const auto second_window = [&] {
+    return loop.status() == rt::Status::exciting && loop.counters().windows_started == 2;
+  };
+  while (k < 100000 && !second_window()) tick(plant.output());
+  ASSERT_EQ(loop.status(), rt::Status::exciting);
+  const rt::Gains<double> candidate = loop.gains();
+  ASSERT_NE(candidate.kp, loop.best_gains().kp);
+  for (int i = 0; i < 1700; ++i) tick(plant.output());
+  ASSERT_EQ(loop.status(), rt::Status::exciting);
+  tick(NAN);
+  EXPECT_EQ(loop.last_event(), rt::Event::window_aborted);
+  EXPECT_EQ(loop.last_abort(), rt::AbortReason::bad_input);
+  EXPECT_EQ(loop.excitation(), 0.0);
+  EXPECT_EQ(loop.gains().kp, loop.best_gains().kp);
+  for (int i = 0; i < 19; ++i) tick(NAN);
+  const long aborted_at = k;
+  while (k < aborted_at + 200000 && loop.counters().windows_started == 2) tick(plant.output());
+  EXPECT_EQ(loop.counters().windows_started, 3u);
+  EXPECT_EQ(loop.gains().kp, candidate.kp);  // the same candidate again
+  EXPECT_EQ(loop.gains().kd, candidate.kd);
+  // Rest 4 s, then calm: before, the revert's integrator offset kept it waiting 117 s.
+  EXPECT_LT((k - aborted_at) * kDt, 10.0);
+}
+
+// A NaN during the rest starts the rest over (the next window starts a full rest after it);
+// NaNs that never leave a full rest still end the session: not_calm at the calm timeout,
+// counted from the start of the rest.
+TEST(RuntimeFaults, NanDuringTheRestStartsItOver) {
+  G1 g1;
+  for (const bool every_second : {false, true}) {
+    SCOPED_TRACE(every_second ? "a NaN every second" : "one NaN");
+    rt::HostSelfTuningPid<double> loop(g1.settings(), shipped_policy());  // rest 4 s
+    test::TickingPlant plant(g1.plant, kDt);
+    loop.start();
+    long k = 0, closed_at = -1, nan_at = -1;
+    while (k < 400000 && loop.tuning() && loop.counters().windows_started < 2) {
+      double y = plant.output();
+      const bool resting = closed_at >= 0 && loop.status() == rt::Status::waiting;
+      if (resting && (every_second ? (k - closed_at) % 1000 == 999 : k - closed_at == 3000)) {
+        y = NAN;
+        nan_at = k;
+      }
+      plant.advance(loop.update(0.0, y, kDt));
+      if (loop.last_event() == rt::Event::window_completed) closed_at = k;
+      ++k;
+    }
+    ASSERT_GE(closed_at, 0);
+    if (!every_second) {
+      EXPECT_EQ(loop.counters().windows_started, 2u);
+      EXPECT_GE(k - nan_at, 4000);  // a full rest after the NaN, not 1 s
+    } else {
+      EXPECT_EQ(loop.counters().windows_started, 1u);
+      EXPECT_EQ(loop.status(), rt::Status::failed);
+      EXPECT_EQ(loop.failure(), rt::Failure::not_calm);
+      // Rest + calm timeout (60 windows), counted on the ticks with a measurement (+1 per 1000).
+      EXPECT_NEAR((k - closed_at) * kDt, (4.0 + 120.0) * 1.001, 0.01);
+    }
+  }
 }
 
 TEST(RuntimeFaults, NanInputHoldsTheOutput) {

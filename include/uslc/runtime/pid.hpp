@@ -100,20 +100,22 @@ class Pid {
     return true;
   }
 
-  //! Bumpless change for a revert in the middle of a transient (a safety abort): the P term's
-  //! jump goes to the I term at the inputs (r, y) the next tick will see, and the D term keeps
-  //! Kd x its filter state, so a derivative kick decays with the filter (1/N) instead of being
-  //! frozen into the integrator, where a slow integral mode would keep it for minutes.
-  bool set_gains_in_transient(const Gains<Scalar>& g, Scalar r, Scalar y) noexcept {
+  //! Gain change for a revert in the middle of a transient (an aborted window): the integrator
+  //! keeps its value and the D term keeps Kd x its filter state, so a derivative kick decays
+  //! with the filter (1/N). The P term changes at once, a bump of (Kp_old - Kp) x (b r - y),
+  //! bounded by the abort limits. Moving that jump into the integrator instead (bumpless) would
+  //! charge it with (Kp_old - Kp) x A when the excitation has just been removed, an offset a
+  //! slow integral mode keeps for minutes; the integrator's value is the loop's own estimate of
+  //! the steady input and stays right for any gains.
+  bool set_gains_in_transient(const Gains<Scalar>& g) noexcept {
     if (!g.finite() || !(g.n > 0)) return false;
     if (!started_) {
       c_.gains = g;
       return true;
     }
-    const Scalar ep = c_.setpoint_weight_p * r - y;
     const Scalar d = c_.gains.kd * derivative_;
     const Scalar v = g.kd != 0 ? d / g.kd : Scalar(0);
-    const Scalar next = integral_ + (c_.gains.kp - g.kp) * ep + (g.kd != 0 ? Scalar(0) : d);
+    const Scalar next = integral_ + (g.kd != 0 ? Scalar(0) : d);
     if (!std::isfinite(next) || !std::isfinite(v)) return false;
     c_.gains = g;
     integral_ = next;

@@ -288,15 +288,13 @@ class SelfTuningPid {
     const bool window_open = status_ == Status::exciting || status_ == Status::verifying;
     if (!std::isfinite(setpoint) || !std::isfinite(measurement)) {
       ++counters_.bad_inputs;
-      calm_for_ = 0;
       y_prev_valid_ = false;
-      if (window_open) abort_window(AbortReason::bad_input);
+      fault(window_open, AbortReason::bad_input);
       return pid_.last_output();
     }
     if (!std::isfinite(dt) || !(dt > 0) || dt > s_.safety.max_dt_factor * s_.sample_time) {
       ++counters_.bad_timings;
-      calm_for_ = 0;
-      if (window_open) abort_window(AbortReason::bad_timing);
+      fault(window_open, AbortReason::bad_timing);
       return pid_.last_output();
     }
 
@@ -307,7 +305,6 @@ class SelfTuningPid {
     y_prev_valid_ = true;
     rate_ += a * (raw_rate - rate_);
 
-    setpoint_ = setpoint;
     const Scalar r = setpoint + offset_;
     const Scalar u = pid_.update(r, measurement, dt);
     const Scalar e = r - measurement;
@@ -341,8 +338,9 @@ class SelfTuningPid {
         if (!ready_) analyse();
         if (status_ != Status::waiting) break;  // stopped, verified or failed
         rest_for_ += dt;
+        waited_ += dt;
         calm_for_ = calm(e) ? calm_for_ + dt : Scalar(0);
-        if (ready_ && rest_for_ >= rest_time_ + calm_timeout_) {
+        if (ready_ && waited_ >= rest_time_ + calm_timeout_) {
           fail(Failure::not_calm);
           break;
         }
@@ -516,8 +514,18 @@ class SelfTuningPid {
   void enter_waiting() noexcept {
     status_ = Status::waiting;
     offset_ = 0;
-    rest_for_ = rest_time_;  // the first window needs calm only
+    rest_for_ = waited_ = rest_time_;  // the first window needs calm only
     calm_for_ = 0;
+  }
+
+  //! A tick without a usable measurement or time: an open window is aborted; a rest starts
+  //! over, since the loop was not seen settling through it (a fault that recurs every few
+  //! seconds then puts the next window just after one, not across the next). The calm
+  //! timeout still counts from the start of the rest.
+  void fault(bool window_open, AbortReason why) noexcept {
+    calm_for_ = 0;
+    if (window_open) abort_window(why);
+    else if (status_ == Status::waiting) rest_for_ = 0;
   }
 
   void open_window(Scalar setpoint) noexcept {
@@ -541,7 +549,7 @@ class SelfTuningPid {
     ++counters_.windows_completed;
     event_ = Event::window_completed;
     status_ = Status::waiting;
-    rest_for_ = 0;
+    rest_for_ = waited_ = 0;
     calm_for_ = 0;
     ready_ = false;
     judging_ = true;
@@ -558,7 +566,7 @@ class SelfTuningPid {
     const bool unsafe = why == AbortReason::error_limit || why == AbortReason::rate_limit ||
                         why == AbortReason::saturation;
     status_ = Status::waiting;
-    rest_for_ = 0;
+    rest_for_ = waited_ = 0;
     calm_for_ = 0;
     if (unsafe) {
       candidate_unsafe(why);
@@ -569,10 +577,10 @@ class SelfTuningPid {
     if (++session_aborts_ > s_.safety.max_aborts) fail(Failure::too_many_aborts);
   }
 
-  //! At the inputs of the next tick: the caller's setpoint (the excitation is off) and the last y.
+  //! In a transient (Pid::set_gains_in_transient): the integrator keeps its value.
   void revert_to_best() noexcept {
     if (!(pid_.gains().kp == best_.kp && pid_.gains().ki == best_.ki && pid_.gains().kd == best_.kd)) {
-      if (!pid_.set_gains_in_transient(best_, setpoint_, y_prev_)) pid_.set_gains(best_);
+      if (!pid_.set_gains_in_transient(best_)) pid_.set_gains(best_);
       ++counters_.reverts;
     }
   }
@@ -844,7 +852,8 @@ class SelfTuningPid {
   Counters counters_{};
   // loop state
   Scalar offset_ = 0, base_ = 0, y_base_ = 0, u_base_ = 0, t_ = 0, rest_for_ = 0, calm_for_ = 0, sat_for_ = 0;
-  Scalar setpoint_ = 0, y_prev_ = 0, rate_ = 0, ef_ = 0, abort_rate_ = 1, rest_time_ = 1, calm_timeout_ = 1;
+  Scalar y_prev_ = 0, rate_ = 0, ef_ = 0, abort_rate_ = 1, rest_time_ = 1, calm_timeout_ = 1;
+  Scalar waited_ = 0;  //!< since the rest began; faults do not restart it (the calm timeout)
   bool y_prev_valid_ = false;
   // learning state
   Gains<Scalar> committed_{}, best_{}, candidate_{};

@@ -267,6 +267,17 @@ TEST_F(ModelFile, RefusesCorruptJson) {
   EXPECT_REFUSED(path("number.json"), "corrupt");
 }
 
+// Found while fuzzing: 400 KB of nested arrays crashed the reader (stack overflow in the
+// checksum's dump). Nesting is bounded while parsing; a real model is 3 levels deep.
+TEST_F(ModelFile, RefusesDeeplyNestedJson) {
+  const std::string deep = std::string(200000, '[') + std::string(200000, ']');
+  write(path("deep.json"), R"({"format":"uslc-policy","version":1,"checksum":"x","training":)" + deep + "}");
+  EXPECT_REFUSED(path("deep.json"), "corrupt: JSON nested deeper than 64 levels");
+  const std::string ok = std::string(60, '[') + std::string(60, ']');
+  write(path("nested.json"), R"({"format":"uslc-policy","version":1,"checksum":"x","training":)" + ok + "}");
+  EXPECT_REFUSED(path("nested.json"), "checksum mismatch");  // parsed, then refused as usual
+}
+
 TEST_F(ModelFile, RefusesATruncatedFile) {
   const std::string text = uslc::model_to_text(make_model());
   for (const std::size_t keep : {text.size() / 3, text.size() - 3}) {

@@ -477,6 +477,11 @@ TEST(ExperimentReply, ParsesOneLine) {
       {R"({"type":"response","id":3,"t":[0,1],"y":[0],"u":[0,0]})", "t, y and u differ in length (2, 1, 2)"},
       {R"({"type":"response","id":3,"t":[],"y":[],"u":[]})", "no samples"},
   };
+  // Found by fuzzing by hand: a deeply nested "id" overflowed the stack when quoted.
+  const std::string deep = std::string(100000, '[') + std::string(100000, ']');
+  const uslc::ExperimentReply nested = parse(R"({"type":"response","id":)" + deep + "}");
+  EXPECT_EQ(nested.kind, Kind::invalid);
+  EXPECT_EQ(nested.problem, "JSON nested deeper than 64 levels");
   for (const auto& [line, problem] : invalid) {
     const uslc::ExperimentReply r = parse(line);
     EXPECT_EQ(r.kind, Kind::invalid) << line;

@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "uslc/report/files.hpp"
+#include "uslc/report/json_bounded.hpp"
 
 namespace uslc {
 namespace {
@@ -419,7 +420,9 @@ PolicyModel load_model(const std::filesystem::path& path,
   if (text.empty()) throw std::runtime_error(prefix + "empty file");
   json doc;
   try {
-    doc = json::parse(text);
+    doc = parse_json_bounded(text);
+  } catch (const JsonTooDeep& e) {
+    throw std::runtime_error(prefix + "corrupt: " + e.what());
   } catch (const json::parse_error& e) {
     if (e.byte > text.size()) {
       throw std::runtime_error(prefix + "truncated: the JSON ends early after " +

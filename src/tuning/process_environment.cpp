@@ -20,6 +20,8 @@
 #include <stdexcept>
 #include <thread>
 
+#include "uslc/report/json_bounded.hpp"
+
 extern char** environ;
 
 namespace uslc {
@@ -436,8 +438,13 @@ struct ProcessEnvironment::Peer {
   //! Reads one reply and parses it; records it either way. Throws on garbage.
   json read_reply(Clock::time_point deadline, double timeout, const std::string& what) {
     const std::string line = read_line(deadline, timeout, what);
-    json reply = json::parse(line, nullptr, false);
-    if (reply.is_discarded()) {
+    json reply;
+    try {
+      reply = parse_json_bounded(line);
+    } catch (const JsonTooDeep& e) {
+      record_invalid(line);
+      fail(prefix() + " answered " + what + " with " + e.what() + ": " + quote(line));
+    } catch (const json::exception&) {
       record_invalid(line);
       fail(prefix() + " answered " + what + " with a line that is not JSON: " + quote(line));
     }
@@ -574,8 +581,14 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
 ExperimentReply parse_experiment_reply(std::string_view line, int id, const ExperimentSettings& s) {
   using Kind = ExperimentReply::Kind;
   ExperimentReply result;
-  const json reply = json::parse(line, nullptr, false);
-  if (reply.is_discarded()) return {Kind::not_json, {}, {}};
+  json reply;
+  try {
+    reply = parse_json_bounded(line);
+  } catch (const JsonTooDeep& e) {
+    return {Kind::invalid, e.what(), {}};
+  } catch (const json::exception&) {
+    return {Kind::not_json, {}, {}};
+  }
   if (!reply.is_object() || !reply.contains("type") || !reply["type"].is_string())
     return {Kind::not_message, {}, {}};
   const std::string type = reply["type"].get<std::string>();

@@ -4,18 +4,24 @@
 // either gives a valid model or is refused with std::runtime_error / std::invalid_argument.
 
 #include "uslc/policy/model_file.hpp"
+#include "uslc/report/json_bounded.hpp"
 
 #include <array>
 #include <cstddef>
 #include <cstdint>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
+#include <string_view>
 
 #include "uslc/policy/policy.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  nlohmann::json doc = nlohmann::json::parse(data, data + size, nullptr, false);
-  if (doc.is_discarded()) return 0;  // load_model refuses it as corrupt
+  nlohmann::json doc;
+  try {  // as load_model parses
+    doc = uslc::parse_json_bounded(std::string_view(reinterpret_cast<const char*>(data), size));
+  } catch (const std::exception&) {
+    return 0;  // load_model refuses it as corrupt
+  }
   if (doc.is_object()) doc["checksum"] = uslc::model_checksum(doc);
   try {
     const uslc::Policy policy(uslc::model_from_json(doc, uslc::feature_names()));

@@ -22,12 +22,11 @@ class JsonTooDeep : public std::runtime_error {
 //! nlohmann::json::parse(text), refusing nesting deeper than kMaxJsonDepth with JsonTooDeep
 //! while parsing, before any recursive operation; invalid JSON throws as json::parse does.
 inline nlohmann::json parse_json_bounded(std::string_view text) {
-  return nlohmann::json::parse(
-      text, [](int depth, nlohmann::json::parse_event_t, nlohmann::json&) {
-        if (depth > kMaxJsonDepth)
-          throw JsonTooDeep("JSON nested deeper than " + std::to_string(kMaxJsonDepth) + " levels");
-        return true;
-      });
+  return nlohmann::json::parse(text, [](int depth, nlohmann::json::parse_event_t, nlohmann::json&) {
+    if (depth > kMaxJsonDepth)
+      throw JsonTooDeep("JSON nested deeper than " + std::to_string(kMaxJsonDepth) + " levels");
+    return true;
+  });
 }
 
 }  // namespace uslc

@@ -4,7 +4,6 @@
 // either gives a valid model or is refused with std::runtime_error / std::invalid_argument.
 
 #include "uslc/policy/model_file.hpp"
-#include "uslc/report/json_bounded.hpp"
 
 #include <array>
 #include <cstddef>
@@ -14,6 +13,7 @@
 #include <string_view>
 
 #include "uslc/policy/policy.hpp"
+#include "uslc/report/json_bounded.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   nlohmann::json doc;

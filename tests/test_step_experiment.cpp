@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
+#include <limits>
 
 #include "uslc/experiment/batch.hpp"
 #include "uslc/experiment/step_experiment.hpp"
@@ -254,6 +256,52 @@ TEST(StepExperiment, ReusedResponseEqualsFreshOne) {
       EXPECT_EQ(reused.diverged, fresh.diverged);
     }
   }
+}
+
+// Output limits in every mode and anti-windup, at gains whose integrator slides along the
+// limit (Ki = 1e5 on G1): the clamping decision inside the ODE's right-hand side once made the
+// step-size control shrink the step without end (the tuner hung at 100 % CPU).
+TEST(StepExperiment, OutputLimitsInEveryModeAndAntiWindupEndQuickly) {
+  const Plant plant(kG1);
+  for (const ControllerMode mode : {ControllerMode::continuous, ControllerMode::discrete}) {
+    for (const AntiWindup aw :
+         {AntiWindup::none, AntiWindup::clamping, AntiWindup::back_calculation}) {
+      for (const PidGains& gains : {PidGains{10, 1e5, 0.1, 100}, PidGains{90, 3, 1, 100},
+                                    PidGains{32.17, 18.6, 12.36, 11320}}) {
+        SCOPED_TRACE(::testing::Message() << "mode " << static_cast<int>(mode) << " anti-windup "
+                                          << static_cast<int>(aw) << " Ki " << gains.ki);
+        PidSettings pid;
+        pid.gains = gains;
+        pid.u_min = -1000.0;
+        pid.u_max = 1000.0;
+        pid.anti_windup = aw;
+        ExperimentSettings s = settings(5e-4, 2.0);
+        s.mode = mode;
+        const auto start = std::chrono::steady_clock::now();
+        const StepResponse r = run_step_experiment(plant, pid, s);
+        const double seconds =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        EXPECT_LT(seconds, 2.0);  // ~0.03 s each; it never ended before
+        ASSERT_FALSE(r.diverged);
+        ASSERT_EQ(r.t.size(), 4001u);
+        for (double u : r.u) ASSERT_LE(std::abs(u), 1000.0);
+        if (gains.ki == 3) {  // |u| <= 190 never reaches the limits: the unlimited loop's response
+          PidSettings free = pid;
+          free.u_min = -std::numeric_limits<double>::infinity();
+          free.u_max = std::numeric_limits<double>::infinity();
+          EXPECT_LT(max_abs_difference(r.y, run_step_experiment(plant, free, s).y), 1e-6);
+        }
+      }
+    }
+  }
+}
+
+TEST(StepExperiment, StaticGainOpenLoop) {
+  ExperimentSettings s = settings(0.01, 1.0);
+  s.open_loop = true;
+  const StepResponse r = run_step_experiment(Plant(parse_transfer_function("2")), PidSettings{}, s);
+  ASSERT_EQ(r.y.size(), 101u);
+  EXPECT_EQ(r.y.back(), 2.0);
 }
 
 TEST(Batch, MatchesSequentialRunsInOrder) {

@@ -1,6 +1,7 @@
 // uslc train / uslc policy info / uslc policy evaluate: the offline policy network.
 
 #include <fmt/format.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <fstream>
@@ -10,15 +11,23 @@
 #include <set>
 #include <sstream>
 
-#include <unistd.h>
-
 #include "commands.hpp"
 #include "uslc/policy/policy.hpp"
 #include "uslc/policy/trainer.hpp"
+#include "uslc/support/shown_input.hpp"
 #include "uslc/training/dataset_reader.hpp"
 
 namespace uslc::cli {
 namespace {
+
+std::string family_list(const std::set<std::string>& families) {
+  std::string text;
+  for (const std::string& f : families) {
+    text += (text.empty() ? "" : ", ") + f;
+    if (text.size() > kShownInputLength) break;
+  }
+  return shown_input(text);
+}
 
 //! The dataset file at path (read_dataset_csv), its problems as usage errors.
 DatasetTable read_dataset(const std::string& path, const std::string& only_family,
@@ -41,8 +50,13 @@ struct TrainOptions {
 
 int run_train(const TrainOptions& o) {
   const auto space = parse_label_space(o.labels);
-  if (!space) throw UsageError("--labels: expected log_gain or paper_delta, got '" + o.labels + "'");
+  if (!space)
+    throw UsageError("--labels: expected log_gain or paper_delta, got '" + shown_input(o.labels) +
+                     "'");
   const DatasetTable t = read_dataset(o.data, "", o.exclude_family);
+  if (!o.exclude_family.empty() && t.families_in_file.count(o.exclude_family) == 0)
+    throw UsageError("--exclude-family: no row of family '" + shown_input(o.exclude_family) +
+                     "' in " + o.data + " (its families: " + family_list(t.families_in_file) + ")");
   if (t.features.rows() < 10) throw UsageError("--data: fewer than 10 rows to train on");
   TrainerOptions options;
   options.max_epochs = o.epochs;
@@ -51,6 +65,8 @@ int run_train(const TrainOptions& o) {
   options.hidden_layers.clear();
   for (double w : parse_number_list(o.hidden, "--hidden")) {
     if (w < 1 || w != std::floor(w)) throw UsageError("--hidden: widths must be positive integers");
+    if (w > 65536)
+      throw UsageError("--hidden: a width of " + fmt::format("{:.6g}", w) + " is more than 65536");
     options.hidden_layers.push_back(static_cast<int>(w));
   }
   std::set<std::string> families(t.family.begin(), t.family.end());
@@ -119,7 +135,11 @@ int run_evaluate(const std::string& model_path, const std::string& data, const s
                  double dead_zone, bool json) {
   const Policy policy = Policy::load(model_path);
   const DatasetTable t = read_dataset(data, family, "");
-  if (t.features.rows() == 0) throw UsageError("no rows" + (family.empty() ? std::string() : " of family " + family));
+  if (t.features.rows() == 0)
+    throw UsageError("no rows" + (family.empty() ? std::string()
+                                                 : " of family '" + shown_input(family) +
+                                                       "' (the file's families: " +
+                                                       family_list(t.families_in_file) + ")"));
   const Eigen::MatrixXd& labels = policy.label_space() == LabelSpace::log_gain ? t.log_labels : t.paper_labels;
   const Eigen::MatrixXd predicted = predict_rows(policy.model(), t.features, true);
   std::array<int, 3> agree{}, counted{};
@@ -154,8 +174,9 @@ Action add_train_command(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("train", "Train the policy network on a dataset");
   cmd->add_option("--data", o->data, "Dataset CSV from uslc dataset")->required();
   cmd->add_option("--out", o->out, "Model file to write")->required();
-  cmd->add_option("--epochs", o->epochs, "Maximum epochs")->check(CLI::PositiveNumber);
-  cmd->add_option("--seed", o->seed, "Seed of the split, initialisation and shuffling");
+  cmd->add_option("--epochs", o->epochs, "Maximum epochs")->check(whole_in_range(1, 1'000'000'000));
+  cmd->add_option("--seed", o->seed, "Seed of the split, initialisation and shuffling")
+      ->check(whole_at_least(0));
   cmd->add_option("--labels", o->labels, "log_gain | paper_delta");
   cmd->add_option("--hidden", o->hidden, "Hidden layer widths, e.g. 64,64");
   cmd->add_option("--exclude-family", o->exclude_family, "Leave this plant family out");
@@ -180,7 +201,8 @@ Action add_policy_command(CLI::App& app) {
   evaluate->add_option("model", *eval_model, "Model file")->required();
   evaluate->add_option("--data", *data, "Dataset CSV")->required();
   evaluate->add_option("--family", *family, "Only rows of this plant family");
-  evaluate->add_option("--dead-zone", *dead_zone, "Labels smaller than this have no sign");
+  evaluate->add_option("--dead-zone", *dead_zone, "Labels smaller than this have no sign")
+      ->check(at_least(0.0));
   evaluate->add_flag("--json", *eval_json, "Print JSON");
   return [=] {
     if (info->parsed()) return run_info(*model, *json);

@@ -27,10 +27,15 @@ namespace {
 
 using Poly = std::vector<double>;  // ascending powers: p[i] multiplies s^i
 
-constexpr unsigned kMaxPower = 100;  // guards against accidental huge expansions
-// The same bound on the degree after expansion: (s^100)^100 would take minutes and gigabytes,
-// and to_string() writes the result with powers that must parse again.
-constexpr std::size_t kMaxDegree = kMaxPower;
+// Guards against accidental huge expansions; equal to kMaxDegree, since to_string() writes a
+// polynomial with powers up to its degree and the text must parse again (fuzzing found
+// (s^20)^19 printed as s^380; with powers up to 100, a degree of 150 would print unparsable).
+constexpr unsigned kMaxPower = 200;
+// The parser recurses once per parenthesis, exp( and unary sign: bounded, so that no input can
+// overflow the stack; a longer text than any real plant needs is refused before parsing.
+constexpr int kMaxDepth = 100;
+// Products of powers could otherwise grow polynomials without bound (and O(n^2) time).
+constexpr std::size_t kMaxDegree = 200;
 
 void trim(Poly& p) {
   while (p.size() > 1 && p.back() == 0.0) p.pop_back();
@@ -77,6 +82,11 @@ class Parser {
   explicit Parser(std::string_view text) : text_(text) {}
 
   TransferFunction run() {
+    if (text_.size() > kMaxTransferFunctionLength) {
+      throw ParseError(kMaxTransferFunctionLength, "the text is " + std::to_string(text_.size()) +
+                                                       " characters long, more than " +
+                                                       std::to_string(kMaxTransferFunctionLength));
+    }
     skip_ws();
     if (at_end()) throw ParseError(pos_, "empty input: expected a number, 's', '(' or 'exp'");
     Rational r = expr();
@@ -105,6 +115,30 @@ class Parser {
   }
 
  private:
+  //! Counts one level of recursion for the lifetime of the object.
+  class Nested {
+   public:
+    explicit Nested(Parser& p) : p_(p) {
+      if (++p_.depth_ > kMaxDepth) {
+        throw ParseError(p_.pos_, "nested more than " + std::to_string(kMaxDepth) +
+                                      " levels deep (parentheses, exp or signs)");
+      }
+    }
+    ~Nested() { --p_.depth_; }
+    Nested(const Nested&) = delete;
+    Nested& operator=(const Nested&) = delete;
+
+   private:
+    Parser& p_;
+  };
+
+  //! r, unless a polynomial of it exceeds kMaxDegree.
+  Rational bounded(Rational r) const {
+    if (r.num.size() > kMaxDegree + 1 || r.den.size() > kMaxDegree + 1)
+      throw ParseError(pos_, "the polynomial degree exceeds " + std::to_string(kMaxDegree));
+    return r;
+  }
+
   bool at_end() const { return pos_ >= text_.size(); }
   char peek() const { return at_end() ? '\0' : text_[pos_]; }
   static bool is_digit(char c) { return c >= '0' && c <= '9'; }
@@ -143,12 +177,10 @@ class Parser {
       if (r.den == t.den) {
         r.num = add(r.num, t.num, sign);
       } else {
-        require_degree(r.num.size() + t.den.size(), op_pos);
-        require_degree(t.num.size() + r.den.size(), op_pos);
-        require_degree(r.den.size() + t.den.size(), op_pos);
         r.num = add(multiply(r.num, t.den), multiply(t.num, r.den), sign);
         r.den = multiply(r.den, t.den);
       }
+      r = bounded(std::move(r));
     }
   }
 
@@ -157,19 +189,18 @@ class Parser {
     for (;;) {
       skip_ws();
       const char c = peek();
-      const std::size_t op_pos = pos_;
       if (c == '*') {
         ++pos_;
-        r = product(r, unary(), op_pos);
+        r = bounded(multiply(r, unary()));
       } else if (c == '/') {
         ++pos_;
         skip_ws();
         const std::size_t divisor_pos = pos_;
         const Rational d = unary();
         if (is_zero(d.num)) throw ParseError(divisor_pos, "division by zero");
-        r = product(r, Rational{d.den, d.num, -d.exponent, d.has_exp}, op_pos);
+        r = bounded(multiply(r, Rational{d.den, d.num, -d.exponent, d.has_exp}));
       } else if (starts_implicit_factor()) {
-        r = product(r, power(), op_pos);
+        r = bounded(multiply(r, power()));
       } else {
         return r;
       }
@@ -179,12 +210,14 @@ class Parser {
   Rational unary() {
     skip_ws();
     if (peek() == '-') {
+      const Nested level(*this);
       ++pos_;
       Rational r = unary();
       for (double& c : r.num) c = -c;
       return r;
     }
     if (peek() == '+') {
+      const Nested level(*this);
       ++pos_;
       return unary();
     }
@@ -214,27 +247,11 @@ class Parser {
     if (n > kMaxPower) {
       throw ParseError(power_pos, "the power exceeds " + std::to_string(kMaxPower));
     }
-    const std::size_t degree = std::max(base.num.size(), base.den.size()) - 1;
-    if (degree * n > kMaxDegree) throw degree_error(power_pos);
     Rational result;
     result.num = {1.0};
     result.has_exp = base.has_exp;
-    for (unsigned i = 0; i < n; ++i) result = multiply(result, base);
+    for (unsigned i = 0; i < n; ++i) result = bounded(multiply(result, base));
     return result;
-  }
-
-  //! a * b, refused at `at` if a polynomial of it would exceed kMaxDegree.
-  static Rational product(const Rational& a, const Rational& b, std::size_t at) {
-    require_degree(a.num.size() + b.num.size(), at);
-    require_degree(a.den.size() + b.den.size(), at);
-    return multiply(a, b);
-  }
-  //! The product of polynomials of these coefficient counts, summed, stays within kMaxDegree.
-  static void require_degree(std::size_t sizes, std::size_t at) {
-    if (sizes - 2 > kMaxDegree) throw degree_error(at);
-  }
-  static ParseError degree_error(std::size_t at) {
-    return ParseError(at, "the expanded polynomial exceeds degree " + std::to_string(kMaxDegree));
   }
 
   Rational primary() {
@@ -246,6 +263,7 @@ class Parser {
       return Rational{{0.0, 1.0}, {1.0}, 0.0, false};
     }
     if (c == '(') {
+      const Nested level(*this);
       ++pos_;
       Rational r = expr();
       expect(')');
@@ -286,6 +304,7 @@ class Parser {
   }
 
   Rational exp_factor() {
+    const Nested level(*this);
     const std::size_t start = pos_;
     if (exp_seen_) throw ParseError(start, "only one exp(-L*s) delay factor is allowed");
     exp_seen_ = true;
@@ -312,6 +331,7 @@ class Parser {
   std::size_t pos_ = 0;
   bool exp_seen_ = false;
   std::size_t exp_pos_ = 0;
+  int depth_ = 0;
 };
 
 }  // namespace

@@ -6,9 +6,17 @@
 #include <stdexcept>
 
 #include "uslc/policy/features.hpp"
+#include "uslc/support/shown_input.hpp"
 
 namespace uslc {
 namespace {
+
+//! A line without its end: "\n" or "\r\n" (a dataset edited on Windows).
+bool read_line(std::istream& in, std::string& line) {
+  if (!std::getline(in, line)) return false;
+  if (!line.empty() && line.back() == '\r') line.pop_back();
+  return true;
+}
 
 std::vector<std::string> split(const std::string& line) {
   std::vector<std::string> out;
@@ -25,10 +33,16 @@ DatasetTable read_dataset_csv(std::istream& in, std::string_view source,
                               const DatasetFilter& filter) {
   const std::string path(source);
   std::string line;
-  if (!std::getline(in, line)) throw std::invalid_argument(path + ": empty file");
+  if (!read_line(in, line)) throw std::invalid_argument(path + ": empty file");
   const std::vector<std::string> header = split(line);
   std::map<std::string, std::size_t> column;
-  for (std::size_t i = 0; i < header.size(); ++i) column[header[i]] = i;
+  for (std::size_t i = 0; i < header.size(); ++i) {
+    // Two columns of one name: which one is meant cannot be known.
+    if (!column.emplace(header[i], i).second)
+      throw std::invalid_argument(
+          path + ": the header names the column '" + shown_input(header[i]) + "' twice (columns " +
+          std::to_string(column[header[i]] + 1) + " and " + std::to_string(i + 1) + ")");
+  }
   auto index = [&](const std::string& name) {
     const auto it = column.find(name);
     if (it == column.end())
@@ -43,7 +57,7 @@ DatasetTable read_dataset_csv(std::istream& in, std::string_view source,
 
   std::vector<std::array<double, kFeatureCount + 6>> rows;
   DatasetTable t;
-  for (std::size_t number = 2; std::getline(in, line); ++number) {
+  for (std::size_t number = 2; read_line(in, line); ++number) {
     if (line.empty()) continue;
     const std::string at = path + ":" + std::to_string(number) + ": ";
     const std::vector<std::string> cells = split(line);
@@ -51,6 +65,7 @@ DatasetTable read_dataset_csv(std::istream& in, std::string_view source,
       throw std::invalid_argument(at + std::to_string(cells.size()) + " fields, the header has " +
                                   std::to_string(header.size()));
     const std::string& fam = cells[family_column];
+    t.families_in_file.insert(fam);
     if (!filter.only_family.empty() && fam != filter.only_family) continue;
     if (!filter.exclude_family.empty() && fam == filter.exclude_family) continue;
     std::array<double, kFeatureCount + 6> v{};
@@ -61,8 +76,8 @@ DatasetTable read_dataset_csv(std::istream& in, std::string_view source,
         if (used != cells[c].size()) throw std::invalid_argument("trailing");
         return x;
       } catch (const std::exception&) {
-        throw std::invalid_argument(at + "column " + header[c] + " is not a number: '" + cells[c] +
-                                    "'");
+        throw std::invalid_argument(at + "column " + shown_input(header[c]) +
+                                    " is not a number: '" + shown_input(cells[c]) + "'");
       }
     };
     for (int f = 0; f < kFeatureCount; ++f) v[f] = parse(feature_columns[f]);

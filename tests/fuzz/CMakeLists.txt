@@ -39,7 +39,8 @@ set(USLC_FUZZ_SOURCES
   plant/nonlinear_plant.cpp plant/plant.cpp plant/state_space.cpp plant/transfer_function.cpp
   plant/transfer_function_parser.cpp plant/uncertainty.cpp
   policy/features.cpp policy/mlp.cpp policy/model_file.cpp policy/policy.cpp report/files.cpp
-  training/dataset_reader.cpp tuning/case_file.cpp tuning/process_environment.cpp)
+  support/shown_input.cpp training/dataset_reader.cpp tuning/case_file.cpp
+  tuning/process_environment.cpp)
 list(TRANSFORM USLC_FUZZ_SOURCES PREPEND ${USLC_ROOT}/src/)
 add_library(uslc_fuzz_lib STATIC ${USLC_FUZZ_SOURCES})
 target_include_directories(uslc_fuzz_lib PUBLIC ${USLC_ROOT}/include)

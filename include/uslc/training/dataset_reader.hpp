@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <istream>
+#include <set>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -17,6 +18,7 @@ struct DatasetTable {
   Eigen::MatrixXd paper_labels;  //!< dK = K* - alpha K
   std::vector<std::string> family;
   std::vector<bool> augmented;
+  std::set<std::string> families_in_file;  //!< every family of the file, filtered rows too
 };
 
 //! Rows of one family only (only_family), or of all but one (exclude_family); empty: no filter.
@@ -25,9 +27,10 @@ struct DatasetFilter {
   std::string exclude_family;
 };
 
-//! Parses the CSV text of `in`; source names it in messages ("<source>:<line>: <problem>").
-//! Throws std::invalid_argument for an empty text, a missing column, a line whose field count
-//! differs from the header's, or a field that is not a number.
+//! Parses the CSV text of `in` (lines end in "\n" or "\r\n"); source names it in messages
+//! ("<source>:<line>: <problem>", inputs cut to 80 characters). Throws std::invalid_argument for
+//! an empty text, a column named twice or missing, a line whose field count differs from the
+//! header's, or a field that is not a number.
 DatasetTable read_dataset_csv(std::istream& in, std::string_view source,
                               const DatasetFilter& filter = {});
 

@@ -142,7 +142,17 @@ TEST(TransferFunctionParser, ReportsPositions) {
   EXPECT_EQ(error_position("1/0"), 2u);
   EXPECT_EQ(error_position("1/(s+1e999)"), 5u);
   EXPECT_EQ(error_position("2 3"), 2u);
-  EXPECT_EQ(error_position("1/(s+1)^200"), 8u);
+  EXPECT_EQ(error_position("1/(s+1)^201"), 8u);
+  // The degree after expansion is bounded like a power (found by fuzzing: (s^20)^19 parsed to
+  // s^380, which to_string() wrote as text the parser refuses; ((s^100)^100)^100 never ended).
+  EXPECT_NE(error_position("8/(s^20)^19"), std::string::npos);
+  EXPECT_NE(error_position("((s^100)^100)^100"), std::string::npos);
+  EXPECT_NE(error_position("1/((s+1)^110*(s+2)^110)"), std::string::npos);
+  EXPECT_NE(error_position("1/(s^110+1/(s^110+1))"), std::string::npos);
+  EXPECT_EQ(error_position("1/(s+1)^200"), std::string::npos);
+  // At the bound the text round-trips: the powers to_string() writes parse again.
+  const std::string printed = parse_transfer_function("1/((s+1)^100*(s^100+2))").to_string();
+  EXPECT_EQ(parse_transfer_function(printed).to_string(), printed);
   try {
     parse_transfer_function("(s+1");
     FAIL() << "no error";
@@ -187,6 +197,12 @@ TEST(TransferFunctionParser, RoundTripThroughToString) {
     const TransferFunction back = parse_transfer_function(printed);
     expect_tf(back, tf.num, tf.den, tf.delay);
   }
+}
+
+// Found by fuzzing: "-0." printed as "(-0)/(1)", which parses to +0 and prints as "(0)/(1)".
+TEST(TransferFunctionParser, NegativeZeroPrintsAsZero) {
+  EXPECT_EQ(parse_transfer_function("-0.").to_string(), "(0)/(1)");
+  EXPECT_EQ(parse_transfer_function("(-0*s - 1)/(s+1)").to_string(), "(-1)/(1*s + 1)");
 }
 
 TEST(TransferFunctionParser, RandomRoundTrip) {

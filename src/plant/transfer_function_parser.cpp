@@ -27,7 +27,10 @@ namespace {
 
 using Poly = std::vector<double>;  // ascending powers: p[i] multiplies s^i
 
-constexpr unsigned kMaxPower = 100;  // guards against accidental huge expansions
+// Guards against accidental huge expansions; equal to kMaxDegree, since to_string() writes a
+// polynomial with powers up to its degree and the text must parse again (fuzzing found
+// (s^20)^19 printed as s^380; with powers up to 100, a degree of 150 would print unparsable).
+constexpr unsigned kMaxPower = 200;
 // The parser recurses once per parenthesis, exp( and unary sign: bounded, so that no input can
 // overflow the stack; a longer text than any real plant needs is refused before parsing.
 constexpr int kMaxDepth = 100;

@@ -21,6 +21,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "uslc/io/json_bounded.hpp"
 #include "uslc/support/shown_input.hpp"
 
 extern char** environ;
@@ -492,8 +493,13 @@ struct ProcessEnvironment::Peer {
   json read_reply(Clock::time_point deadline, double timeout, const std::string& what,
                   std::size_t limit = std::numeric_limits<std::size_t>::max()) {
     const std::string line = read_line(deadline, timeout, what, limit);
-    json reply = json::parse(line, nullptr, false);
-    if (reply.is_discarded()) {
+    json reply;
+    try {
+      reply = parse_json_bounded(line);
+    } catch (const JsonTooDeep& e) {
+      record_invalid(line);
+      fail(prefix() + " answered " + what + " with " + e.what() + ": " + quote(line));
+    } catch (const json::exception&) {
       record_invalid(line);
       fail(prefix() + " answered " + what + " with a line that is not JSON: " + quote(line));
     }
@@ -626,27 +632,55 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
   const Clock::time_point deadline = deadline_after(options_.timeout);
   peer.send(request.dump(), deadline, what);
   // At most one sample per requested sample time: a longer line is refused while it is read.
-  const std::size_t asked = requested_samples(s);
-  const json reply =
-      peer.read_reply(deadline, options_.timeout, what, reply_bytes_for(asked, options_));
+  const std::string line =
+      peer.read_line(deadline, options_.timeout, what, reply_bytes_for(requested_samples(s), options_));
+  ExperimentReply reply = parse_experiment_reply(line, id, s);
+  if (reply.kind == ExperimentReply::Kind::not_json) {
+    peer.record_invalid(line);
+    peer.fail(peer.prefix() + " answered " + what + " with a line that is not JSON: " + quote(line));
+  }
+  peer.record_received(line);
+  switch (reply.kind) {
+    case ExperimentReply::Kind::response:
+      return std::move(reply.response);
+    case ExperimentReply::Kind::peer_error:
+      throw std::runtime_error(peer.prefix() + " reported an error for " + what + ": " +
+                               shown_input(reply.problem));
+    case ExperimentReply::Kind::not_message:
+      peer.fail(peer.prefix() + " answered " + what +
+                " with JSON that is not a message (no \"type\"): " + quote(line));
+    default:
+      peer.fail(peer.prefix() + " sent an invalid reply to " + what + ": " + reply.problem + ": " +
+                quote(line));
+  }
+}
 
+ExperimentReply parse_experiment_reply(std::string_view line, int id, const ExperimentSettings& s) {
+  using Kind = ExperimentReply::Kind;
+  ExperimentReply result;
+  json reply;
+  try {
+    reply = parse_json_bounded(line);
+  } catch (const JsonTooDeep& e) {
+    return {Kind::invalid, e.what(), {}};
+  } catch (const json::exception&) {
+    return {Kind::not_json, {}, {}};
+  }
+  if (!reply.is_object() || !reply.contains("type") || !reply["type"].is_string())
+    return {Kind::not_message, {}, {}};
   const std::string type = reply["type"].get<std::string>();
   const auto id_it = reply.find("id");
-  if (id_it != reply.end() && !(id_it->is_number_integer() && id_it->get<long long>() == id)) {
-    peer.bad_reply(what, "id " + id_it->dump() + " does not match " + std::to_string(id), reply);
-  }
+  if (id_it != reply.end() && !(id_it->is_number_integer() && id_it->get<long long>() == id))
+    return {Kind::invalid, "id " + id_it->dump() + " does not match " + std::to_string(id), {}};
   if (type == "error") {
     const auto m = reply.find("message");
-    const std::string message =
-        m != reply.end() && m->is_string() ? m->get<std::string>() : std::string("(no message)");
-    throw std::runtime_error(peer.prefix() + " reported an error for " + what + ": " +
-                             shown_input(message));
+    return {Kind::peer_error, m != reply.end() && m->is_string() ? m->get<std::string>() : "(no message)", {}};
   }
   if (type != "response")
-    peer.bad_reply(what, "unexpected message type \"" + shown_input(type) + "\"", reply);
-  if (id_it == reply.end()) peer.bad_reply(what, "no \"id\"", reply);
+    return {Kind::invalid, "unexpected message type \"" + shown_input(type) + "\"", {}};
+  if (id_it == reply.end()) return {Kind::invalid, "no \"id\"", {}};
 
-  StepResponse out;
+  StepResponse& out = result.response;
   try {
     out.t = numbers(reply, "t", false);
     out.y = numbers(reply, "y", true);
@@ -657,11 +691,12 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
     }
     complete_external_response(out, s);
   } catch (const BadReply& bad) {
-    peer.bad_reply(what, bad.what, reply);
+    return {Kind::invalid, bad.what, {}};
   } catch (const std::invalid_argument& bad) {
-    peer.bad_reply(what, bad.what(), reply);
+    return {Kind::invalid, bad.what(), {}};
   }
-  return out;
+  result.kind = Kind::response;
+  return result;
 }
 
 }  // namespace uslc

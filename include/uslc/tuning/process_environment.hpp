@@ -9,6 +9,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "uslc/tuning/environment.hpp"
@@ -48,6 +49,23 @@ struct ProcessOptions {
 //! "settings", "controller"}; the noise seed is the settings' plus id - 1.
 nlohmann::json experiment_request(int id, const PidGains& gains, const ExperimentSettings& settings,
                                   const PidSettings& controller);
+//! What one reply line to an experiment request says (parse_experiment_reply).
+struct ExperimentReply {
+  enum class Kind {
+    response,     //!< a valid response: `response` holds it
+    peer_error,   //!< a message of type "error": `problem` holds the peer's message
+    not_json,     //!< the line is not JSON
+    not_message,  //!< JSON without a string "type"
+    invalid       //!< a message that breaks the protocol: `problem` says how
+  };
+  Kind kind = Kind::invalid;
+  std::string problem;
+  StepResponse response;  //!< cut at the first diverged sample, r and e filled
+};
+
+//! Parses and checks one reply line of the peer to experiment `id` run under `settings`
+//! (docs/PROTOCOL.md). Any line gives an answer; only std::bad_alloc is thrown.
+ExperimentReply parse_experiment_reply(std::string_view line, int id, const ExperimentSettings& settings);
 
 //! Starts the peer, shakes hands and runs every experiment by one request and one reply.
 //! uslc's last word to a peer still alive, on every outcome (the end, an error, a timeout, an

@@ -42,6 +42,14 @@ if(USLC_BUILD_APPS)
   set_tests_properties(cli_reproduce PROPERTIES TIMEOUT 600)
   add_test(NAME cli_bench_tuning COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bench_tuning.sh $<TARGET_FILE:uslc_cli> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli_bench_tuning PROPERTIES TIMEOUT 600)
+  # The tuner's golden file (scripts/golden-tuning): every case's final gains, J and experiments
+  # as pinned. Release only: other optimisation levels (and the sanitizer build) may round
+  # differently, and the check is a few minutes of tuning in a sanitizer build.
+  if(CMAKE_BUILD_TYPE STREQUAL "Release" AND NOT USLC_SANITIZE)
+    add_test(NAME golden_tuning COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/golden-tuning
+             --uslc $<TARGET_FILE:uslc_cli>)
+    set_tests_properties(golden_tuning PROPERTIES TIMEOUT 600)
+  endif()
   add_test(NAME cli_bench_sim COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bench_sim.sh $<TARGET_FILE:uslc_cli> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli_bench_sim PROPERTIES TIMEOUT 600)
 endif()

@@ -282,10 +282,10 @@ schedule = [{at_experiment = 10, transfer_function = "2/(s+1)^2"},
   EXPECT_EQ(c.learning.policy, fs::path("/tmp/p.json"));
   EXPECT_EQ(c.learning.refinement, uslc::CaseRefinement::probes);
   EXPECT_EQ(uslc::make_tuner_settings(c).refinement, uslc::TunerSettings::Refinement::probes);
-  EXPECT_EQ(uslc::make_tuner_settings(c).second_start_kd_factor, 0.0);
-  EXPECT_EQ(uslc::make_tuner_settings(c).second_start_pi_factor, 2.0);
-  EXPECT_EQ(uslc::make_tuner_settings(c).descents, 2);
-  EXPECT_EQ(uslc::make_tuner_settings(c).model_proposals, 0);
+  EXPECT_EQ(uslc::make_tuner_settings(c).descents.kd_factor, 0.0);
+  EXPECT_EQ(uslc::make_tuner_settings(c).descents.pi_factor, 2.0);
+  EXPECT_EQ(uslc::make_tuner_settings(c).descents.count, 2);
+  EXPECT_EQ(uslc::make_tuner_settings(c).model.proposals, 0);
   EXPECT_FALSE(uslc::make_tuner_settings(c).stop_when_target_met);
   ASSERT_EQ(c.morphing.size(), 2u);
   EXPECT_EQ(c.morphing[0].at_experiment, 10);

@@ -167,7 +167,7 @@ TEST(RuntimeSetup, RejectsBadSettingsNamingTheProblem) {
   t.refinement = TunerSettings::Refinement::probes;
   EXPECT_EQ(rt::learning<double>(t).refinement, rt::Refinement::probes);
   EXPECT_EQ(rt::learning<double>(g1.tuner).refinement, rt::Refinement::nelder_mead);
-  EXPECT_EQ(rt::learning<double>(g1.tuner).refine_restarts, g1.tuner.refine_restarts);
+  EXPECT_EQ(rt::learning<double>(g1.tuner).refine_restarts, g1.tuner.nlopt.restarts);
 }
 
 TEST(RuntimeSetup, CoreReportsWorkspaceAndPolicyErrors) {

@@ -59,9 +59,9 @@ Outcome compare(const std::string& case_file) {
   // docs/RUNTIME.md): same algorithm, two machines.
   TunerSettings ts = make_tuner_settings(tc);
   ts.refinement = TunerSettings::Refinement::nelder_mead;
-  ts.second_start_kd_factor = 0.0;  // the runtime has no second descent
+  ts.descents.kd_factor = 0.0;  // the runtime has no second descent
   ts.max_sensitivity = 0.0;         // nor a robustness check
-  ts.model_proposals = 0;           // nor model proposals
+  ts.model.proposals = 0;           // nor model proposals
   const Policy policy = Policy::load(std::string(USLC_SOURCE_DIR) + "/models/uslc-policy.json");
 
   Outcome o;

@@ -30,7 +30,7 @@ TunerSettings settings(int cycles) {
   t.threshold = 0.0;  // run every cycle unless the target is met
   t.stop_when_target_met = false;
   t.max_sensitivity = 0.0;  // the mechanics alone; the robustness check has its own tests
-  t.model_proposals = 0;    // and so have the model proposals
+  t.model.proposals = 0;    // and so have the model proposals
   return t;
 }
 
@@ -94,7 +94,7 @@ TEST(Tuner, MoreDampingIsAcceptedAndImprovesG1) {
   auto env = g1_environment();
   // Raising Kd damps G1's loop from (90, 3, 1): the tuner should accept and lower the cost.
   TunerSettings t = settings(10);
-  t.initial_step = 0.5;
+  t.policy.initial_step = 0.5;
   const TuningResult r = tune(env, constant(0.0, 0.0, 1.0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
   EXPECT_TRUE(r.history[1].accepted);
   EXPECT_LT(r.best_cost, 0.8 * r.initial_cost);
@@ -129,8 +129,8 @@ TEST(Tuner, StopsAtThresholdAndOnStall) {
   {
     auto env = g1_environment();
     TunerSettings t = settings(100);
-    t.explore = false;
-    t.min_step = 0.1;
+    t.policy.explore = false;
+    t.policy.min_step = 0.1;
     const TuningResult r = tune(env, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
     EXPECT_FALSE(r.converged);
     EXPECT_EQ(r.stop_reason, "stalled");
@@ -204,10 +204,10 @@ TEST(Tuner, SecondDescentStartsFromTheBestWithMoreDerivative) {
   for (const double factor : {0.0, 4.0, 10.0}) {
     for (const double kd : {0.0, 1.0}) {
       TunerSettings t = settings(100);
-      t.descents = 2;  // the later descents: Tuner.LaterDescentsStartFromThePreviousDescentsBest
-      t.second_start_kd_factor = factor;
+      t.descents.count = 2;  // the later descents: Tuner.LaterDescentsStartFromThePreviousDescentsBest
+      t.descents.kd_factor = factor;
       const double pi_factor = factor == 10.0 ? 1.0 : 1.5;
-      t.second_start_pi_factor = pi_factor;
+      t.descents.pi_factor = pi_factor;
       auto env = g1_environment();
       const TuningResult r =
           tune(env, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, kd, 100}, t);
@@ -234,14 +234,14 @@ TEST(Tuner, SecondDescentStartsFromTheBestWithMoreDerivative) {
     }
   }
   TunerSettings bad = settings(10);
-  bad.second_start_kd_factor = -1.0;
+  bad.descents.kd_factor = -1.0;
   auto env = g1_environment();
   EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, bad), std::invalid_argument);
-  bad.second_start_kd_factor = 4.0;
-  bad.second_start_pi_factor = 0.0;
+  bad.descents.kd_factor = 4.0;
+  bad.descents.pi_factor = 0.0;
   EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, bad), std::invalid_argument);
-  bad.second_start_pi_factor = 1.5;
-  bad.descents = 0;
+  bad.descents.pi_factor = 1.5;
+  bad.descents.count = 0;
   EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, bad), std::invalid_argument);
 }
 
@@ -251,7 +251,7 @@ TEST(Tuner, LaterDescentsStartFromThePreviousDescentsBest) {
   // them off. The records' best_cost stays the best of all experiments.
   for (const int descents : {1, 2, 4, 6}) {
     TunerSettings t = settings(300);
-    t.descents = descents;
+    t.descents.count = descents;
     auto env = g1_environment();
     const TuningResult r = tune(env, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
     int restarts = 0, losing = 0;  // losing: restarts from a descent that did not win
@@ -269,9 +269,9 @@ TEST(Tuner, LaterDescentsStartFromThePreviousDescentsBest) {
         if (!h.diverged && !h.too_sensitive && (!own || h.cost < own->cost)) own = &h;
       }
       ASSERT_NE(own, nullptr);
-      EXPECT_NEAR(c.next.kd / own->gains.kd, t.second_start_kd_factor, 1e-12) << "cycle " << i;
-      EXPECT_NEAR(c.next.kp / own->gains.kp, t.second_start_pi_factor, 1e-12) << "cycle " << i;
-      EXPECT_NEAR(c.next.ki / own->gains.ki, t.second_start_pi_factor, 1e-12) << "cycle " << i;
+      EXPECT_NEAR(c.next.kd / own->gains.kd, t.descents.kd_factor, 1e-12) << "cycle " << i;
+      EXPECT_NEAR(c.next.kp / own->gains.kp, t.descents.pi_factor, 1e-12) << "cycle " << i;
+      EXPECT_NEAR(c.next.ki / own->gains.ki, t.descents.pi_factor, 1e-12) << "cycle " << i;
       ASSERT_GT(i, 0u);
       EXPECT_EQ(r.history[i - 1].move, "refine") << "descents " << descents << ", cycle " << i;
       segment = i + 1;
@@ -336,15 +336,15 @@ TEST(Tuner, RejectsInvalidSettings) {
   t.max_cycles = 0;
   EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, t), std::invalid_argument);
   t = {};
-  t.alpha = 2;
+  t.policy.alpha = 2;
   EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, t), std::invalid_argument);
   EXPECT_THROW(tune(env, Predictor{}, LabelSpace::log_gain, {1, 1, 1, 100}, TunerSettings{}), std::invalid_argument);
   t = {};
-  t.model_proposals = -1;
+  t.model.proposals = -1;
   EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, t), std::invalid_argument);
   for (double margin : {0.0, 1.5, std::nan("")}) {
     t = {};
-    t.model_ms_margin = margin;
+    t.model.ms_margin = margin;
     EXPECT_THROW(tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 1, 1, 100}, t), std::invalid_argument);
   }
 }
@@ -365,7 +365,7 @@ TunerSettings lags_settings(int cycles) {
   t.cost.target = {0.02, 0.01, 3.0, 2.0};
   t.cost.scale = CostScale::relative;
   t.max_sensitivity = 2.0;
-  t.model_proposals = TunerSettings{}.model_proposals;
+  t.model.proposals = TunerSettings{}.model.proposals;
   return t;
 }
 
@@ -427,7 +427,7 @@ TEST(Tuner, ModelProposalsCountAndTurnOff) {
   for (int proposals : {0, 1}) {
     auto env = lags_environment();
     TunerSettings t = lags_settings(10);
-    t.model_proposals = proposals;
+    t.model.proposals = proposals;
     const TuningResult r = tune(env, constant(0.1, 0.1, 0.2), LabelSpace::log_gain, kLagsInitial, t);
     const auto models = std::count_if(r.history.begin(), r.history.end(),
                                       [](const CycleRecord& c) { return c.move == "model"; });

@@ -595,10 +595,10 @@ int bench_tuning(const BenchTuningOptions& o) {
     ro.black_box_restarts = o.peer_restarts;
     ro.adjust_tuner = [budget, &o](TunerSettings& t) {
       full_budget(t, budget);
-      if (o.second_start) t.second_start_kd_factor = *o.second_start;
-      if (o.second_start_pi) t.second_start_pi_factor = *o.second_start_pi;
-      if (o.descents) t.descents = *o.descents;
-      if (o.model_proposals) t.model_proposals = *o.model_proposals;
+      if (o.second_start) t.descents.kd_factor = *o.second_start;
+      if (o.second_start_pi) t.descents.pi_factor = *o.second_start_pi;
+      if (o.descents) t.descents.count = *o.descents;
+      if (o.model_proposals) t.model.proposals = *o.model_proposals;
     };
     TuningCase tc = p.tc;
     tc.learning.cycles = budget;

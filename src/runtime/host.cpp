@@ -96,21 +96,23 @@ Learning<Scalar> learning(const TunerSettings& t) {
   l.max_cycles = t.max_cycles;
   l.threshold = S(t.threshold);
   l.stop_when_target_met = t.stop_when_target_met;
-  l.alpha = S(t.alpha);
-  l.initial_step = S(t.initial_step);
-  l.step_growth = S(t.step_growth);
-  l.step_shrink = S(t.step_shrink);
-  l.min_step = S(t.min_step);
-  l.explore = t.explore;
-  l.explore_below = S(t.explore_below);
-  l.explore_scale = S(t.explore_scale);
-  l.min_explore_scale = S(t.min_explore_scale);
+  l.alpha = S(t.policy.alpha);
+  l.initial_step = S(t.policy.initial_step);
+  l.step_growth = S(t.policy.step_growth);
+  l.step_shrink = S(t.policy.step_shrink);
+  l.min_step = S(t.policy.min_step);
+  l.explore = t.policy.explore;
+  l.explore_below = S(t.policy.explore_below);
+  // The runtime's one scale serves its probes and its Nelder–Mead.
+  const bool probes = t.refinement == TunerSettings::Refinement::probes;
+  l.explore_scale = S(probes ? t.probes.scale : t.nlopt.first_step);
+  l.min_explore_scale = S(probes ? t.probes.min_scale : t.nlopt.xtol);
   // least_squares (the offline default) runs as its restarts do, by Nelder–Mead: the residual
   // model needs a store of every experiment, which the fixed-size runtime does not keep.
   if (t.refinement == TunerSettings::Refinement::bobyqa)
     throw std::invalid_argument("runtime learning: BOBYQA refinement is not implemented (nelder_mead or probes)");
   l.refinement = t.refinement == TunerSettings::Refinement::probes ? Refinement::probes : Refinement::nelder_mead;
-  l.refine_restarts = t.refine_restarts;
+  l.refine_restarts = t.nlopt.restarts;
   const GainLimits& g = t.limits;
   l.bounds.min = {S(g.min.kp), S(g.min.ki), S(g.min.kd), 0};
   l.bounds.max = {S(g.max.kp), S(g.max.ki), S(g.max.kd), 0};

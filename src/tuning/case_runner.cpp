@@ -15,17 +15,17 @@ TunerSettings make_tuner_settings(const TuningCase& tc) {
   t.threshold = tc.learning.threshold;
   t.stop_when_target_met = tc.learning.stop_at_target;
   t.max_sensitivity = tc.learning.max_sensitivity;
-  t.second_start_kd_factor = tc.learning.second_start;
-  t.second_start_pi_factor = tc.learning.second_start_pi;
-  t.descents = tc.learning.descents;
-  t.model_proposals = tc.learning.model_proposals;
+  t.descents.kd_factor = tc.learning.second_start;
+  t.descents.pi_factor = tc.learning.second_start_pi;
+  t.descents.count = tc.learning.descents;
+  t.model.proposals = tc.learning.model_proposals;
   switch (tc.learning.refinement) {
     case CaseRefinement::least_squares: t.refinement = TunerSettings::Refinement::least_squares; break;
     case CaseRefinement::nelder_mead: t.refinement = TunerSettings::Refinement::nelder_mead; break;
     case CaseRefinement::bobyqa: t.refinement = TunerSettings::Refinement::bobyqa; break;
     case CaseRefinement::probes: t.refinement = TunerSettings::Refinement::probes; break;
   }
-  t.alpha = tc.learning.alpha;
+  t.policy.alpha = tc.learning.alpha;
   t.indicators = tc.target.indicators;
   t.cost = make_cost_options(tc);
   if (!tc.morphing.empty()) {

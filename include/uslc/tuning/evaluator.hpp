@@ -1,0 +1,39 @@
+#pragma once
+//! The evaluator of Algorithm 1: a response becomes a Trial, ranked by one merit rule.
+
+#include <optional>
+
+#include "uslc/metrics/sensitivity.hpp"
+#include "uslc/tuning/environment.hpp"
+#include "uslc/tuning/trial.hpp"
+
+namespace uslc {
+
+struct TunerSettings;
+
+//! The merit of a too sensitive candidate is at least this: behind every robust one, whose cost
+//! stays below it.
+inline constexpr double kTooSensitive = 1e3;
+
+class Evaluator {
+ public:
+  //! Reads the responses of this environment (its controller's limits and setpoint weights for
+  //! the sensitivity estimate) under the settings' cost and robustness limit.
+  Evaluator(const Environment& environment, const TunerSettings& settings);
+
+  //! The response of an experiment with these gains, evaluated: J, the Ms excess, the merit and
+  //! the residual model's sample.
+  Trial evaluate(const StepResponse& response, const PidGains& gains) const;
+
+  //! The one rule: a robust candidate (no Ms excess) is ranked by its cost; a too sensitive one
+  //! behind every robust one, by its excess.
+  static double merit(double cost, double ms_excess) {
+    return ms_excess > 0.0 ? kTooSensitive * (1.0 + ms_excess) : cost;
+  }
+
+ private:
+  const TunerSettings& settings_;
+  std::optional<SensitivityOptions> sensitivity_;
+};
+
+}  // namespace uslc

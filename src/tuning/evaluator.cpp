@@ -1,0 +1,124 @@
+#include "uslc/tuning/evaluator.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "uslc/tuning/tuner.hpp"
+
+namespace uslc {
+namespace {
+
+//! The indicators the cost sees, in the paper's shape.
+PaperIndicators cost_indicators(const StepEvaluation& e, IndicatorSet set) {
+  if (set == IndicatorSet::paper) return e.paper;
+  const auto time = [](double t) {
+    return std::isfinite(t) ? std::optional<double>(t) : std::nullopt;
+  };
+  return {e.standard.overshoot / 100.0, e.paper.error, time(e.standard.rise_time),
+          time(e.standard.settling_time)};
+}
+
+CostOptions cost_options(const TunerSettings& s, double window, double amplitude) {
+  CostOptions options = s.cost;
+  options.window = window;
+  options.amplitude = amplitude;
+  return options;
+}
+
+//! How the responses of this environment are read for the sensitivity estimate.
+std::optional<SensitivityOptions> sensitivity_options(const Environment& env,
+                                                      const TunerSettings& s) {
+  if (s.max_sensitivity == 0.0) return std::nullopt;
+  SensitivityOptions o;
+  const PidSettings& pid = env.controller();
+  o.time = env.settings().mode == ControllerMode::discrete ? SensitivityTime::discrete
+                                                           : SensitivityTime::continuous;
+  o.u_min = std::max(pid.u_min, env.settings().actuator_min);
+  o.u_max = std::min(pid.u_max, env.settings().actuator_max);
+  o.setpoint_weight_p = pid.setpoint_weight_p;
+  o.setpoint_weight_d = pid.setpoint_weight_d;
+  return o;
+}
+
+//! How far the response's estimated Ms exceeds the limit (0: within it, or no estimate): a
+//! reliable estimate, a lower bound (peak above the band), an unsettled window continued by its
+//! tail's modes (as accurate, docs/SENSITIVITY.md), or else an unsettled window's approximation
+//! with y held: less its tail deviation if the tail creeps (such a loop is overstated by about
+//! that much), at least its tail deviation above the limit if it rings.
+double sensitivity_excess(const StepEvaluation& e, const TunerSettings& s) {
+  if (s.max_sensitivity == 0.0 || !e.sensitivity) return 0.0;
+  const SensitivityEstimate& m = *e.sensitivity;
+  const bool unsettled = m.issue == SensitivityIssue::not_settled && !m.tail_extrapolated;
+  const double margin = unsettled && m.tail_creeping ? m.tail_deviation : 0.0;
+  // 1 %: the estimator's accuracy against the model (docs/SENSITIVITY.md), so that the true Ms
+  // of an accepted loop stays within the limit.
+  const double excess =
+      std::isfinite(m.peak) ? std::max(0.0, 1.01 * m.peak - margin - s.max_sensitivity) : 0.0;
+  // Held and still ringing at the window's end: that approximation can be low (1.83 for a loop
+  // of ah-resonant-w1 with Ms 2.04), so the loop counts as too lightly damped.
+  const double ringing = unsettled && !m.tail_creeping ? excess + m.tail_deviation : excess;
+  // Behind every loop that decays; among such loops, the held approximation still ranks them.
+  return m.tail_growing ? 1e3 + ringing : ringing;
+}
+
+//! ln K of gains (a gain that is not positive stays 0: fixed, never used).
+std::array<double, 3> log_gains(const PidGains& g) {
+  const double k[3] = {g.kp, g.ki, g.kd};
+  std::array<double, 3> x{};
+  for (std::size_t i = 0; i < 3; ++i) x[i] = k[i] > 0.0 ? std::log(k[i]) : 0.0;
+  return x;
+}
+
+//! A response the residual model may use: finite indicators and both times reached. Past the
+//! cliff where a time is not reached (it counts as the window) the residuals jump; those
+//! experiments would spoil a linear fit, and the trust region learns of the cliff by failing.
+bool smooth(const StepEvaluation& e, const TunerSettings& s) {
+  const PaperIndicators p = cost_indicators(e, s.indicators);
+  return std::isfinite(p.overshoot) && std::isfinite(p.error) && p.rise_time && p.settling_time;
+}
+
+}  // namespace
+
+Evaluator::Evaluator(const Environment& environment, const TunerSettings& settings)
+    : settings_(settings), sensitivity_(sensitivity_options(environment, settings)) {}
+
+Trial Evaluator::evaluate(const StepResponse& r, const PidGains& gains) const {
+  const TunerSettings& s = settings_;
+  EvaluationOptions options;
+  options.cost = s.cost;
+  options.sensitivity = sensitivity_;
+  if (options.sensitivity) options.sensitivity->gains = gains;  // for setpoint weights != 1
+  Trial t;
+  t.gains = gains;
+  t.diverged = r.diverged;
+  t.evaluation =
+      evaluate_response({r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, options);
+  t.evaluation.cost = tuning_cost(t.evaluation, s, r.duration - r.t0, r.amplitude);
+  t.cost = t.evaluation.cost;
+  const double excess = r.diverged ? 0.0 : sensitivity_excess(t.evaluation, s);
+  t.too_sensitive = excess > 0.0;
+  t.merit = merit(t.cost, excess);
+  t.sample = {log_gains(gains), tuning_residuals(t.evaluation, s, r.duration - r.t0, r.amplitude),
+              !r.diverged && smooth(t.evaluation, s)};
+  return t;
+}
+
+double tuning_cost(const StepEvaluation& e, const TunerSettings& s, double window,
+                   double amplitude) {
+  return paper_cost(cost_indicators(e, s.indicators), cost_options(s, window, amplitude));
+}
+
+std::array<double, 4> tuning_residuals(const StepEvaluation& e, const TunerSettings& s,
+                                       double window, double amplitude) {
+  return paper_cost_residuals(cost_indicators(e, s.indicators), cost_options(s, window, amplitude));
+}
+
+bool target_met(const StepEvaluation& e, const TunerSettings& s, double amplitude) {
+  const PaperIndicators p = cost_indicators(e, s.indicators);
+  const PaperTarget& t = s.cost.target;
+  return std::isfinite(p.overshoot) && p.overshoot <= t.overshoot &&
+         std::abs(p.error / amplitude) <= std::abs(t.error) && p.rise_time &&
+         *p.rise_time <= t.rise_time && p.settling_time && *p.settling_time <= t.settling_time;
+}
+
+}  // namespace uslc

@@ -146,7 +146,7 @@ TEST(BlackBox, RestartsSpendTheBudgetFromTheBest) {
       return tune_black_box(env, m, make_controller(tc).gains, t, o);
     };
     const TuningResult once = run(0), twice = run(1), always = run(-1);
-    ASSERT_EQ(once.stop_reason, "stalled") << "G1 converges well within 300 experiments";
+    ASSERT_EQ(once.stop_reason, StopReason::stalled) << "G1 converges well within 300 experiments";
     ASSERT_LT(once.experiments, 300);
     // The first run is the same; a restart only adds experiments after it.
     ASSERT_GT(twice.experiments, once.experiments);
@@ -154,7 +154,7 @@ TEST(BlackBox, RestartsSpendTheBudgetFromTheBest) {
       EXPECT_EQ(twice.history[static_cast<std::size_t>(i)].gains.kp, once.history[static_cast<std::size_t>(i)].gains.kp);
     EXPECT_LE(twice.best_cost, once.best_cost);
     EXPECT_EQ(always.experiments, 300);
-    EXPECT_EQ(always.stop_reason, "cycles");
+    EXPECT_EQ(always.stop_reason, StopReason::cycles);
     EXPECT_LE(always.best_cost, twice.best_cost);
     // The restart's first experiment is a step from the best so far, not from the initial gains.
     const CycleRecord& next = twice.history[static_cast<std::size_t>(once.experiments)];

@@ -13,7 +13,7 @@ namespace {
 TuningResult result_with(std::vector<double> best_costs, bool converged = false) {
   TuningResult r{};  // zeroed indicators
   r.converged = converged;
-  r.stop_reason = converged ? "threshold" : "cycles";
+  r.stop_reason = converged ? StopReason::threshold : StopReason::cycles;
   r.experiments = r.cycles = static_cast<int>(best_costs.size());
   r.initial_cost = best_costs.front();
   r.best_cost = best_costs.back();

@@ -72,7 +72,7 @@ Outcome compare(const std::string& case_file) {
   const TuningResult off = tune(env, predictor, policy.label_space(), controller.gains, ts);
   o.offline = off.best_cost;
   o.offline_cycles = off.cycles;
-  o.offline_stop = off.stop_reason;
+  o.offline_stop = stop_text(off);
 
   rt::Settings<double> s;
   s.pid = rt::pid_config<double>(controller);

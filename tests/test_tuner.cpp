@@ -80,14 +80,19 @@ TEST(Tuner, RejectionHalvesTheStepAndReturnsToTheBest) {
   auto env = g1_environment();
   const TuningResult r = tune(env, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, 1, 100}, settings(6));
   ASSERT_EQ(r.history.size(), 6u);
+  int rejections = 0;
   for (std::size_t i = 1; i + 1 < r.history.size(); ++i) {  // the last cycle proposes nothing
     const auto& c = r.history[i];
-    if (!c.accepted && c.move == "policy") {
+    if (!c.accepted && c.move == Move::policy) {
+      ++rejections;
       EXPECT_DOUBLE_EQ(c.step, r.history[i - 1].step * 0.5);
       // The next candidate starts again from the best gains.
       EXPECT_NEAR(std::log(c.next.ki / r.best_gains.ki), c.step, 1e-12);
     }
   }
+  // Less damping on G1 is worse: the policy's move is rejected at least once, so the rule above
+  // was exercised.
+  EXPECT_GE(rejections, 1);
 }
 
 TEST(Tuner, MoreDampingIsAcceptedAndImprovesG1) {
@@ -107,10 +112,13 @@ TEST(Tuner, ChangeLimitsAndBoundsHold) {
   t.limits.max_change_factor = 1.5;
   t.limits.max = {200, 50, 5, 0};
   const TuningResult r = tune(env, constant(5.0, 5.0, 5.0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
+  double highest_kp = 0.0;
   for (const auto& c : r.history) {
     EXPECT_LE(c.next.kp, 200.0);
     EXPECT_LE(c.next.kd, 5.0);
+    highest_kp = std::max(highest_kp, c.next.kp);
   }
+  EXPECT_EQ(highest_kp, 200.0);  // the bound was reached: it held a proposal, not a test point
   // From the best gains, each move is at most x1.5.
   EXPECT_LE(r.history[0].next.kp, 90 * 1.5 + 1e-9);
 }
@@ -122,9 +130,9 @@ TEST(Tuner, StopsAtThresholdAndOnStall) {
     t.threshold = 1e9;  // met by the initial experiment
     const TuningResult r = tune(env, constant(0, 0, 0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
     EXPECT_TRUE(r.converged);
-    EXPECT_EQ(r.stop_reason, "threshold");
+    EXPECT_EQ(r.stop_reason, StopReason::threshold);
     EXPECT_EQ(r.experiments, 1);
-    EXPECT_EQ(r.history.back().move, "hold");  // learning has stopped: no next move
+    EXPECT_EQ(r.history.back().move, Move::hold);  // learning has stopped: no next move
   }
   {
     auto env = g1_environment();
@@ -133,7 +141,7 @@ TEST(Tuner, StopsAtThresholdAndOnStall) {
     t.policy.min_step = 0.1;
     const TuningResult r = tune(env, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
     EXPECT_FALSE(r.converged);
-    EXPECT_EQ(r.stop_reason, "stalled");
+    EXPECT_EQ(r.stop_reason, StopReason::stalled);
     EXPECT_LT(r.experiments, 10);
   }
 }
@@ -145,7 +153,7 @@ TEST(Tuner, ExploresSingleGainsWhenThePolicyFails) {
   t.refinement = TunerSettings::Refinement::probes;
   const TuningResult r = tune(env, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
   bool explored = false;
-  for (const auto& c : r.history) explored |= c.move == "explore";
+  for (const auto& c : r.history) explored |= c.move == Move::explore;
   EXPECT_TRUE(explored);
   EXPECT_LT(r.best_cost, 0.9 * r.initial_cost);
 }
@@ -164,15 +172,16 @@ TEST(Tuner, RefinesWithALocalOptimiserWhenThePolicyFails) {
     const TuningResult r = tune(env, constant(0.0, 1.0, -1.0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
     int refined = 0;
     for (const auto& c : r.history) {
-      refined += c.move == "refine";
+      refined += c.move == Move::refine;
       // Each refinement record names its refiner: least-squares starts, its restarts are
       // Nelder-Mead; the NLopt refinements name themselves.
-      if (c.move == "refine") {
-        if (method == TunerSettings::Refinement::bobyqa) EXPECT_EQ(c.refiner, "bobyqa");
-        else if (method == TunerSettings::Refinement::nelder_mead) EXPECT_EQ(c.refiner, "nelder-mead");
-        else EXPECT_TRUE(c.refiner == "least-squares" || c.refiner == "nelder-mead") << c.refiner;
+      if (c.move == Move::refine) {
+        if (method == TunerSettings::Refinement::bobyqa) EXPECT_EQ(c.refiner, Refiner::bobyqa);
+        else if (method == TunerSettings::Refinement::nelder_mead) EXPECT_EQ(c.refiner, Refiner::nelder_mead);
+        else EXPECT_TRUE(c.refiner == Refiner::least_squares || c.refiner == Refiner::nelder_mead)
+            << to_string(c.refiner);
       } else {
-        EXPECT_EQ(c.refiner, "");
+        EXPECT_EQ(c.refiner, Refiner::none);
       }
       const auto res = tuning_residuals(c.evaluation, t, 2.0, 1.0);
       EXPECT_NEAR(std::hypot(std::hypot(res[0], res[1]), std::hypot(res[2], res[3])), c.cost,
@@ -181,9 +190,9 @@ TEST(Tuner, RefinesWithALocalOptimiserWhenThePolicyFails) {
     EXPECT_GT(refined, 20);
     if (method == TunerSettings::Refinement::least_squares) {
       const auto first = std::find_if(r.history.begin(), r.history.end(),
-                                      [](const CycleRecord& c) { return c.move == "refine"; });
+                                      [](const CycleRecord& c) { return c.move == Move::refine; });
       ASSERT_NE(first, r.history.end());
-      EXPECT_EQ(first->refiner, "least-squares");
+      EXPECT_EQ(first->refiner, Refiner::least_squares);
     }
     EXPECT_LT(r.best_cost, 0.3 * r.initial_cost);
     EXPECT_EQ(r.experiments, 60);
@@ -217,7 +226,7 @@ TEST(Tuner, SecondDescentStartsFromTheBestWithMoreDerivative) {
         const CycleRecord& c = r.history[i];
         if (!c.diverged && !c.too_sensitive) lowest = std::min(lowest, c.cost);
         EXPECT_DOUBLE_EQ(c.best_cost, lowest) << "cycle " << i;
-        if (c.move != "restart") continue;
+        if (c.move != Move::restart) continue;
         ++restarts;
         // From the best so far: P, I and D raised by their factors up to the change limit.
         const auto best = std::find_if(r.history.begin(), r.history.begin() + static_cast<long>(i) + 1,
@@ -261,7 +270,7 @@ TEST(Tuner, LaterDescentsStartFromThePreviousDescentsBest) {
       const CycleRecord& c = r.history[i];
       if (!c.diverged && !c.too_sensitive) lowest = std::min(lowest, c.cost);
       EXPECT_DOUBLE_EQ(c.best_cost, lowest) << "cycle " << i;
-      if (c.move != "restart") continue;
+      if (c.move != Move::restart) continue;
       ++restarts;
       const CycleRecord* own = nullptr;
       for (std::size_t k = segment; k <= i; ++k) {
@@ -273,7 +282,7 @@ TEST(Tuner, LaterDescentsStartFromThePreviousDescentsBest) {
       EXPECT_NEAR(c.next.kp / own->gains.kp, t.descents.pi_factor, 1e-12) << "cycle " << i;
       EXPECT_NEAR(c.next.ki / own->gains.ki, t.descents.pi_factor, 1e-12) << "cycle " << i;
       ASSERT_GT(i, 0u);
-      EXPECT_EQ(r.history[i - 1].move, "refine") << "descents " << descents << ", cycle " << i;
+      EXPECT_EQ(r.history[i - 1].move, Move::refine) << "descents " << descents << ", cycle " << i;
       segment = i + 1;
       losing += own->cost > c.best_cost;
     }
@@ -326,7 +335,7 @@ TEST(Tuner, RelearnsAfterAPlantChange) {
                               });
   EXPECT_GE(r.relearn_events, 1);
   bool saw_relearn = false;
-  for (const auto& c : r.history) saw_relearn |= c.phase == "relearn";
+  for (const auto& c : r.history) saw_relearn |= c.phase == Phase::relearn;
   EXPECT_TRUE(saw_relearn);
 }
 
@@ -376,14 +385,14 @@ TEST(Tuner, ModelProposalsReachTheOptimumOfAPlantOfTheirClass) {
   auto env = lags_environment();
   const TunerSettings t = lags_settings(8);
   const TuningResult r = tune(env, constant(0, 0, 0), LabelSpace::log_gain, kLagsInitial, t);
-  ASSERT_EQ(r.history.front().move, "model");
+  ASSERT_EQ(r.history.front().move, Move::model);
   int first_within = -1;
   PidGains best = kLagsInitial;
   const double f = t.limits.max_change_factor * (1 + 1e-12);
   for (const auto& c : r.history) {
     if (first_within < 0 && c.cost <= 1.05 * 0.005481) first_within = c.cycle;
     if (c.accepted) best = c.gains;
-    if (c.move != "model") continue;
+    if (c.move != Move::model) continue;
     // Each proposal is within the change limit of the best or, on the way, of the last one.
     const auto within = [&](const PidGains& from) {
       return c.next.kp <= f * from.kp && c.next.kp * f >= from.kp && c.next.ki <= f * from.ki &&
@@ -430,9 +439,9 @@ TEST(Tuner, ModelProposalsCountAndTurnOff) {
     t.model.proposals = proposals;
     const TuningResult r = tune(env, constant(0.1, 0.1, 0.2), LabelSpace::log_gain, kLagsInitial, t);
     const auto models = std::count_if(r.history.begin(), r.history.end(),
-                                      [](const CycleRecord& c) { return c.move == "model"; });
+                                      [](const CycleRecord& c) { return c.move == Move::model; });
     EXPECT_EQ(models, proposals);
-    EXPECT_EQ(r.history.front().move, proposals ? "model" : "policy");
+    EXPECT_EQ(r.history.front().move, proposals ? Move::model : Move::policy);
   }
 }
 

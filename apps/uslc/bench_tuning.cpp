@@ -184,7 +184,7 @@ Outcome measure(const PlantRun& p, const CaseRun& run) {
   Outcome o;
   const TuningResult& r = run.result;
   o.experiments = r.experiments;
-  o.stop = r.stop_reason;
+  o.stop = stop_text(r);
   o.final_cost = r.best_cost;
   o.gains = r.best_gains;
   o.iae = r.best.integral.iae;

@@ -53,10 +53,12 @@ void print_cycle(const CycleRecord& c) {
   std::cerr << fmt::format(
       "cycle {:3d} {:7s} Kp={:<10.5g} Ki={:<10.5g} Kd={:<10.5g} os={:<8.3g}% tr={:<8s} tt={:<8s} "
       "J={:<10.4g} {:8s} next: {}\n",
-      c.cycle, c.phase, c.gains.kp, c.gains.ki, c.gains.kd, c.evaluation.standard.overshoot,
+      c.cycle, to_string(c.phase), c.gains.kp, c.gains.ki, c.gains.kd, c.evaluation.standard.overshoot,
       optional_time(p.rise_time), optional_time(p.settling_time), c.cost,
       c.diverged ? "diverged" : (c.accepted ? "accepted" : "rejected"),
-      c.refiner.empty() ? c.move : c.move + " (" + c.refiner + ")");
+      c.refiner == Refiner::none
+          ? std::string(to_string(c.move))
+          : fmt::format("{} ({})", to_string(c.move), to_string(c.refiner)));
 }
 
 int run_tune(const TuneOptions& o) {
@@ -109,7 +111,7 @@ int run_tune(const TuneOptions& o) {
     const auto& b = result.best_gains;
     std::cout << fmt::format("{}: {} after {} cycles ({} experiments), stop: {}\n", tc.name,
                              result.converged ? "converged" : "not converged", result.cycles,
-                             result.experiments, result.stop_reason);
+                             result.experiments, stop_text(result));
     std::cout << fmt::format("  initial  Kp={:.6g} Ki={:.6g} Kd={:.6g}  J={:.4g}  overshoot={:.3g}%\n",
                              result.initial_gains.kp, result.initial_gains.ki, result.initial_gains.kd,
                              result.initial_cost, result.initial.standard.overshoot);

@@ -23,7 +23,7 @@ struct Search {
   std::array<double, 3> x0{};
   double initial_objective = 0.0;
   bool initial_reused = false;
-  std::string name;
+  Move name = Move::nelder_mead;
   std::exception_ptr error;
   nlopt_opt opt = nullptr;
 };
@@ -47,7 +47,7 @@ double nlopt_objective(unsigned, const double* x, double*, void* data) {
   try {
     const CycleRecord& c = s.recorder->run(to_gains(x, s.initial), s.name);
     const double value = objective_of(c, *s.options);
-    if (!s.recorder->stop_reason().empty()) nlopt_force_stop(s.opt);
+    if (s.recorder->stop_reason() != StopReason::none) nlopt_force_stop(s.opt);
     return value;
   } catch (...) {
     s.error = std::current_exception();  // never throw through NLopt's C frames
@@ -80,9 +80,9 @@ TuningResult tune_black_box(Environment& env, BlackBoxMethod method, const PidGa
       throw std::invalid_argument(std::string("black-box tuning searches ln K: initial ") + names[i] +
                                   " must be > 0, got " + std::to_string(k0[i]));
   detail::Recorder rec(env, initial, settings, on_cycle);
-  const std::string name = method == BlackBoxMethod::nelder_mead ? "nelder-mead"
-                           : method == BlackBoxMethod::bobyqa    ? "bobyqa"
-                                                                 : "random";
+  const Move name = method == BlackBoxMethod::nelder_mead ? Move::nelder_mead
+                    : method == BlackBoxMethod::bobyqa    ? Move::bobyqa
+                                                          : Move::random;
 
   // The box in ln K: +-box_decades around the initial gains, inside the absolute bounds.
   const GainLimits& l = settings.limits;
@@ -101,23 +101,23 @@ TuningResult tune_black_box(Environment& env, BlackBoxMethod method, const PidGa
   }
 
   const CycleRecord& first = rec.run(initial, name);
-  if (!rec.stop_reason().empty()) return rec.finish("cycles");
+  if (rec.stop_reason() != StopReason::none) return rec.finish(StopReason::cycles);
 
   if (method == BlackBoxMethod::random) {
     std::mt19937_64 rng(options.seed);
-    while (rec.stop_reason().empty()) {
+    while (rec.stop_reason() == StopReason::none) {
       double x[3];
       for (int i = 0; i < 3; ++i) x[i] = std::uniform_real_distribution<double>(lo[i], hi[i])(rng);
       rec.run(to_gains(x, initial), name);
     }
-    return rec.finish("cycles");
+    return rec.finish(StopReason::cycles);
   }
 
   // Each run starts from the best so far (its objective known: no experiment) with the
   // initial step; a restart follows one that converged before the budget.
   double start_objective = objective_of(first, options);
   nlopt_result status = NLOPT_SUCCESS;
-  for (int run = 0; rec.stop_reason().empty() && (run == 0 || options.restarts < 0 || run <= options.restarts);
+  for (int run = 0; rec.stop_reason() == StopReason::none && (run == 0 || options.restarts < 0 || run <= options.restarts);
        ++run) {
     Search s;
     s.recorder = &rec;
@@ -151,7 +151,7 @@ TuningResult tune_black_box(Environment& env, BlackBoxMethod method, const PidGa
                                    options);
   }
   // The optimiser converged before the budget: count it as stalled, as the tuner does.
-  return rec.finish(status > 0 ? "stalled" : "cycles");
+  return rec.finish(status > 0 ? StopReason::stalled : StopReason::cycles);
 }
 
 }  // namespace uslc

@@ -76,9 +76,9 @@ TuningResult tune_mrac(Environment& env, const PidGains& initial, const TunerSet
   const ReferenceModel model = reference_model(settings);
   double gamma = options.adaptation_gain;
   PidGains current = initial;
-  rec.run(current, "mrac", gamma);
-  while (rec.stop_reason().empty()) {
-    if (gamma < options.min_adaptation_gain) return rec.finish("stalled");
+  rec.run(current, Move::mrac, gamma);
+  while (rec.stop_reason() == StopReason::none) {
+    if (gamma < options.min_adaptation_gain) return rec.finish(StopReason::stalled);
     const auto& history = rec.result().history;
     const CycleRecord& last = history.back();
     std::size_t index = history.size() - 1;  // the response the gradient comes from
@@ -120,9 +120,9 @@ TuningResult tune_mrac(Environment& env, const PidGains& initial, const TunerSet
       if (hh > 0.0 && std::isfinite(g) && std::isfinite(hh)) *prop[j] = *gain[j] - gamma * g / hh;
     }
     proposal = limit_gains(current, proposal, settings.limits);
-    rec.run(proposal, "mrac", gamma);
+    rec.run(proposal, Move::mrac, gamma);
   }
-  return rec.finish("cycles");
+  return rec.finish(StopReason::cycles);
 }
 
 }  // namespace uslc

@@ -20,7 +20,7 @@ class Recorder {
   }
 
   //! Runs one experiment and logs it; returns its record (valid until the next call).
-  const CycleRecord& run(const PidGains& gains, std::string move, double step = 0.0) {
+  const CycleRecord& run(const PidGains& gains, Move move, double step = 0.0) {
     StepResponse r = env_.run(gains);
     CycleRecord rec;
     rec.cycle = static_cast<int>(result_.history.size());
@@ -31,7 +31,7 @@ class Recorder {
     rec.evaluation = evaluate_response({r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, options);
     rec.evaluation.cost = tuning_cost(rec.evaluation, s_, r.duration - r.t0, r.amplitude);
     rec.cost = rec.evaluation.cost;
-    rec.move = std::move(move);
+    rec.move = move;
     rec.step = step;
     rec.next = gains;
     const double os = rec.evaluation.standard.overshoot;
@@ -57,14 +57,15 @@ class Recorder {
     return result_.history.back();
   }
 
-  //! The stop rule of the tuner on the best so far: "threshold", "target", "cycles" or "".
-  std::string stop_reason() const {
+  //! The stop rule of the tuner on the best so far: threshold, target, cycles or none.
+  StopReason stop_reason() const {
     if (!best_diverged_ && !result_.history.empty()) {
-      if (result_.best_cost <= s_.threshold) return "threshold";
-      if (s_.stop_when_target_met && target_met(result_.best, s_, amplitude_)) return "target";
+      if (result_.best_cost <= s_.threshold) return StopReason::threshold;
+      if (s_.stop_when_target_met && target_met(result_.best, s_, amplitude_))
+        return StopReason::target;
     }
-    if (experiments() >= s_.max_cycles) return "cycles";
-    return {};
+    if (experiments() >= s_.max_cycles) return StopReason::cycles;
+    return StopReason::none;
   }
 
   int experiments() const { return static_cast<int>(result_.history.size()); }
@@ -73,11 +74,11 @@ class Recorder {
   const TunerSettings& settings() const { return s_; }
 
   //! Closes the run: the stop reason (the given one if no rule fired) and the counts.
-  TuningResult finish(const std::string& fallback_reason) {
-    std::string reason = stop_reason();
-    if (reason.empty()) reason = fallback_reason;
+  TuningResult finish(StopReason fallback_reason, std::string detail = {}) {
+    StopReason reason = stop_reason();
+    if (reason == StopReason::none) reason = fallback_reason, result_.stop_detail = std::move(detail);
     result_.stop_reason = reason;
-    result_.converged = reason == "threshold" || reason == "target";
+    result_.converged = reason == StopReason::threshold || reason == StopReason::target;
     result_.cycles = experiments();
     result_.experiments = experiments();
     return std::move(result_);

@@ -127,14 +127,14 @@ PidGains rule_gains(TuningRule rule, const FopdtModel& m, double n) {
 
 RuleRun run_tuning_rule(Environment& env, TuningRule rule, const PidGains& initial,
                         const TunerSettings& settings, const CycleCallback& on_cycle) {
-  const char* name = rule == TuningRule::ziegler_nichols ? "ziegler-nichols"
-                     : rule == TuningRule::simc          ? "simc"
-                                                         : "amigo";
+  const Move name = rule == TuningRule::ziegler_nichols ? Move::ziegler_nichols
+                    : rule == TuningRule::simc          ? Move::simc
+                                                        : Move::amigo;
   detail::Recorder rec(env, initial, settings, on_cycle);
   RuleRun out;
-  rec.run(initial, "step-test");
-  if (!rec.stop_reason().empty() || settings.max_cycles < 2) {
-    out.result = rec.finish("cycles");
+  rec.run(initial, Move::step_test);
+  if (rec.stop_reason() != StopReason::none || settings.max_cycles < 2) {
+    out.result = rec.finish(StopReason::cycles);
     return out;
   }
   const StepResponse& r = rec.last_response();
@@ -147,7 +147,7 @@ RuleRun run_tuning_rule(Environment& env, TuningRule rule, const PidGains& initi
     m.delay = std::max({m.delay, m.time_constant / 20.0, env.settings().sample_time});
     gains = rule_gains(rule, m, initial.n);
   } catch (const std::invalid_argument& e) {
-    failure = std::string("fit failed: ") + e.what();
+    failure = e.what();
   }
   if (failure.empty()) {
     const GainLimits& l = settings.limits;
@@ -156,7 +156,8 @@ RuleRun run_tuning_rule(Environment& env, TuningRule rule, const PidGains& initi
     gains.kd = std::clamp(gains.kd, l.min.kd, l.max.kd);
     rec.run(gains, name);
   }
-  out.result = rec.finish(failure.empty() ? "rule" : failure);
+  out.result = failure.empty() ? rec.finish(StopReason::rule)
+                               : rec.finish(StopReason::fit_failed, failure);
   return out;
 }
 

@@ -151,11 +151,11 @@ NelderMeadComparison compare_with_nelder_mead(std::string name, const TuningResu
   c.name = std::move(name);
   c.nm_experiments = nm.experiments;
   c.nm_best_cost = nm.best_cost;
-  c.nm_stop = nm.stop_reason;
+  c.nm_stop = stop_text(nm);
   c.nm_converged = nm.converged;
   c.uslc_experiments = uslc.experiments;
   c.uslc_best_cost = uslc.best_cost;
-  c.uslc_stop = uslc.stop_reason;
+  c.uslc_stop = stop_text(uslc);
   c.uslc_converged = uslc.converged;
   for (std::size_t i = 0; i < uslc.history.size(); ++i)
     if (uslc.history[i].best_cost <= nm.best_cost) {
@@ -214,7 +214,7 @@ std::string reproduction_markdown(const Reproduction& r) {
       << num(p.rise_time) << " | " << num(p.settling_time) << " | " << num(res.max_overshoot_during_learning)
       << " (initial " << num(res.initial.standard.overshoot) << ") | "
       << res.cycles << (res.experiments != res.cycles ? format(" (%d experiments)", res.experiments) : "")
-      << " (stop: " << res.stop_reason << ") | " << num(res.best_cost) << " |\n";
+      << " (stop: " << stop_text(res) << ") | " << num(res.best_cost) << " |\n";
   }
   o << "\nNotes on the paper's numbers:\n\n";
   for (const auto& c : r.cases)
@@ -229,7 +229,7 @@ std::string reproduction_markdown(const Reproduction& r) {
     const auto& res = c.result;
     o << "### " << c.name << "\n\n"
       << c.description << " (`" << c.case_file << "`).\n\n"
-      << "- " << (res.converged ? "converged" : "not converged") << " (stop: " << res.stop_reason << ") after "
+      << "- " << (res.converged ? "converged" : "not converged") << " (stop: " << stop_text(res) << ") after "
       << res.cycles << " learning cycles, " << res.experiments << " experiments, in "
       << format("%.0f ms", c.wall_seconds * 1e3) << "\n"
       << "- J: initial " << num(res.initial_cost) << ", best within 20 cycles " << num(best_cost_within(res, 20))
@@ -349,7 +349,7 @@ nlohmann::json reproduction_json(const Reproduction& r) {
     nlohmann::json j = {{"name", c.name},
                         {"case_file", c.case_file},
                         {"converged", res.converged},
-                        {"stop_reason", res.stop_reason},
+                        {"stop_reason", stop_text(res)},
                         {"cycles", res.cycles},
                         {"experiments", res.experiments},
                         {"initial_cost", res.initial_cost},

@@ -101,7 +101,7 @@ nlohmann::json tuning_json(const TuningResult& r) {
   nlohmann::json history = nlohmann::json::array();
   for (const auto& c : r.history) {
     history.push_back({{"cycle", c.cycle},
-                       {"phase", c.phase},
+                       {"phase", to_string(c.phase)},
                        {"gains", to_json(c.gains)},
                        {"cost", c.cost},
                        {"best_cost", c.best_cost},
@@ -109,14 +109,14 @@ nlohmann::json tuning_json(const TuningResult& r) {
                        {"diverged", c.diverged},
                        {"predicted", c.predicted},
                        {"step", c.step},
-                       {"move", c.move},
-                       {"refiner", c.refiner},
+                       {"move", to_string(c.move)},
+                       {"refiner", to_string(c.refiner)},
                        {"identified_model", c.identified_model},
                        {"next", to_json(c.next)},
                        {"indicators", to_json(c.evaluation)}});
   }
   return {{"converged", r.converged},
-          {"stop_reason", r.stop_reason},
+          {"stop_reason", stop_text(r)},
           {"cycles", r.cycles},
           {"experiments", r.experiments},
           {"initial", side(r.initial_gains, r.initial_cost, r.initial)},
@@ -133,13 +133,13 @@ std::string cycles_csv(const TuningResult& r) {
   for (const auto& c : r.history) {
     const auto& s = c.evaluation.standard;
     const auto& p = c.evaluation.paper;
-    out += std::to_string(c.cycle) + "," + c.phase + "," + number(c.gains.kp) + "," +
+    out += std::to_string(c.cycle) + "," + std::string(to_string(c.phase)) + "," + number(c.gains.kp) + "," +
            number(c.gains.ki) + "," + number(c.gains.kd) + "," + number(c.cost) + "," +
            number(c.best_cost) + "," + (c.accepted ? "1" : "0") + "," + (c.diverged ? "1" : "0") +
            "," + number(s.overshoot) + "," + number(s.rise_time) + "," + number(s.settling_time) +
            "," + number(p.overshoot) + "," + number(p.error) + "," + number(p.rise_time) + "," +
            number(p.settling_time) + "," + number(c.predicted[0]) + "," + number(c.predicted[1]) +
-           "," + number(c.predicted[2]) + "," + number(c.step) + "," + c.move + "," + c.refiner +
+           "," + number(c.predicted[2]) + "," + number(c.step) + "," + std::string(to_string(c.move)) + "," + std::string(to_string(c.refiner)) +
            "\n";
   }
   return out;
@@ -169,7 +169,7 @@ void write_tuning_report(const fs::path& dir, const TuningResult& result, const 
   std::string learned;
   std::size_t best_index = 0;
   for (std::size_t k = 0; k < result.history.size(); ++k)
-    if (result.history[k].accepted && result.history[k].phase != "monitor") best_index = k;
+    if (result.history[k].accepted && result.history[k].phase != Phase::monitor) best_index = k;
   std::ostringstream responses;
   responses << "set title '" << o.title << ": step responses while learning (learned: thick red)'\n"
             << "set xlabel 't [s]'\nset ylabel 'y'\nunset key\nplot ";
@@ -210,7 +210,7 @@ void write_tuning_report(const fs::path& dir, const TuningResult& result, const 
     write_file_atomically(dir / "surface.csv", surface_csv(result, o, kp_lo, kp_hi, kd_lo, kd_hi));
     std::string path;
     for (const auto& c : result.history)
-      if (c.phase != "monitor") path += number(c.gains.kp) + "," + number(c.gains.kd) + "\n";
+      if (c.phase != Phase::monitor) path += number(c.gains.kp) + "," + number(c.gains.kd) + "\n";
     write_file_atomically(dir / "path.csv", path);
     plot(dir, "surface",
          "set title '" + o.title + ": log10 J over (Kp, Kd) at the learned Ki, with the learning path'\n"
@@ -234,7 +234,7 @@ void write_tuning_report(const fs::path& dir, const TuningResult& result, const 
        << "<tr><td>learned</td><td>" << number(b.kp) << "</td><td>" << number(b.ki) << "</td><td>"
        << number(b.kd) << "</td><td>" << number(result.best_cost) << "</td><td>"
        << number(result.best.standard.overshoot) << "</td></tr></table>"
-       << "<p>" << (result.converged ? "converged" : "not converged") << " (" << result.stop_reason
+       << "<p>" << (result.converged ? "converged" : "not converged") << " (" << stop_text(result)
        << ") after " << result.cycles << " learning cycles, " << result.experiments
        << " experiments; max overshoot while learning " << number(result.max_overshoot_during_learning)
        << " %.</p>";

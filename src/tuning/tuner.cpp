@@ -54,6 +54,43 @@ void TunerSettings::validate() const {
       : throw std::invalid_argument("tuner: target times must be > 0");
 }
 
+std::string_view to_string(Phase phase) {
+  switch (phase) {
+    case Phase::learn:
+      return "learn";
+    case Phase::monitor:
+      return "monitor";
+    case Phase::relearn:
+      return "relearn";
+  }
+  return "?";
+}
+
+std::string_view to_string(StopReason reason) {
+  switch (reason) {
+    case StopReason::none:
+      return "";
+    case StopReason::threshold:
+      return "threshold";
+    case StopReason::target:
+      return "target";
+    case StopReason::cycles:
+      return "cycles";
+    case StopReason::stalled:
+      return "stalled";
+    case StopReason::rule:
+      return "rule";
+    case StopReason::fit_failed:
+      return "fit failed";
+  }
+  return "?";
+}
+
+std::string stop_text(const TuningResult& r) {
+  std::string text(to_string(r.stop_reason));
+  return r.stop_detail.empty() ? text : text + ": " + r.stop_detail;
+}
+
 namespace {
 
 //! One learning episode: from its first trial (the initial gains, or the one that set off a
@@ -77,15 +114,15 @@ struct Episode {
     return verdict.best_so_far;
   }
 
-  //! Threshold and target on the best, the plan's own stall, the budget ("" : go on).
-  std::string stop_reason(const TunerSettings& s, double amplitude) const {
+  //! Threshold and target on the best, the plan's own stall, the budget (none: go on).
+  StopReason stop_reason(const TunerSettings& s, double amplitude) const {
     const Trial& best = incumbent.best();
-    if (!best.diverged && best.cost <= s.threshold) return "threshold";
+    if (!best.diverged && best.cost <= s.threshold) return StopReason::threshold;
     if (!best.diverged && s.stop_when_target_met && target_met(best.evaluation, s, amplitude))
-      return "target";
-    if (plan.stalled()) return "stalled";
-    if (cycles >= s.max_cycles) return "cycles";
-    return {};
+      return StopReason::target;
+    if (plan.stalled()) return StopReason::stalled;
+    if (cycles >= s.max_cycles) return StopReason::cycles;
+    return StopReason::none;
   }
 
   Incumbent incumbent;
@@ -108,9 +145,9 @@ CycleRecord record_of(int cycle, const Trial& t) {
 }
 
 void record_proposal(CycleRecord& rec, const Proposal& p) {
-  rec.move = to_string(p.move);
+  rec.move = p.move;
   rec.step = p.step;
-  if (p.refiner != Refiner::none) rec.refiner = to_string(p.refiner);
+  rec.refiner = p.refiner;
   rec.identified_model = p.identified_model;
 }
 
@@ -160,18 +197,20 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       ++result.relearn_events;
       episode = new_episode(trial, result.responses.size() - 1, false), rec.accepted = true;
     }
-    rec.phase = !episode ? "monitor" : result.relearn_events > 0 ? "relearn" : "learn";
+    rec.phase = !episode                    ? Phase::monitor
+                : result.relearn_events > 0 ? Phase::relearn
+                                            : Phase::learn;
     if (episode) {
       rec.best_cost = episode->incumbent.global().cost;
       const History history{
           episode->incumbent, episode->samples,
           std::span<const StepResponse>(result.responses).subspan(episode->first_response), trial,
           rec.accepted};
-      std::string reason = episode->stop_reason(s, es.amplitude);  // stop?
+      StopReason reason = episode->stop_reason(s, es.amplitude);  // stop?
       std::optional<Proposal> next;
-      if (reason.empty() && !(next = episode->plan.propose(history)))
-        reason = "stalled";  // propose
-      if (reason.empty()) {
+      if (reason == StopReason::none && !(next = episode->plan.propose(history)))  // propose
+        reason = StopReason::stalled;
+      if (reason == StopReason::none) {
         record_proposal(rec, *next);
         rec.predicted = setup.predict(episode->incumbent.best());
         candidate = guard.apply(*next);  // guard
@@ -181,12 +220,12 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         committed = episode->incumbent.global();
         episode.reset();
         result.stop_reason = reason;
-        result.converged = reason == "threshold" || reason == "target";
+        result.converged = reason == StopReason::threshold || reason == StopReason::target;
       }
     } else {
       rec.best_cost = committed.cost;
     }
-    if (!episode) candidate = committed.gains, rec.move = "hold";
+    if (!episode) candidate = committed.gains, rec.move = Move::hold;
     rec.next = candidate;
     result.history.push_back(rec);
     if (on_cycle) on_cycle(result.history.back());

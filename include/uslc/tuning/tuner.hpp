@@ -70,6 +70,27 @@ struct TunerSettings {
   void validate() const;
 };
 
+//! Which part of a run a cycle belongs to (CycleRecord::phase).
+enum class Phase {
+  learn,    //!< learning from the initial gains
+  monitor,  //!< learning has stopped: the best gains run, watched for a plant change
+  relearn   //!< learning again after the cost degraded (TunerSettings::monitor_experiments)
+};
+
+//! Why learning stopped (TuningResult::stop_reason).
+enum class StopReason {
+  none,        //!< not stopped (yet)
+  threshold,   //!< the best cost is at or below TunerSettings::threshold
+  target,      //!< every indicator of the best meets its target
+  cycles,      //!< the budget is spent
+  stalled,     //!< the plan has nothing more to propose, or a step or scale fell below its minimum
+  rule,        //!< a tuning rule was applied (baselines/tuning_rules.hpp)
+  fit_failed,  //!< a tuning rule's model fit failed (TuningResult::stop_detail says why)
+};
+
+std::string_view to_string(Phase phase);
+std::string_view to_string(StopReason reason);
+
 struct CycleRecord {
   int cycle = 0;                    //!< experiment index from 0
   PidGains gains;                   //!< gains of this experiment
@@ -81,19 +102,18 @@ struct CycleRecord {
   double best_cost = 0.0;           //!< J of the best after this cycle
   std::array<double, 3> predicted{};  //!< the policy's output from the best's features
   double step = 0.0;                //!< fraction of the predicted move (policy) or ln factor (explore)
-  std::string move = "policy";      //!< how the next gains were chosen: "policy", "explore",
-                                    //!< "refine", "restart" (a later descent's start),
-                                    //!< "model" (a model proposal) or "hold" (learning has
-                                    //!< stopped: the best gains, for monitoring)
-  std::string refiner;              //!< for "refine": "least-squares", "nelder-mead" or "bobyqa"
-  std::string identified_model;     //!< for "model": the model fitted to the responses so far
-  PidGains next;                    //!< the next candidate (after limiting)
-  std::string phase = "learn";      //!< "learn", "monitor" or "relearn"
+  Move move = Move::policy;         //!< how the next gains were chosen (Move::hold: learning has
+                                    //!< stopped, the best gains run for monitoring)
+  Refiner refiner = Refiner::none;  //!< for Move::refine: which local optimiser
+  std::string identified_model;     //!< for Move::model: the model fitted to the responses so far
+  PidGains next;                    //!< the next candidate (after the guard)
+  Phase phase = Phase::learn;
 };
 
 struct TuningResult {
   bool converged = false;
-  std::string stop_reason;          //!< threshold, target, cycles, stalled
+  StopReason stop_reason = StopReason::none;
+  std::string stop_detail;          //!< for StopReason::fit_failed: what failed
   int cycles = 0;                   //!< learning cycles run
   int experiments = 0;              //!< experiments run (monitoring included)
   PidGains initial_gains;
@@ -107,6 +127,9 @@ struct TuningResult {
   std::vector<CycleRecord> history;
   std::vector<StepResponse> responses;  //!< one per experiment, same order as history
 };
+
+//! The stop reason as reports print it: its name, and what failed for fit_failed.
+std::string stop_text(const TuningResult& result);
 
 using CycleCallback = std::function<void(const CycleRecord&)>;
 

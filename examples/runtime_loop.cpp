@@ -17,8 +17,9 @@
 
 #include "uslc/plant/state_space.hpp"
 #include "uslc/runtime/host.hpp"
+#include "uslc/tuning/runtime_learning.hpp"
 #include "uslc/tuning/case_file.hpp"
-#include "uslc/tuning/case_runner.hpp"
+#include "uslc/methods/case_runner.hpp"
 
 namespace rt = uslc::runtime;
 

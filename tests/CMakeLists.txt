@@ -27,6 +27,9 @@ if(TARGET uslc_runtime_loop)
   set_tests_properties(runtime_example PROPERTIES TIMEOUT 300)
 endif()
 
+# Dependencies point one way: no #include from a lower stage to a higher one.
+add_test(NAME include_stages COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/check-includes ${PROJECT_SOURCE_DIR})
+
 # The CLI is tested end to end by a script driving the built binary.
 if(USLC_BUILD_APPS)
   add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/run.sh $<TARGET_FILE:uslc_cli> ${PROJECT_SOURCE_DIR})

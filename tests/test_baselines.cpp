@@ -9,7 +9,7 @@
 #include "uslc/baselines/black_box.hpp"
 #include "uslc/baselines/mrac.hpp"
 #include "uslc/baselines/tuning_rules.hpp"
-#include "uslc/tuning/case_runner.hpp"
+#include "uslc/methods/case_runner.hpp"
 #include "uslc/tuning/process_environment.hpp"
 
 namespace uslc {

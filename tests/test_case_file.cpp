@@ -15,7 +15,7 @@
 #include "uslc/plant/transfer_function.hpp"
 #include "uslc/plant/uncertainty.hpp"
 #include "uslc/tuning/case_file.hpp"
-#include "uslc/tuning/case_runner.hpp"
+#include "uslc/methods/case_runner.hpp"
 
 namespace {
 

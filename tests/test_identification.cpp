@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "uslc/metrics/evaluation.hpp"
-#include "uslc/plant/identification.hpp"
+#include "uslc/analysis/identification.hpp"
 #include "uslc/plant/plant.hpp"
 #include "uslc/training/expert.hpp"
 #include "uslc/tuning/model_proposal.hpp"

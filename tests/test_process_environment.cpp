@@ -124,7 +124,6 @@ TEST(ProcessEnvironment, ResponsesEqualTheSimulatedEnvironment) {
   EXPECT_NE(process.describe().find("uslc example plant"), std::string::npos);
   for (const PidGains& g : gains) expect_same_response(process.run(g), simulated.run(g));
   EXPECT_EQ(process.experiments(), 4);
-  EXPECT_FALSE(process.model().has_value());
 }
 
 TEST(ProcessEnvironment, DiscreteNoisyLimitedLoopEqualsTheSimulatedEnvironment) {

@@ -20,8 +20,9 @@
 #include "uslc/plant/transfer_function.hpp"
 #include "uslc/policy/policy.hpp"
 #include "uslc/runtime/host.hpp"
+#include "uslc/tuning/runtime_learning.hpp"
 #include "uslc/tuning/case_file.hpp"
-#include "uslc/tuning/case_runner.hpp"
+#include "uslc/methods/case_runner.hpp"
 
 namespace {
 

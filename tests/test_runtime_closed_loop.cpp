@@ -13,8 +13,9 @@
 #include "uslc/metrics/evaluation.hpp"
 #include "uslc/policy/policy.hpp"
 #include "uslc/runtime/host.hpp"
+#include "uslc/tuning/runtime_learning.hpp"
 #include "uslc/tuning/case_file.hpp"
-#include "uslc/tuning/case_runner.hpp"
+#include "uslc/methods/case_runner.hpp"
 #include "uslc/tuning/environment.hpp"
 #include "uslc/tuning/tuner.hpp"
 

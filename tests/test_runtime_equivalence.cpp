@@ -15,6 +15,7 @@
 #include "uslc/policy/features.hpp"
 #include "uslc/policy/policy.hpp"
 #include "uslc/runtime/host.hpp"
+#include "uslc/tuning/runtime_learning.hpp"
 #include "uslc/runtime/learning.hpp"
 #include "uslc/runtime/pid.hpp"
 #include "uslc/runtime/policy_view.hpp"

@@ -7,7 +7,7 @@
 #include <cmath>
 
 #include "uslc/training/expert.hpp"
-#include "uslc/tuning/case_runner.hpp"
+#include "uslc/methods/case_runner.hpp"
 #include "uslc/tuning/tuner.hpp"
 
 namespace uslc {

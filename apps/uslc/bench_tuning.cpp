@@ -37,7 +37,7 @@
 #include "uslc/tuning/ask_tell.hpp"
 #include "uslc/tuning/case_file.hpp"
 #include "uslc/training/plant_families.hpp"
-#include "uslc/tuning/case_runner.hpp"
+#include "uslc/methods/case_runner.hpp"
 #include "uslc/tuning/environment.hpp"
 
 namespace uslc::cli {

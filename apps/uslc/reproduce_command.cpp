@@ -23,7 +23,7 @@
 #include "uslc/report/reproduction.hpp"
 #include "uslc/report/tuning_report.hpp"
 #include "uslc/tuning/case_file.hpp"
-#include "uslc/tuning/case_runner.hpp"
+#include "uslc/methods/case_runner.hpp"
 
 #ifndef USLC_SOURCE_DIR
 #define USLC_SOURCE_DIR "."

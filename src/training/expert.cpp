@@ -25,30 +25,12 @@ using Complex = std::complex<double>;
 constexpr double kUnstableObjective = 1e3;
 constexpr double kDivergedObjective = 1e4;
 
-Complex polyval(const std::vector<double>& p, Complex s) {
-  Complex out = 0.0;
-  for (double c : p) out = out * s + c;
-  return out;
-}
-
-Complex model_response(const TransferFunction& g, double w) {
-  const Complex s(0.0, w);
-  Complex out = polyval(g.num, s) / polyval(g.den, s);
-  if (g.delay > 0.0) out *= std::exp(Complex(0.0, -w * g.delay));
-  return out;
-}
-
-Complex pid_response(const PidGains& k, double w) {
-  const Complex s(0.0, w);
-  return k.kp + k.ki / s + k.kd * k.n * s / (s + k.n);
-}
-
 //! The gain that normalises the PID gains: the smaller of |G(0)| and |G(j/T)| (either one if
 //! the other is 0 or infinite): the plant's gain near where the loop must cross over.
 double gain_scale(const PlantSample& sample) {
   const auto usable = [](double g) { return std::isfinite(g) && g > 0.0; };
   const double g0 = std::abs(sample.model.dc_gain());
-  const double g1 = std::abs(model_response(sample.model, 1.0 / sample.time_scale));
+  const double g1 = std::abs(frequency_response(sample.model, 1.0 / sample.time_scale));
   if (usable(g0) && usable(g1)) return std::min(g0, g1);
   if (usable(g1)) return g1;
   return usable(g0) ? g0 : 1.0;
@@ -192,31 +174,6 @@ PidGains gains_from_normalised(const PlantSample& sample, const double* x,
   out.kd = std::pow(10.0, x[2]) * t / g;
   out.n = options.filter_factor / t;
   return out;
-}
-
-Sensitivities sensitivities(const TransferFunction& model, const PidGains& gains,
-                            double time_scale, int points_per_decade) {
-  constexpr int kDecades = 6;
-  Sensitivities out;
-  for (int i = 0; i <= points_per_decade * kDecades; ++i) {
-    const double w = std::pow(10.0, -3.0 + static_cast<double>(i) / points_per_decade) / time_scale;
-    const Complex c = pid_response(gains, w);
-    const Complex s = 1.0 / (1.0 + c * model_response(model, w));
-    const double ms = std::abs(s);
-    const double mks = std::abs(c * s);
-    if (!std::isfinite(ms) || !std::isfinite(mks)) {
-      const double inf = std::numeric_limits<double>::infinity();
-      return {inf, inf};
-    }
-    out.ms = std::max(out.ms, ms);
-    out.mks = std::max(out.mks, mks);
-  }
-  return out;
-}
-
-double max_sensitivity(const TransferFunction& model, const PidGains& gains, double time_scale,
-                       int points_per_decade) {
-  return sensitivities(model, gains, time_scale, points_per_decade).ms;
 }
 
 ExperimentSettings reference_settings(const PlantSample& sample, const ExpertOptions& options) {

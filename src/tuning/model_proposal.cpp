@@ -13,13 +13,13 @@
 #include "uslc/metrics/paper_indicators.hpp"
 #include "uslc/metrics/step_info.hpp"
 #include "uslc/plant/plant.hpp"
-#include "uslc/training/expert.hpp"
+#include "uslc/analysis/loop_sensitivity.hpp"
+#include "uslc/tuning/evaluator.hpp"  // kTooSensitive: ranked as the evaluator ranks, behind every robust point
 
 namespace uslc {
 namespace {
 
 constexpr double kUnusable = 1e6;      // diverged or no finite J: behind everything
-constexpr double kTooSensitive = 1e3;  // as the tuner's evaluator: behind every robust point
 constexpr int kGridAxis = 9, kIaeStarts = 3, kCostStarts = 12, kLocalEvaluations = 300;
 constexpr double kGridDecades = 2.0;
 constexpr int kMsPointsPerDecade = 100;  // a delayed loop's ripples need more than the expert's 40

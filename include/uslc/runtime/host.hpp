@@ -1,6 +1,6 @@
 #pragma once
 //! The host side of the runtime: a loaded uslc::Policy as the runtime's plain arrays, settings
-//! from the offline tuner's (so both learn under one definition), and a SelfTuningPid that owns
+//! from the offline tuner's (tuning/runtime_learning.hpp, so both learn under one definition), and a SelfTuningPid that owns
 //! its buffers and throws on bad settings. Not for embedded builds (it needs the JSON loader).
 
 #include <string>
@@ -9,7 +9,6 @@
 #include "uslc/control/pid.hpp"
 #include "uslc/policy/policy.hpp"
 #include "uslc/runtime/self_tuning_pid.hpp"
-#include "uslc/tuning/tuner.hpp"
 
 namespace uslc::runtime {
 
@@ -34,13 +33,6 @@ class HostPolicy {
 //! The runtime's PID settings from uslc::PidSettings.
 template <class Scalar>
 PidConfig<Scalar> pid_config(const PidSettings& pid);
-//! The runtime's learning settings from the tuner's (targets, weights, scale, indicator set,
-//! step control, exploration, gain limits). Throws std::invalid_argument for settings the
-//! runtime does not implement: Theorem 1 projection (omega_theta), monitoring and BOBYQA refinement.
-//! The least_squares refinement (the tuner's default) runs as Nelder–Mead, as its restarts do;
-//! max_sensitivity is not checked and there is no second descent (docs/RUNTIME.md).
-template <class Scalar>
-Learning<Scalar> learning(const TunerSettings& tuner);
 //! uslc::LabelSpace -> runtime::LabelSpace.
 LabelSpace label_space(uslc::LabelSpace labels) noexcept;
 

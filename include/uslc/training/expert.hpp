@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "uslc/analysis/loop_sensitivity.hpp"
 #include "uslc/control/pid.hpp"
 #include "uslc/experiment/step_experiment.hpp"
 #include "uslc/metrics/cost.hpp"
@@ -66,22 +67,6 @@ struct ExpertResult {
 //! only one is) and T its time scale; N from the options.
 PidGains gains_from_normalised(const PlantSample& sample, const double* x,
                                const ExpertOptions& options) noexcept;
-
-//! Max sensitivity Ms = max over a log grid (40 points per decade over 1e-3/T .. 1e3/T) of
-//! 1/|1 + C(jw) G(jw)|, G the model with its delay. Infinite for non-finite values.
-//! The expert keeps the coarse default (its dataset depends on it); a delayed loop's sharp
-//! ripples need a finer grid (uslc bench tuning reports Ms with 2000 points per decade).
-double max_sensitivity(const TransferFunction& model, const PidGains& gains, double time_scale,
-                       int points_per_decade = 40);
-
-struct Sensitivities {
-  double ms = 0.0;   //!< max |S| = max |1/(1 + C G)|
-  double mks = 0.0;  //!< max |C S|: the noise-to-control gain [input units / output units]
-};
-
-//! Both peaks over the grid of max_sensitivity; infinite for non-finite values.
-Sensitivities sensitivities(const TransferFunction& model, const PidGains& gains,
-                            double time_scale, int points_per_decade = 40);
 
 //! The experiment of stage 1: window reference_window * T, options.samples samples. Delayed
 //! LTI plants run in discrete mode (the exact sampled plant with its delay under a digital PID),

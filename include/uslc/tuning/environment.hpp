@@ -21,9 +21,6 @@ class Environment {
   virtual const ExperimentSettings& settings() const = 0;
   //! The PID settings other than the gains (limits, setpoint weights, anti-windup).
   virtual const PidSettings& controller() const = 0;
-  //! The plant's model where one is known (simulations): for the cost surface and Ms in
-  //! reports, never used by the tuner itself.
-  virtual std::optional<Plant> model() const { return std::nullopt; }
   virtual std::string describe() const = 0;
   int experiments() const { return experiments_; }
 
@@ -40,7 +37,8 @@ class SimulatedEnvironment : public Environment {
   StepResponse run(const PidGains& gains) override;
   const ExperimentSettings& settings() const override { return settings_; }
   const PidSettings& controller() const override { return controller_; }
-  std::optional<Plant> model() const override { return plant_; }
+  //! The plant of the next experiment (reports only: the tuner sees the responses alone).
+  const Plant& plant() const { return plant_; }
   std::string describe() const override;
   //! Replaces the plant from the next experiment on (a plant change during operation).
   void set_plant(Plant plant) { plant_ = std::move(plant); }

@@ -1,5 +1,5 @@
 #pragma once
-//! Gains proposed from an identified model (plant/identification.hpp): the tuner's cost J
+//! Gains proposed from an identified model (analysis/identification.hpp): the tuner's cost J
 //! minimised on the model's simulated step experiment, under the tuner's robustness limit on
 //! the model's Ms. One proposal costs simulations only; the tuner then runs it as one
 //! experiment, and its evaluator decides (docs/TUNING.md, "Model proposals").

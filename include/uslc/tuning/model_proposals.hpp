@@ -1,13 +1,13 @@
 #pragma once
 //! Model proposals: after an experiment, fit a low-order model to the episode's responses
-//! (plant/identification.hpp), minimise J on it under a limit on the model's Ms
+//! (analysis/identification.hpp), minimise J on it under a limit on the model's Ms
 //! (tuning/model_proposal.hpp) and run those gains; again, with every response so far, after
 //! each proposal the evaluator accepts. A proposal that would not move the gains, or the third
 //! rejected target in a row, or a rejected one that diverged or was too sensitive, hands over.
 
 #include <optional>
 
-#include "uslc/plant/identification.hpp"
+#include "uslc/analysis/identification.hpp"
 #include "uslc/tuning/proposal_strategy.hpp"
 
 namespace uslc {

@@ -1,4 +1,4 @@
-#include "uslc/plant/identification.hpp"
+#include "uslc/analysis/identification.hpp"
 
 #include <nlopt.h>
 

@@ -1,4 +1,4 @@
-#include "uslc/tuning/case_runner.hpp"
+#include "uslc/methods/case_runner.hpp"
 
 #include <stdexcept>
 #include <string>

@@ -2,8 +2,8 @@
 //! Single-gain probes with pattern moves, for when the policy's direction fails at small steps:
 //! one gain at a time up and down by exp(scale).
 //!
-//! The probe rule (the runtime follows it too, runtime/self_tuning_pid.hpp): the six probes are
-//! tried in turn (Kp up, Kp down, Ki up, ..., Kd down); a probe that improves comes first again,
+//! The probe rule (not yet the runtime's, whose probes halve after six misses): the six probes
+//! are tried in turn (Kp up, Kp down, Ki up, ..., Kd down); one that improves comes first again,
 //! a little bolder (the scale times growth, at most its first value), and its reverse, which
 //! only goes back to a worse point, is skipped next. After kFailuresToHalve failed probes in a
 //! row (every probe but that reverse) the scale halves; below min_scale the probes have stalled.

@@ -4,7 +4,7 @@
 #include <cstdio>
 
 #include "uslc/tuning/case_file.hpp"
-#include "uslc/tuning/case_runner.hpp"
+#include "uslc/methods/case_runner.hpp"
 #include "uslc/tuning/data_files.hpp"
 
 int main() {

@@ -20,8 +20,9 @@
 #include "uslc/plant/transfer_function.hpp"
 #include "uslc/policy/policy.hpp"
 #include "uslc/runtime/host.hpp"
+#include "uslc/tuning/runtime_learning.hpp"
 #include "uslc/tuning/case_file.hpp"
-#include "uslc/tuning/case_runner.hpp"
+#include "uslc/methods/case_runner.hpp"
 
 namespace {
 
@@ -167,7 +168,7 @@ TEST(RuntimeSetup, RejectsBadSettingsNamingTheProblem) {
   t.refinement = TunerSettings::Refinement::probes;
   EXPECT_EQ(rt::learning<double>(t).refinement, rt::Refinement::probes);
   EXPECT_EQ(rt::learning<double>(g1.tuner).refinement, rt::Refinement::nelder_mead);
-  EXPECT_EQ(rt::learning<double>(g1.tuner).refine_restarts, g1.tuner.refine_restarts);
+  EXPECT_EQ(rt::learning<double>(g1.tuner).refine_restarts, g1.tuner.nlopt.restarts);
 }
 
 TEST(RuntimeSetup, CoreReportsWorkspaceAndPolicyErrors) {

@@ -13,8 +13,9 @@
 #include "uslc/metrics/evaluation.hpp"
 #include "uslc/policy/policy.hpp"
 #include "uslc/runtime/host.hpp"
+#include "uslc/tuning/runtime_learning.hpp"
 #include "uslc/tuning/case_file.hpp"
-#include "uslc/tuning/case_runner.hpp"
+#include "uslc/methods/case_runner.hpp"
 #include "uslc/tuning/environment.hpp"
 #include "uslc/tuning/tuner.hpp"
 
@@ -59,9 +60,9 @@ Outcome compare(const std::string& case_file) {
   // docs/RUNTIME.md): same algorithm, two machines.
   TunerSettings ts = make_tuner_settings(tc);
   ts.refinement = TunerSettings::Refinement::nelder_mead;
-  ts.second_start_kd_factor = 0.0;  // the runtime has no second descent
+  ts.descents.kd_factor = 0.0;  // the runtime has no second descent
   ts.max_sensitivity = 0.0;         // nor a robustness check
-  ts.model_proposals = 0;           // nor model proposals
+  ts.model.proposals = 0;           // nor model proposals
   const Policy policy = Policy::load(std::string(USLC_SOURCE_DIR) + "/models/uslc-policy.json");
 
   Outcome o;
@@ -72,7 +73,7 @@ Outcome compare(const std::string& case_file) {
   const TuningResult off = tune(env, predictor, policy.label_space(), controller.gains, ts);
   o.offline = off.best_cost;
   o.offline_cycles = off.cycles;
-  o.offline_stop = off.stop_reason;
+  o.offline_stop = stop_text(off);
 
   rt::Settings<double> s;
   s.pid = rt::pid_config<double>(controller);

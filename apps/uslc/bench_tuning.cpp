@@ -38,7 +38,7 @@
 #include "uslc/tuning/ask_tell.hpp"
 #include "uslc/tuning/case_file.hpp"
 #include "uslc/training/plant_families.hpp"
-#include "uslc/tuning/case_runner.hpp"
+#include "uslc/methods/case_runner.hpp"
 #include "uslc/tuning/environment.hpp"
 
 namespace uslc::cli {
@@ -188,7 +188,7 @@ Outcome measure(const PlantRun& p, const CaseRun& run) {
   Outcome o;
   const TuningResult& r = run.result;
   o.experiments = r.experiments;
-  o.stop = r.stop_reason;
+  o.stop = stop_text(r);
   o.final_cost = r.best_cost;
   o.gains = r.best_gains;
   o.iae = r.best.integral.iae;
@@ -596,10 +596,10 @@ int bench_tuning(const BenchTuningOptions& o) {
     ro.black_box_restarts = o.peer_restarts;
     ro.adjust_tuner = [budget, &o](TunerSettings& t) {
       full_budget(t, budget);
-      if (o.second_start) t.second_start_kd_factor = *o.second_start;
-      if (o.second_start_pi) t.second_start_pi_factor = *o.second_start_pi;
-      if (o.descents) t.descents = *o.descents;
-      if (o.model_proposals) t.model_proposals = *o.model_proposals;
+      if (o.second_start) t.descents.kd_factor = *o.second_start;
+      if (o.second_start_pi) t.descents.pi_factor = *o.second_start_pi;
+      if (o.descents) t.descents.count = *o.descents;
+      if (o.model_proposals) t.model.proposals = *o.model_proposals;
     };
     TuningCase tc = p.tc;
     tc.learning.cycles = budget;

@@ -14,7 +14,7 @@
 #include "uslc/report/json.hpp"
 #include "uslc/report/tuning_report.hpp"
 #include "uslc/tuning/case_file.hpp"
-#include "uslc/tuning/case_runner.hpp"
+#include "uslc/methods/case_runner.hpp"
 
 #include "uslc/tuning/data_files.hpp"
 
@@ -62,11 +62,13 @@ void print_cycle(const CycleRecord& c) {
   std::cerr << fmt::format(
       "cycle {:3d} {:7s} Kp={:<10.5g} Ki={:<10.5g} Kd={:<10.5g} os={:<9s} tr={:<8s} tt={:<8s} "
       "J={:<10.4g} {:8s} next: {}\n",
-      c.cycle, c.phase, c.gains.kp, c.gains.ki, c.gains.kd,
+      c.cycle, to_string(c.phase), c.gains.kp, c.gains.ki, c.gains.kd,
       optional_percent(c.evaluation.standard.overshoot), optional_time(p.rise_time),
       optional_time(p.settling_time), c.cost,
       c.diverged ? "diverged" : (c.accepted ? "accepted" : "rejected"),
-      c.refiner.empty() ? c.move : c.move + " (" + c.refiner + ")");
+      c.refiner == Refiner::none
+          ? std::string(to_string(c.move))
+          : fmt::format("{} ({})", to_string(c.move), to_string(c.refiner)));
 }
 
 //! Refuses an --out folder that holds an input of the run: the report replaces it whole.
@@ -121,7 +123,7 @@ void print_summary(const std::string& name, const TuningResult& result, const st
   const auto& b = result.best_gains;
   std::cout << fmt::format("{}: {} after {} cycles ({} experiments), stop: {}\n", name,
                            result.converged ? "converged" : "not converged", result.cycles,
-                           result.experiments, result.stop_reason);
+                           result.experiments, stop_text(result));
   std::cout << fmt::format("  initial  Kp={:.6g} Ki={:.6g} Kd={:.6g}  J={:.4g}  overshoot={}\n",
                            result.initial_gains.kp, result.initial_gains.ki, result.initial_gains.kd,
                            result.initial_cost, shown_percent(result.initial.standard.overshoot));

@@ -25,7 +25,7 @@
 #include "uslc/policy/policy.hpp"
 #include "uslc/report/json.hpp"
 #include "uslc/report/tuning_report.hpp"
-#include "uslc/tuning/case_runner.hpp"
+#include "uslc/methods/case_runner.hpp"
 #include "uslc/tuning/case_table.hpp"
 #include "uslc/tuning/data_files.hpp"
 

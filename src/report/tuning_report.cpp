@@ -85,7 +85,7 @@ std::string surface_csv(const TuningResult& result, const ReportOptions& o, doub
 
 nlohmann::json cycle_json(const CycleRecord& c) {
   return {{"cycle", c.cycle},
-          {"phase", c.phase},
+          {"phase", to_string(c.phase)},
           {"gains", to_json(c.gains)},
           {"cost", c.cost},
           {"best_cost", c.best_cost},
@@ -93,8 +93,8 @@ nlohmann::json cycle_json(const CycleRecord& c) {
           {"diverged", c.diverged},
           {"predicted", c.predicted},
           {"step", c.step},
-          {"move", c.move},
-          {"refiner", c.refiner},
+          {"move", to_string(c.move)},
+          {"refiner", to_string(c.refiner)},
           {"identified_model", c.identified_model},
           {"next", to_json(c.next)},
           {"indicators", to_json(c.evaluation)}};
@@ -104,7 +104,7 @@ nlohmann::json tuning_json(const TuningResult& r) {
   nlohmann::json history = nlohmann::json::array();
   for (const auto& c : r.history) history.push_back(cycle_json(c));
   return {{"converged", r.converged},
-          {"stop_reason", r.stop_reason},
+          {"stop_reason", stop_text(r)},
           {"cycles", r.cycles},
           {"experiments", r.experiments},
           {"initial", side(r.initial_gains, r.initial_cost, r.initial)},
@@ -121,13 +121,13 @@ std::string cycles_csv(const TuningResult& r) {
   for (const auto& c : r.history) {
     const auto& s = c.evaluation.standard;
     const auto& p = c.evaluation.paper;
-    out += std::to_string(c.cycle) + "," + c.phase + "," + number(c.gains.kp) + "," +
+    out += std::to_string(c.cycle) + "," + std::string(to_string(c.phase)) + "," + number(c.gains.kp) + "," +
            number(c.gains.ki) + "," + number(c.gains.kd) + "," + number(c.cost) + "," +
            number(c.best_cost) + "," + (c.accepted ? "1" : "0") + "," + (c.diverged ? "1" : "0") +
            "," + number(s.overshoot) + "," + number(s.rise_time) + "," + number(s.settling_time) +
            "," + number(p.overshoot) + "," + number(p.error) + "," + number(p.rise_time) + "," +
            number(p.settling_time) + "," + number(c.predicted[0]) + "," + number(c.predicted[1]) +
-           "," + number(c.predicted[2]) + "," + number(c.step) + "," + c.move + "," + c.refiner +
+           "," + number(c.predicted[2]) + "," + number(c.step) + "," + std::string(to_string(c.move)) + "," + std::string(to_string(c.refiner)) +
            "\n";
   }
   return out;
@@ -161,7 +161,7 @@ void write_tuning_report_files(const fs::path& dir, const TuningResult& result, 
   std::string learned;
   std::size_t best_index = 0;
   for (std::size_t k = 0; k < result.history.size(); ++k)
-    if (result.history[k].accepted && result.history[k].phase != "monitor") best_index = k;
+    if (result.history[k].accepted && result.history[k].phase != Phase::monitor) best_index = k;
   std::ostringstream responses;
   responses << title_line(o.title, "step responses while learning (learned: thick red)")
             << "set xlabel 't [s]'\nset ylabel 'y'\nunset key\nplot ";
@@ -203,7 +203,7 @@ void write_tuning_report_files(const fs::path& dir, const TuningResult& result, 
     write_file_atomically(dir / "surface.csv", surface_csv(result, o, kp_lo, kp_hi, kd_lo, kd_hi));
     std::string path;
     for (const auto& c : result.history)
-      if (c.phase != "monitor") path += number(c.gains.kp) + "," + number(c.gains.kd) + "\n";
+      if (c.phase != Phase::monitor) path += number(c.gains.kp) + "," + number(c.gains.kd) + "\n";
     write_file_atomically(dir / "path.csv", path);
     plot(dir, "surface",
          title_line(o.title, "log10 J over (Kp, Kd) at the learned Ki, with the learning path") +
@@ -227,7 +227,7 @@ void write_tuning_report_files(const fs::path& dir, const TuningResult& result, 
        << "<tr><td>learned</td><td>" << number(b.kp) << "</td><td>" << number(b.ki) << "</td><td>"
        << number(b.kd) << "</td><td>" << number(result.best_cost) << "</td><td>"
        << number(result.best.standard.overshoot) << "</td></tr></table>"
-       << "<p>" << (result.converged ? "converged" : "not converged") << " (" << html_escape(result.stop_reason)
+       << "<p>" << (result.converged ? "converged" : "not converged") << " (" << html_escape(stop_text(result))
        << ") after " << result.cycles << " learning cycles, " << result.experiments
        << " experiments; max overshoot while learning " << number(result.max_overshoot_during_learning)
        << " %.</p>";

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Inputs from outside held to their contract (docs/SECURITY-input.md): every bad input ends in
+# Inputs from outside held to their contract (docs/SECURITY.md, "Input validation"): every bad input ends in
 # one line on stderr, exit 2 and nothing written; the good input beside it still works.
 uslc=$1
 src=$2

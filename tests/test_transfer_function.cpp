@@ -302,7 +302,7 @@ TEST(TransferFunctionParser, DeepNestingIsRefusedNotAStackOverflow) {
 
 TEST(TransferFunctionParser, LongTextAndHugeDegreeAreRefused) {
   const std::string long_text = "1/(s+1)" + std::string(20000, ' ');
-  EXPECT_NE(parse_error_of(long_text).find("20007 characters long, more than 10000"),
+  EXPECT_NE(parse_error_of(long_text).find("20007 characters long, more than 20000"),
             std::string::npos);
   std::string powers = "1/(";
   for (int i = 0; i < 10; ++i) powers += "(s+1)^100*";
@@ -311,8 +311,21 @@ TEST(TransferFunctionParser, LongTextAndHugeDegreeAreRefused) {
   EXPECT_NE(parse_error_of("1/((s+1)^100)^100").find("degree exceeds 200"), std::string::npos);
   // Degree 200 itself, and a text at the limit, are accepted.
   EXPECT_EQ(parse_transfer_function("1/((s+1)^100*(s+2)^100)").order(), 200);
-  const std::string at_limit = "1/(s+1)" + std::string(10000 - 7, ' ');
+  const std::string at_limit = "1/(s+1)" + std::string(20000 - 7, ' ');
   EXPECT_EQ(parse_transfer_function(at_limit).order(), 1);
+}
+
+// Fuzzing found 8/(s+10)^191 printed longer than the old 10,000-character limit. The longest
+// printed text (degree 200 twice, every coefficient of the widest form, a delay) parses again.
+TEST(TransferFunctionParser, TheLongestPrintedFunctionParsesBack) {
+  const std::vector<double> widest(201, -1.2345678901234567e-300);
+  std::vector<double> monic = widest;  // parsing scales the denominator to lead with 1
+  monic[0] = 1.0;
+  const auto tf = TransferFunction::from_coefficients(widest, monic, 1.2345678901234567e-300);
+  const std::string printed = tf.to_string();
+  EXPECT_GT(printed.size(), 12600u);
+  EXPECT_LE(printed.size(), 12901u);
+  EXPECT_EQ(parse_transfer_function(printed).to_string(), printed);
 }
 
 TEST(Plant, ZeroTransferFunctionIsRefused) {

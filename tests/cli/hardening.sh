@@ -42,11 +42,11 @@ expect_refused "morphing zero plant" "[morphing] schedule[0] transfer_function" 
 
 # --- deep and long expressions ------------------------------------------------------------------
 deep=$($py -c "print('('*10000 + '1/(s+1)' + ')'*10000)")
-expect_refused "step 10000 parentheses" "more than 10000" step --plant "$deep"
+expect_refused "step 10000 parentheses" "more than 20000" step --plant "$deep"
 deep_short=$($py -c "print('('*3000 + '1/(s+1)' + ')'*3000)")
 expect_refused "step 3000 parentheses" "nested more than 100 levels" step --plant "$deep_short"
 sed "s|^transfer_function = .*|transfer_function = \"$deep\"|" cases/g1-paper.toml > "$work/deep.toml"
-expect_refused "tune 10000 parentheses" "more than 10000" tune "$work/deep.toml"
+expect_refused "tune 10000 parentheses" "more than 20000" tune "$work/deep.toml"
 check "tune 10000 parentheses: message cut" test "$(wc -c < "$work/err")" -lt 400
 expect_ok "step 50 parentheses" step --plant "$($py -c "print('('*50 + '1/(s+1)' + ')'*50)")"
 

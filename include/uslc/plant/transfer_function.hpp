@@ -37,8 +37,11 @@ class ParseError : public std::invalid_argument {
   std::size_t position_;
 };
 
-//! The longest transfer-function text parse_transfer_function accepts [characters].
-inline constexpr std::size_t kMaxTransferFunctionLength = 10000;
+//! The longest transfer-function text parse_transfer_function accepts [characters]. It exceeds
+//! the longest text to_string() writes for an accepted function, so that every printed function
+//! parses again: two polynomials of degree 200, each term at most " - " + 23 digits + "*s^200"
+//! (201 x 32), plus the delay and parentheses, are at most 12,901 characters.
+inline constexpr std::size_t kMaxTransferFunctionLength = 20000;
 
 //! Parses text such as "8/(s^2+0.878*s+21.5)", "(0.069s^2+8.41s+0.91)/(s^4+...)",
 //! "(1-0.5*s)/(s+1)^3", "exp(-2*s)/(1+10*s)^2": numbers (scientific too), s, + - * / ^ with

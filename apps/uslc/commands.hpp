@@ -6,6 +6,9 @@
 #include <functional>
 #include <stdexcept>
 #include <string>
+#include <vector>
+
+#include "uslc/control/pid.hpp"
 
 namespace uslc::cli {
 
@@ -25,6 +28,7 @@ Action add_tune_command(CLI::App& app);
 Action add_train_command(CLI::App& app);
 Action add_policy_command(CLI::App& app);
 Action add_reproduce_command(CLI::App& app);
+Action add_margins_command(CLI::App& app);
 
 //! A data file of the project (model, cases): as given if it exists, else relative to the
 //! source tree uslc was built from. Throws UsageError naming the places tried.
@@ -42,5 +46,8 @@ CLI::Validator whole_in_range(long long lo, long long hi);
 
 //! "90,3,1" or "90,3,1,100" -> values; throws UsageError naming the option.
 std::vector<double> parse_number_list(const std::string& text, const std::string& option);
+
+//! --pid KP,KI,KD[,N] (N defaults to 100) -> validated settings; throws UsageError.
+PidSettings parse_pid_option(const std::string& text);
 
 }  // namespace uslc::cli

@@ -43,6 +43,16 @@ std::vector<double> parse_number_list(const std::string& text, const std::string
   return out;
 }
 
+PidSettings parse_pid_option(const std::string& text) {
+  const std::vector<double> v = parse_number_list(text, "--pid");
+  if (v.size() != 3 && v.size() != 4)
+    throw UsageError("--pid: expected KP,KI,KD[,N], got '" + shown_input(text) + "'");
+  PidSettings pid;
+  pid.gains = {v[0], v[1], v[2], v.size() == 4 ? v[3] : 100.0};
+  pid.validate();
+  return pid;
+}
+
 namespace {
 
 std::string number_text(double v) { return fmt::format("{:.6g}", v); }
@@ -130,7 +140,7 @@ int main(int argc, char** argv) {
       {"step", cli::add_step_command(app)},       {"tune", cli::add_tune_command(app)},
       {"dataset", cli::add_dataset_command(app)}, {"train", cli::add_train_command(app)},
       {"policy", cli::add_policy_command(app)},   {"bench", cli::add_bench_command(app)},
-      {"reproduce", cli::add_reproduce_command(app)},
+      {"reproduce", cli::add_reproduce_command(app)}, {"margins", cli::add_margins_command(app)},
   };
   try {
     app.parse(argc, argv);

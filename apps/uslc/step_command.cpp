@@ -29,16 +29,6 @@ struct StepOptions {
   std::string csv;
 };
 
-PidSettings parse_pid(const std::string& text) {
-  const std::vector<double> v = parse_number_list(text, "--pid");
-  if (v.size() != 3 && v.size() != 4)
-    throw UsageError("--pid: expected KP,KI,KD[,N], got '" + shown_input(text) + "'");
-  PidSettings pid;
-  pid.gains = {v[0], v[1], v[2], v.size() == 4 ? v[3] : 100.0};
-  pid.validate();
-  return pid;
-}
-
 std::string time_text(double v) { return std::isfinite(v) ? fmt::format("{:.6g} s", v) : "n/a"; }
 //! A percentage; "n/a" where it is undefined (a final value of 0, or a diverged response).
 std::string percent_text(double v) { return std::isfinite(v) ? fmt::format("{:.4g} %", v) : "n/a"; }
@@ -101,7 +91,7 @@ Action add_step_command(CLI::App& app) {
   return [opt] {
     if (!opt->csv.empty()) check_output_file(opt->csv, "--csv");
     const Plant plant(parse_transfer_function(opt->plant));
-    const PidSettings pid = opt->open_loop ? PidSettings{} : parse_pid(opt->pid);
+    const PidSettings pid = opt->open_loop ? PidSettings{} : parse_pid_option(opt->pid);
     ExperimentSettings s;
     s.sample_time = opt->ts;
     s.duration = opt->duration;

@@ -54,4 +54,17 @@ nlohmann::json to_json(const PidGains& g) {
   return {{"kp", g.kp}, {"ki", g.ki}, {"kd", g.kd}, {"n", g.n}};
 }
 
+nlohmann::json to_json(const LoopMargins& m) {
+  return {{"stable", m.stable},
+          {"gain_margin", number(m.gain_margin)},
+          {"gain_margin_db", number(to_decibels(m.gain_margin))},
+          {"phase_crossover", number(m.phase_crossover)},
+          {"phase_margin", number(m.phase_margin)},
+          {"gain_crossover", number(m.gain_crossover)},
+          {"delay_margin", number(m.delay_margin)},
+          {"ms", number(m.ms)},
+          {"ms_frequency", number(m.ms_frequency)},
+          {"mt", number(m.mt)}};
+}
+
 }  // namespace uslc

@@ -8,6 +8,7 @@
 
 #include "commands.hpp"
 #include "uslc/experiment/step_experiment.hpp"
+#include "uslc/methods/case_runner.hpp"
 #include "uslc/metrics/evaluation.hpp"
 #include "uslc/report/files.hpp"
 #include "uslc/report/json.hpp"
@@ -17,6 +18,7 @@ namespace uslc::cli {
 namespace {
 
 struct StepOptions {
+  std::string case_file;
   std::string plant;
   std::string pid = "1,0,0";
   bool open_loop = false;
@@ -70,7 +72,55 @@ void print_table(const StepEvaluation& e, const std::string& plant, const PidSet
   std::cout << fmt::format("  IAE {:.6g}  ISE {:.6g}  ITAE {:.6g}  ITSE {:.6g}\n", i.iae, i.ise,
                            i.itae, i.itse);
   std::cout << fmt::format("  energy {:.6g}  peak |u| {:.6g}\n", i.energy, i.peak_abs_u);
-  std::cout << fmt::format("\ncost J (eq. 4-5)       {:.6g}\n", e.cost);
+}
+
+//! What one step runs: from the flags alone, or from a case with the flags given overriding it.
+struct StepSetup {
+  Plant plant;
+  PidSettings pid;
+  ExperimentSettings experiment;
+  EvaluationOptions evaluation;
+  std::optional<TunerSettings> case_cost;  //!< the case's targets, weights and indicator set
+};
+
+bool given(const CLI::App& cmd, const char* option) { return cmd.get_option(option)->count() > 0; }
+
+StepSetup setup_from_flags(const StepOptions& o) {
+  if (o.plant.empty()) throw UsageError("--plant or --case is required");
+  StepSetup setup{Plant(parse_transfer_function(o.plant)), {}, {}, {}, std::nullopt};
+  if (!o.open_loop) setup.pid = parse_pid_option(o.pid);
+  setup.experiment.sample_time = o.ts;
+  setup.experiment.duration = o.duration;
+  setup.experiment.amplitude = o.amplitude;
+  return setup;
+}
+
+StepSetup setup_from_case(const StepOptions& o, const CLI::App& cmd) {
+  const TuningCase c = load_case(o.case_file);
+  StepSetup setup{given(cmd, "--plant") ? Plant(parse_transfer_function(o.plant)) : make_plant(c),
+                  make_controller(c), make_experiment(c), {}, make_tuner_settings(c)};
+  if (given(cmd, "--pid")) setup.pid.gains = parse_pid_option(o.pid).gains;
+  if (o.open_loop) setup.pid = PidSettings{};
+  if (given(cmd, "--ts")) setup.experiment.sample_time = o.ts;
+  if (given(cmd, "--duration")) setup.experiment.duration = o.duration;
+  if (given(cmd, "--amplitude")) setup.experiment.amplitude = o.amplitude;
+  if (!given(cmd, "--band")) setup.evaluation.step_info.settling_band = c.target.settling_band;
+  return setup;
+}
+
+StepSetup make_setup(const StepOptions& o, const CLI::App& cmd) {
+  StepSetup setup = o.case_file.empty() ? setup_from_flags(o) : setup_from_case(o, cmd);
+  setup.experiment.open_loop = o.open_loop;
+  if (o.case_file.empty() || given(cmd, "--mode"))
+    setup.experiment.mode = o.mode == "discrete" ? ControllerMode::discrete : ControllerMode::continuous;
+  if (o.case_file.empty() || given(cmd, "--band")) {
+    if (!(o.band > 0.0 && o.band < 1.0))
+      throw UsageError("--band must be in (0, 1), got " + std::to_string(o.band));
+    setup.evaluation.step_info.settling_band = o.band;
+  }
+  setup.experiment.validate();
+  setup.evaluation.steady_state = known_steady_state(setup.plant, setup.pid, setup.experiment);
+  return setup;
 }
 
 }  // namespace
@@ -78,7 +128,10 @@ void print_table(const StepEvaluation& e, const std::string& plant, const PidSet
 Action add_step_command(CLI::App& app) {
   auto opt = std::make_shared<StepOptions>();
   CLI::App* cmd = app.add_subcommand("step", "Run a step experiment and print its indicators");
-  cmd->add_option("--plant", opt->plant, "Transfer function, e.g. \"8/(s^2+0.878*s+21.5)\"")->required();
+  cmd->add_option("--case", opt->case_file,
+                  "Take the plant, controller, experiment and cost targets from a case file; the "
+                  "flags given override it");
+  cmd->add_option("--plant", opt->plant, "Transfer function, e.g. \"8/(s^2+0.878*s+21.5)\"");
   cmd->add_option("--pid", opt->pid, "PID gains KP,KI,KD[,N] (N defaults to 100)");
   cmd->add_flag("--open-loop", opt->open_loop, "Measure the plant alone (step_info(G))");
   cmd->add_option("--mode", opt->mode, "continuous | discrete")->check(CLI::IsMember({"continuous", "discrete"}));
@@ -88,34 +141,28 @@ Action add_step_command(CLI::App& app) {
   cmd->add_option("--band", opt->band, "Settling band (fraction)");
   cmd->add_flag("--json", opt->json, "Print one JSON object");
   cmd->add_option("--csv", opt->csv, "Write t,r,y,u samples to FILE");
-  return [opt] {
+  return [opt, cmd] {
     if (!opt->csv.empty()) check_output_file(opt->csv, "--csv");
-    const Plant plant(parse_transfer_function(opt->plant));
-    const PidSettings pid = opt->open_loop ? PidSettings{} : parse_pid_option(opt->pid);
-    ExperimentSettings s;
-    s.sample_time = opt->ts;
-    s.duration = opt->duration;
-    s.amplitude = opt->amplitude;
-    s.open_loop = opt->open_loop;
-    s.mode = opt->mode == "discrete" ? ControllerMode::discrete : ControllerMode::continuous;
-    s.validate();
-    EvaluationOptions eval;
-    eval.step_info.settling_band = opt->band;
-    if (!(opt->band > 0.0 && opt->band < 1.0))
-      throw UsageError("--band must be in (0, 1), got " + std::to_string(opt->band));
-    eval.steady_state = known_steady_state(plant, pid, s);
-    const StepResponse response = run_step_experiment(plant, pid, s);
-    const StepEvaluation e = evaluate_response(
-        {response.t, response.y, response.u, s.t0, s.amplitude, s.duration, response.diverged}, eval);
+    const StepSetup setup = make_setup(*opt, *cmd);
+    const ExperimentSettings& s = setup.experiment;
+    const StepResponse response = run_step_experiment(setup.plant, setup.pid, s);
+    StepEvaluation e = evaluate_response(
+        {response.t, response.y, response.u, s.t0, s.amplitude, s.duration, response.diverged},
+        setup.evaluation);
+    // With a case, J is the tuner's: its targets, weights, scale and indicator set.
+    if (setup.case_cost) e.cost = tuning_cost(e, *setup.case_cost, s.duration - s.t0, s.amplitude);
     if (!opt->csv.empty()) write_file_atomically(opt->csv, response_csv(response));
     if (response.diverged)
       std::cerr << fmt::format("uslc: warning: the response diverged at t = {:.6g} s\n", response.t.back());
+    const std::string targets = setup.case_cost ? "the case's targets" : "the paper's targets";
     if (opt->json) {
       nlohmann::json j = to_json(e);
       j["diverged"] = response.diverged;
+      j["cost_targets"] = setup.case_cost ? "case" : "paper";
       std::cout << j.dump(2) << "\n";
     } else {
-      print_table(e, plant.describe(), pid, s.open_loop, response.diverged);
+      print_table(e, setup.plant.describe(), setup.pid, s.open_loop, response.diverged);
+      if (!response.diverged) std::cout << fmt::format("\ncost J ({})  {:.6g}\n", targets, e.cost);
     }
     return 0;
   };

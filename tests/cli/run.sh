@@ -113,4 +113,26 @@ expect_dataset_error "dataset rows" "rows-per-plant" --plants 2 --rows-per-plant
 expect_dataset_error "dataset bias" "bias" --plants 2 --bias 1.5 --out "$work/bad.csv"
 expect_dataset_error "dataset out" "out" --plants 2
 
+# uslc step --case scores J as the tuner does: the case's targets, weights and indicator set
+# (G1: paper indicators, absolute; ah-fopdt-t5: standard, relative), equal to tune's first
+# experiment, which runs the case's initial gains.
+src=$2
+for c in g1-paper ah/ah-fopdt-t5; do
+  "$uslc" step --case "$src/cases/$c.toml" --json > "$work/step-case.json"
+  check "step --case $c exits 0" test $? -eq 0
+  "$uslc" tune "$src/cases/$c.toml" --json > "$work/tune-case.json" 2> /dev/null
+  check "step --case $c: J equals tune's first experiment" $py - "$work/step-case.json" "$work/tune-case.json" <<'PY'
+import json, sys
+step, tune = (json.load(open(f)) for f in sys.argv[1:3])
+first = tune["history"][0]["cost"]
+assert step["cost_targets"] == "case", step["cost_targets"]
+assert abs(step["cost"] - first) <= 1e-12 * abs(first), (step["cost"], first)
+PY
+done
+"$uslc" step --case "$src/cases/g1-paper.toml" --duration 4 --pid 40,2,0.5 > "$work/over.txt"
+check "step --case: the flags given override the case" grep -q "^controller   Kp=40 Ki=2 Kd=0.5 N=100" "$work/over.txt"
+check "step --case: J says whose targets" grep -q "^cost J (the case's targets)" "$work/over.txt"
+check "step without a case: the paper's targets" grep -q "^cost J (the paper's targets)" "$work/table.txt"
+expect_error "step without plant or case" "--plant or --case is required" step --pid 1,0,0
+
 finish "CLI"

@@ -271,3 +271,16 @@ TEST(Plant, StateSpaceDcGainAndSiso) {
 }
 
 }  // namespace
+
+// The DC-gain accuracy check does not apply to a plant with an integrator (its DC gain is
+// infinite): the batch's ah-integrating plant, which passed the rcond estimate, was refused
+// open loop and in discrete mode as "losing accuracy". An ordinary lag still compares to ~1e-15.
+TEST(StateSpaceZoh, DcGainCheckSkipsIntegratorsAndFlagsStiffPlants) {
+  for (const char* tf : {"(s+6)^2/(s*(s+1)^2*(s+36))", "1/(s*(s+1))", "1/s^2"}) {
+    const StateSpace ss = to_state_space(uslc::parse_transfer_function(tf));
+    for (double ts : {0.0005, 0.01, 0.3})
+      EXPECT_EQ(zoh_dc_gain_mismatch(ss, discretize_zoh(ss, ts)), 0.0) << tf << " " << ts;
+  }
+  const StateSpace lag = to_state_space(uslc::parse_transfer_function("1/((s+1)*(0.1*s+1))"));
+  EXPECT_LT(zoh_dc_gain_mismatch(lag, discretize_zoh(lag, 0.01)), 1e-12);
+}

@@ -236,12 +236,17 @@ void simulate_exact_closed_loop(const StateSpace& plant, const PidSettings& pid,
 //! A sampled LTI plant with exact fractional input delay, driven sample by sample.
 class SampledLtiPlant {
  public:
-  SampledLtiPlant(const StateSpace& plant, double ts)
+  //! `samples`: the experiment's length. The input history is a ring of at most that many
+  //! samples (an input older than the experiment is 0): a delay of 1e8 samples on a window of
+  //! 2,000 took minutes and 800 MB when the history was shifted by one each sample.
+  SampledLtiPlant(const StateSpace& plant, double ts, int samples)
       : d_(accurate_zoh(plant, ts, "plant")),
         fractional_(d_.fractional_delay > 0.0),
         x_(Eigen::VectorXd::Zero(plant.states())),
         next_(Eigen::VectorXd::Zero(plant.states())),
-        history_(static_cast<std::size_t>(d_.delay_samples) + 2, 0.0) {}
+        history_(std::min<std::size_t>(static_cast<std::size_t>(d_.delay_samples),
+                                       static_cast<std::size_t>(samples)) + 2,
+                 0.0) {}
 
   //! Output at the current sample; u_now is needed only for a biproper plant without delay.
   double output(double u_now) const {
@@ -253,8 +258,8 @@ class SampledLtiPlant {
 
   //! Applies u over [t_k, t_k+1).
   void advance(double u) {
-    std::rotate(history_.rbegin(), history_.rbegin() + 1, history_.rend());
-    history_[0] = u;  // history_[j] = u[k - j]
+    newest_ = newest_ + 1 == history_.size() ? 0 : newest_ + 1;
+    history_[newest_] = u;
     // Into a second buffer: x_ = phi x_ + ... would allocate a temporary every sample.
     next_.noalias() = d_.phi * x_;
     next_ += d_.gamma0.col(0) * delayed(0) + d_.gamma1.col(0) * delayed(1);
@@ -262,21 +267,24 @@ class SampledLtiPlant {
   }
 
  private:
-  //! u[k - delay_samples - extra] (history_ holds the newest first).
+  //! u[k - delay_samples - extra]: 0 before the experiment's first input.
   double delayed(int extra) const {
-    return history_[static_cast<std::size_t>(d_.delay_samples + extra)];
+    const auto back = static_cast<std::size_t>(d_.delay_samples + extra);
+    if (back >= history_.size()) return 0.0;
+    return history_[newest_ >= back ? newest_ - back : newest_ + history_.size() - back];
   }
 
   DiscreteStateSpace d_;
   bool fractional_;
   Eigen::VectorXd x_, next_;
-  std::vector<double> history_;
+  std::vector<double> history_;  //!< a ring of the inputs: history_[newest_] = u[k - 1]
+  std::size_t newest_ = 0;
 };
 
 void simulate_sampled_lti(const StateSpace& plant, const PidSettings& pid,
                           const ExperimentSettings& s, StepResponse& out) {
-  SampledLtiPlant sampled(plant, s.sample_time);
   const int samples = sample_count(s);
+  SampledLtiPlant sampled(plant, s.sample_time, samples);
   const std::vector<double> w = output_additions(s, samples);
   DiscretePid controller(pid, s.sample_time);
   Recorder rec(s, samples, out);

@@ -156,6 +156,11 @@ double zoh_dc_gain_mismatch(const StateSpace& sys, const DiscreteStateSpace& sam
   // Near-singular A or I - Phi (an integrator, a very slow pole): the DC gain is not defined
   // well enough to compare.
   if (a_lu.rcond() < 1e-12 || phi_lu.rcond() < 1e-12) return 0.0;
+  // rcond is an estimate: an integrator of a balanced realisation passed it (the batch's
+  // (s+6)^2/(s (s+1)^2 (s+36)) was refused open loop and in discrete mode). The poles decide.
+  const Eigen::VectorXcd poles = sys.a.eigenvalues();
+  const double fastest = poles.cwiseAbs().maxCoeff();
+  if (poles.cwiseAbs().minCoeff() <= 1e-9 * fastest) return 0.0;
   const Eigen::MatrixXd a_inv_b = a_lu.solve(sys.b);
   const Eigen::MatrixXd continuous = sys.d - sys.c * a_inv_b;
   const Eigen::MatrixXd discrete = sampled.d + sampled.c * phi_lu.solve(gamma);

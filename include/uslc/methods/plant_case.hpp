@@ -1,0 +1,44 @@
+#pragma once
+//! The case of `uslc tune --plant TF`: everything a case file would say, derived from a first
+//! open-loop experiment (analysis/open_loop_probe.hpp) and a spec, so that a newcomer needs
+//! nothing but the plant. The rule is the benchmark batch's (docs/BENCHMARKS.md, written by
+//! scripts/ah-cases), whose targets are relative to the plant's own time scale T:
+//!   window 15 T, 1500 samples; paper indicators, relative cost scale; error 1 %, first reach of
+//!   y* within 1.5 T, of 95 % within T; sluggish initial gains Kp = 0.3/K, Ki = 2 Kp/T,
+//!   Kd = 0.1 Kp T, N = 20/T;
+//! and the spec sets the overshoot target and the Ms limit.
+
+#include <optional>
+#include <string>
+#include <string_view>
+
+#include "uslc/analysis/open_loop_probe.hpp"
+#include "uslc/tuning/case_file.hpp"
+
+namespace uslc {
+
+//! What each trades: robust gives up speed for margins (Ms <= 1.4: gain margin >= 3.5, phase
+//! margin >= 41 deg), fast the reverse (Ms <= 2: gain margin >= 2, phase margin >= 29 deg).
+enum class TuningSpec { robust, balanced, fast };
+
+struct SpecLimits {
+  double max_sensitivity = 0.0;  //!< Ms
+  double max_overshoot = 0.0;    //!< a fraction of the step
+};
+
+SpecLimits spec_limits(TuningSpec spec);  //!< robust 1.4, 2 %; balanced 1.6, 5 %; fast 2.0, 10 %
+std::string_view to_string(TuningSpec spec);
+std::optional<TuningSpec> parse_tuning_spec(std::string_view name);
+
+//! The case for a plant given as a transfer function (kept as written in [plant]), probed by
+//! `probe`, under `spec`; the experiment's amplitude is `amplitude`. Throws
+//! std::invalid_argument for a plant with a negative gain (uslc tunes positive gains: negate the
+//! plant's input or output) or a probe that is not finite.
+TuningCase case_for_plant(const std::string& transfer_function, const OpenLoopProbe& probe,
+                          TuningSpec spec, double amplitude = 1.0);
+
+//! The case as a TOML case file (docs/CASES.md) that parse_case reads back to the same case:
+//! what `--print-case` prints, to be saved and edited.
+std::string case_toml(const TuningCase& tuning_case);
+
+}  // namespace uslc

@@ -1,0 +1,114 @@
+#include "uslc/methods/plant_case.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+namespace uslc {
+namespace {
+
+std::string number(double v) {
+  char buffer[40];
+  std::snprintf(buffer, sizeof buffer, "%.17g", v);
+  return buffer;
+}
+
+//! A TOML basic string: quotes, backslashes and control characters escaped.
+std::string toml_string(std::string_view text) {
+  std::string out = "\"";
+  for (const char c : text) {
+    const auto u = static_cast<unsigned char>(c);
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += c;
+    } else if (u < 0x20 || u == 0x7f) {
+      char buffer[8];
+      std::snprintf(buffer, sizeof buffer, "\\u%04x", u);
+      out += buffer;
+    } else {
+      out += c;
+    }
+  }
+  return out + "\"";
+}
+
+}  // namespace
+
+SpecLimits spec_limits(TuningSpec spec) {
+  switch (spec) {
+    case TuningSpec::robust: return {1.4, 0.02};
+    case TuningSpec::balanced: return {1.6, 0.05};
+    case TuningSpec::fast: return {2.0, 0.10};
+  }
+  return {1.6, 0.05};
+}
+
+std::string_view to_string(TuningSpec spec) {
+  switch (spec) {
+    case TuningSpec::robust: return "robust";
+    case TuningSpec::balanced: return "balanced";
+    case TuningSpec::fast: return "fast";
+  }
+  return "balanced";
+}
+
+std::optional<TuningSpec> parse_tuning_spec(std::string_view name) {
+  for (const TuningSpec s : {TuningSpec::robust, TuningSpec::balanced, TuningSpec::fast})
+    if (to_string(s) == name) return s;
+  return std::nullopt;
+}
+
+TuningCase case_for_plant(const std::string& transfer_function, const OpenLoopProbe& probe,
+                          TuningSpec spec, double amplitude) {
+  const double k = probe.gain, t = probe.time_scale;
+  if (!std::isfinite(k) || !std::isfinite(t) || !(t > 0.0) || k == 0.0)
+    throw std::invalid_argument("the open-loop step gave no usable gain and time scale (K = " +
+                                number(k) + ", T = " + number(t) + " s)");
+  if (k < 0.0)
+    throw std::invalid_argument(
+        "the plant's gain is negative (K = " + number(k) +
+        "): uslc tunes positive gains; negate the plant's input or output");
+  TuningCase c;
+  c.source = "--plant";
+  c.name = "plant";
+  c.description = std::string(probe.integrating ? "integrating" : "self-regulating") +
+                  " plant probed open loop: K = " + number(k) + ", T = " + number(t) + " s; spec " +
+                  std::string(to_string(spec));
+  c.plant.transfer_function = transfer_function;
+  const double kp = 0.3 / k;
+  c.controller.gains = {kp, 2.0 * kp / t, 0.1 * kp * t, 20.0 / t};
+  c.experiment.amplitude = amplitude;
+  c.experiment.duration = 15.0 * t;
+  c.experiment.sample_time = 15.0 * t / 1500.0;
+  c.target.indicators = IndicatorSet::paper;
+  c.target.scale = CostScale::relative;
+  const SpecLimits limits = spec_limits(spec);
+  c.target.values = {limits.max_overshoot, 0.01, 1.5 * t, 1.0 * t};
+  c.learning.max_sensitivity = limits.max_sensitivity;
+  return c;
+}
+
+std::string case_toml(const TuningCase& c) {
+  const PidGains& g = c.controller.gains;
+  const PaperTarget& v = c.target.values;
+  std::string out = "name = " + toml_string(c.name) + "\n";
+  if (!c.description.empty()) out += "description = " + toml_string(c.description) + "\n";
+  if (c.plant.transfer_function)
+    out += "\n[plant]\ntransfer_function = " + toml_string(*c.plant.transfer_function) + "\n";
+  out += "\n[controller]\nkp = " + number(g.kp) + "\nki = " + number(g.ki) + "\nkd = " +
+         number(g.kd) + "\nn = " + number(g.n) + "\n";
+  out += "\n[experiment]\namplitude = " + number(c.experiment.amplitude) + "\nduration = " +
+         number(c.experiment.duration) + "\nsample_time = " + number(c.experiment.sample_time) +
+         "\n";
+  out += "\n[target]\nindicators = " + toml_string(to_string(c.target.indicators)) +
+         "\nscale = " + toml_string(c.target.scale == CostScale::relative ? "relative" : "absolute") +
+         "\novershoot = " + number(v.overshoot) + "\nerror = " + number(v.error) +
+         "\nrise_time = " + number(v.rise_time) + "\nsettling_time = " + number(v.settling_time) +
+         "\n";
+  out += "\n[learning]\nmethod = " + toml_string(to_string(c.learning.method)) +
+         "\ncycles = " + std::to_string(c.learning.cycles) +
+         "\nmax_sensitivity = " + number(c.learning.max_sensitivity) + "\n";
+  return out;
+}
+
+}  // namespace uslc

@@ -158,7 +158,6 @@ Action add_step_command(CLI::App& app) {
     if (opt->json) {
       nlohmann::json j = to_json(e);
       j["diverged"] = response.diverged;
-      j["cost_targets"] = setup.case_cost ? "case" : "paper";
       std::cout << j.dump(2) << "\n";
     } else {
       print_table(e, setup.plant.describe(), setup.pid, s.open_loop, response.diverged);

@@ -125,7 +125,6 @@ for c in g1-paper ah/ah-fopdt-t5; do
 import json, sys
 step, tune = (json.load(open(f)) for f in sys.argv[1:3])
 first = tune["history"][0]["cost"]
-assert step["cost_targets"] == "case", step["cost_targets"]
 assert abs(step["cost"] - first) <= 1e-12 * abs(first), (step["cost"], first)
 PY
 done

@@ -141,12 +141,9 @@ int run_tune(const TuneOptions& o) {
   RunCaseOptions ro_case;
   ro_case.seed = o.seed;
   if (!o.method.empty()) {
-    bool known = false;
-    for (auto m : {LearningMethod::uslc, LearningMethod::nelder_mead, LearningMethod::bobyqa,
-                   LearningMethod::random, LearningMethod::ziegler_nichols, LearningMethod::simc,
-                   LearningMethod::amigo, LearningMethod::mrac})
-      if (to_string(m) == o.method) ro_case.method = m, known = true;
-    if (!known) throw UsageError("--method: unknown method '" + shown_input(o.method) + "'");
+    ro_case.method = learning_method_named(o.method);
+    if (!ro_case.method)
+      throw UsageError("--method: unknown method '" + shown_input(o.method) + "'");
   }
   if (ro_case.method.value_or(tc.learning.method) == LearningMethod::uslc)
     ro_case.policy_path =

@@ -7,8 +7,10 @@
 #include <fstream>
 #include <initializer_list>
 #include <set>
+#include <span>
 #include <sstream>
 #include <stdexcept>
+#include <type_traits>
 
 #include "uslc/plant/nonlinear_plant.hpp"
 #include "uslc/plant/transfer_function.hpp"
@@ -123,6 +125,13 @@ class Section {
   template <typename Enum>
   Enum choice(std::string_view key, std::initializer_list<std::pair<std::string_view, Enum>> names,
               Enum fallback) {
+    return choice_in(key, std::span(names.begin(), names.size()), fallback);
+  }
+  //! The same with a table of names (case_file.hpp's).
+  template <typename Enum>
+  Enum choice_in(std::string_view key,
+                 std::span<const std::pair<std::string_view, std::type_identity_t<Enum>>> names,
+                 Enum fallback) {
     const auto text = string(key);
     if (!text) return fallback;
     std::string list;
@@ -363,16 +372,7 @@ void read_weights(Section& s, CostWeights& w) {
 
 CaseLearning read_learning(Section& s) {
   CaseLearning l;
-  l.method = s.choice("method",
-                      {{"uslc", LearningMethod::uslc},
-                       {"nelder-mead", LearningMethod::nelder_mead},
-                       {"bobyqa", LearningMethod::bobyqa},
-                       {"random", LearningMethod::random},
-                       {"ziegler-nichols", LearningMethod::ziegler_nichols},
-                       {"simc", LearningMethod::simc},
-                       {"amigo", LearningMethod::amigo},
-                       {"mrac", LearningMethod::mrac}},
-                      LearningMethod::uslc);
+  l.method = s.choice_in("method", kLearningMethodNames, LearningMethod::uslc);
   if (const auto cycles = s.integer("cycles")) {
     if (*cycles < 1 || *cycles > 1000000)
       s.fail("cycles", "must be in [1, 1000000], got " + std::to_string(*cycles));
@@ -398,12 +398,7 @@ CaseLearning read_learning(Section& s) {
       s.fail("model_proposals", "must be in [0, 1000], got " + std::to_string(*proposals));
     l.model_proposals = static_cast<int>(*proposals);
   }
-  l.refinement = s.choice("refinement",
-                          {{"least-squares", CaseRefinement::least_squares},
-                           {"nelder-mead", CaseRefinement::nelder_mead},
-                           {"bobyqa", CaseRefinement::bobyqa},
-                           {"probes", CaseRefinement::probes}},
-                          l.refinement);
+  l.refinement = s.choice_in("refinement", kRefinementNames, l.refinement);
   if (const auto policy = s.string("policy")) {
     if (policy->empty()) s.fail("policy", "must not be empty");
     l.policy = *policy;
@@ -593,18 +588,39 @@ CostOptions make_cost_options(const TuningCase& tuning_case) {
   return o;
 }
 
+namespace {
+
+//! The name of value in table (every enumerator is in its table).
+template <typename Enum, std::size_t N>
+std::string_view name_in(const std::array<std::pair<std::string_view, Enum>, N>& table,
+                         Enum value) {
+  for (const auto& [name, v] : table)
+    if (v == value) return name;
+  return "?";
+}
+
+template <typename Enum, std::size_t N>
+std::optional<Enum> value_in(const std::array<std::pair<std::string_view, Enum>, N>& table,
+                             std::string_view name) {
+  for (const auto& [n, v] : table)
+    if (n == name) return v;
+  return std::nullopt;
+}
+
+}  // namespace
+
 std::string_view to_string(LearningMethod method) {
-  switch (method) {
-    case LearningMethod::uslc: return "uslc";
-    case LearningMethod::nelder_mead: return "nelder-mead";
-    case LearningMethod::bobyqa: return "bobyqa";
-    case LearningMethod::random: return "random";
-    case LearningMethod::ziegler_nichols: return "ziegler-nichols";
-    case LearningMethod::simc: return "simc";
-    case LearningMethod::amigo: return "amigo";
-    case LearningMethod::mrac: return "mrac";
-  }
-  return "uslc";
+  return name_in(kLearningMethodNames, method);
+}
+std::string_view to_string(CaseRefinement refinement) {
+  return name_in(kRefinementNames, refinement);
+}
+
+std::optional<LearningMethod> learning_method_named(std::string_view name) {
+  return value_in(kLearningMethodNames, name);
+}
+std::optional<CaseRefinement> refinement_named(std::string_view name) {
+  return value_in(kRefinementNames, name);
 }
 
 std::string_view to_string(IndicatorSet indicators) {

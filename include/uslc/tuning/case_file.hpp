@@ -91,6 +91,31 @@ enum class LearningMethod {
 //! uslc's refinement after the policy's line search (TunerSettings::Refinement).
 enum class CaseRefinement { least_squares, nelder_mead, bobyqa, probes };
 
+//! The one table of the methods' names, as in case files, the CLI (--method, --methods) and JSON;
+//! its order is the benchmark's (uslc bench tuning).
+inline constexpr std::array<std::pair<std::string_view, LearningMethod>, 8> kLearningMethodNames{{
+    {"uslc", LearningMethod::uslc},
+    {"nelder-mead", LearningMethod::nelder_mead},
+    {"bobyqa", LearningMethod::bobyqa},
+    {"random", LearningMethod::random},
+    {"ziegler-nichols", LearningMethod::ziegler_nichols},
+    {"simc", LearningMethod::simc},
+    {"amigo", LearningMethod::amigo},
+    {"mrac", LearningMethod::mrac},
+}};
+
+//! The one table of the refinements' names ([learning] refinement, --refinement).
+inline constexpr std::array<std::pair<std::string_view, CaseRefinement>, 4> kRefinementNames{{
+    {"least-squares", CaseRefinement::least_squares},
+    {"nelder-mead", CaseRefinement::nelder_mead},
+    {"bobyqa", CaseRefinement::bobyqa},
+    {"probes", CaseRefinement::probes},
+}};
+
+//! The method or refinement of a name in those tables; nullopt for an unknown name.
+std::optional<LearningMethod> learning_method_named(std::string_view name);
+std::optional<CaseRefinement> refinement_named(std::string_view name);
+
 //! [learning]: how the gains are tuned.
 struct CaseLearning {
   LearningMethod method = LearningMethod::uslc;
@@ -169,6 +194,7 @@ CostOptions make_cost_options(const TuningCase& tuning_case);
 
 //! Names as in case files: "uslc", "nelder-mead", ...; "paper", "standard".
 std::string_view to_string(LearningMethod method);
+std::string_view to_string(CaseRefinement refinement);
 std::string_view to_string(IndicatorSet indicators);
 
 }  // namespace uslc

@@ -93,7 +93,21 @@ if(USLC_BUILD_APPS)
   find_package(CLI11 REQUIRED)
   find_package(fmt REQUIRED)
   file(GLOB USLC_APP_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/uslc/*.cpp)
-  add_executable(uslc_cli ${USLC_APP_SOURCES})
+  # uslc --version: the project's version and, if git knows the checkout at configure time, its
+  # describe. A generated source of its own, so a new describe recompiles one file.
+  set(USLC_GIT_DESCRIBE "")
+  find_package(Git QUIET)
+  if(GIT_FOUND)
+    execute_process(COMMAND ${GIT_EXECUTABLE} describe --always --dirty --tags
+                    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} RESULT_VARIABLE describe_status
+                    OUTPUT_VARIABLE describe_text OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+    if(describe_status EQUAL 0)
+      # A tag may hold any character but a few; the text goes into a C++ string literal.
+      string(REGEX REPLACE "[^A-Za-z0-9._+-]" "_" USLC_GIT_DESCRIBE "${describe_text}")
+    endif()
+  endif()
+  configure_file(cmake/version.cpp.in ${CMAKE_BINARY_DIR}/generated/uslc_version.cpp @ONLY)
+  add_executable(uslc_cli ${USLC_APP_SOURCES} ${CMAKE_BINARY_DIR}/generated/uslc_version.cpp)
   set_target_properties(uslc_cli PROPERTIES OUTPUT_NAME uslc)
   target_link_libraries(uslc_cli PRIVATE uslc CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
   target_compile_options(uslc_cli PRIVATE -Wall -Wextra -Wpedantic)

@@ -48,6 +48,7 @@ if(USLC_BUILD_APPS)
   set_tests_properties(cli_hardening PROPERTIES TIMEOUT 600)
   add_test(NAME cli_reproduce COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/reproduce.sh $<TARGET_FILE:uslc_cli> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli_reproduce PROPERTIES TIMEOUT 600)
+  add_test(NAME cli_version COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/version.sh $<TARGET_FILE:uslc_cli> ${PROJECT_SOURCE_DIR})
   add_test(NAME cli_bench_tuning COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bench_tuning.sh $<TARGET_FILE:uslc_cli> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli_bench_tuning PROPERTIES TIMEOUT 600)
   # The tuner's golden file (scripts/golden-tuning): every case's final gains, J and experiments

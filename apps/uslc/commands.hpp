@@ -26,6 +26,10 @@ Action add_train_command(CLI::App& app);
 Action add_policy_command(CLI::App& app);
 Action add_reproduce_command(CLI::App& app);
 
+//! What uslc --version prints: "uslc <version>" and the git describe of the checkout at configure
+//! time if there was one (generated from cmake/version.cpp.in).
+std::string version_text();
+
 //! A data file of the project (model, cases): as given if it exists, else relative to the
 //! source tree uslc was built from. Throws UsageError naming the places tried.
 std::filesystem::path find_data_file(const std::filesystem::path& path);

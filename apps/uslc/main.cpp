@@ -125,6 +125,7 @@ int main(int argc, char** argv) {
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   CLI::App app{"uslc: Universal Self-Learning Control - tune a PID loop without a plant model"};
   app.require_subcommand(1);
+  app.set_version_flag("--version", uslc::cli::version_text(), "Print the version and exit");
   namespace cli = uslc::cli;
   const std::vector<std::pair<std::string, cli::Action>> commands = {
       {"step", cli::add_step_command(app)},       {"tune", cli::add_tune_command(app)},
@@ -137,6 +138,8 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForHelp& e) {
     return app.exit(e);
   } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
     std::cerr << "uslc: error: " << parse_error_text(e) << "\n";

@@ -99,8 +99,7 @@ TEST(CaseFile, EveryShippedCaseLoadsAndRuns) {
     EXPECT_LE(samples, 5001u);
     uslc::EvaluationOptions eo;
     eo.cost = uslc::make_cost_options(c);
-    const auto e = uslc::evaluate_response(
-        {r.t, r.y, r.u, s.t0, s.amplitude, s.duration, r.diverged}, eo);
+    const auto e = uslc::evaluate_response(r.sampled(), eo);
     EXPECT_TRUE(std::isfinite(e.cost));
     EXPECT_GT(e.cost, c.learning.threshold);  // the initial gains leave something to learn
     for (const auto& [at, p] : uslc::make_morphing_schedule(c)) {

@@ -177,7 +177,7 @@ std::array<double, 4> residuals_on(const TransferFunction& g, const PidGains& k,
   const StepResponse r = run_step_experiment(Plant(g), pid, s);
   EvaluationOptions eo;
   eo.cost = t.cost;
-  const StepEvaluation e = evaluate_response({r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, eo);
+  const StepEvaluation e = evaluate_response(r.sampled(), eo);
   return tuning_residuals(e, t, r.duration - r.t0, r.amplitude);
 }
 

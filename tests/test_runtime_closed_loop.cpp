@@ -34,7 +34,7 @@ double offline_cost(const Plant& plant, const PidSettings& controller, const Pid
   EvaluationOptions eo;
   eo.cost = ts.cost;
   const StepEvaluation e =
-      evaluate_response({r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, eo);
+      evaluate_response(r.sampled(), eo);
   return tuning_cost(e, ts, r.duration - r.t0, r.amplitude);
 }
 

@@ -36,18 +36,6 @@ using namespace uslc;
 using Complex = std::complex<double>;
 constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
 
-SampledResponse view(const StepResponse& r) {
-  SampledResponse s;
-  s.t = r.t;
-  s.y = r.y;
-  s.u = r.u;
-  s.t0 = r.t0;
-  s.amplitude = r.amplitude;
-  s.duration = r.duration;
-  s.diverged = r.diverged;
-  return s;
-}
-
 Complex polyval(const std::vector<double>& c, Complex s) {
   Complex v = 0.0;
   for (double x : c) v = v * s + x;
@@ -134,7 +122,7 @@ TEST(Sensitivity, FirstOrderPiClosedFormPeak) {
     const double exact = std::sqrt(x * (1.0 + tau * tau * x) / ((a - tau * x) * (a - tau * x) + b * b * x));
     const StepResponse r = run(TransferFunction::from_coefficients({k}, {tau, 1.0}),
                                with_gains(kp, ki, 0.0, 100.0), 20.0, 4001);
-    const SensitivityEstimate e = estimate_sensitivity_peak(view(r));
+    const SensitivityEstimate e = estimate_sensitivity_peak(r.sampled());
     ASSERT_TRUE(e.reliable) << to_string(e.issue);
     EXPECT_NEAR(e.peak, exact, 2e-3 * exact) << "kp " << kp << " ki " << ki;
     EXPECT_NEAR(e.frequency, std::sqrt(x), 0.02 * std::sqrt(x));
@@ -147,12 +135,12 @@ TEST(Sensitivity, FirstOrderPPointwiseAndPeakOne) {
   const StepResponse r = run(g, with_gains(1.5, 0.0, 0.0, 100.0), 10.0, 2001);
   const std::vector<double> w{0.1, 0.5, 1.0, 3.0, 10.0, 30.0, 100.0};
   std::vector<Complex> s(w.size());
-  estimate_sensitivity(view(r), {}, w, s);
+  estimate_sensitivity(r.sampled(), {}, w, s);
   for (std::size_t i = 0; i < w.size(); ++i) {
     const Complex exact = 1.0 / (1.0 + 1.5 * plant_at(g, w[i]));
     EXPECT_LT(std::abs(s[i] - exact), 1e-3 * std::abs(exact)) << "w " << w[i];
   }
-  const SensitivityEstimate e = estimate_sensitivity_peak(view(r));
+  const SensitivityEstimate e = estimate_sensitivity_peak(r.sampled());
   EXPECT_TRUE(e.reliable);
   EXPECT_NEAR(e.peak, 1.0, 1e-3);
 }
@@ -202,7 +190,7 @@ TEST(Sensitivity, RandomLoopsMatchTheModel) {
     const double ms = model_ms(l.g, l.pid.gains, l.t_scale);
     for (const double windows : {60.0, 3.0}) {
       const StepResponse r = run(l.g, l.pid, windows * l.t_scale, 3001);
-      const SensitivityEstimate e = estimate_sensitivity_peak(view(r));
+      const SensitivityEstimate e = estimate_sensitivity_peak(r.sampled());
       if (windows > 10.0) ++loops;
       if (!e.reliable) {
         if (windows < 10.0) ++flagged_short;
@@ -254,7 +242,7 @@ TEST(Sensitivity, DiscreteLoopMatchesExactDiscreteSensitivity) {
     const StepResponse r = run(l.g, l.pid, duration, samples, ControllerMode::discrete);
     SensitivityOptions o;
     o.time = SensitivityTime::discrete;
-    const SensitivityEstimate e = estimate_sensitivity_peak(view(r), o);
+    const SensitivityEstimate e = estimate_sensitivity_peak(r.sampled(), o);
     if (!e.reliable) continue;
     ++reliable;
     const DiscreteStateSpace d = discretize_zoh(to_state_space(l.g), duration / (samples - 1));
@@ -274,18 +262,14 @@ TEST(Sensitivity, SetpointWeightsUseTheControllerPaths) {
   pid.setpoint_weight_d = 0.0;
   const StepResponse r = run(g, pid, 80.0, 4001);
   SensitivityOptions o;
-  o.setpoint_weight_p = 0.4;
-  o.setpoint_weight_d = 0.0;
-  o.gains = pid.gains;
-  const SensitivityEstimate e = estimate_sensitivity_peak(view(r), o);
+  o.path_ratio = [&pid](double w, double h) { return feedback_over_reference_path(pid, w, h, false); };
+  const SensitivityEstimate e = estimate_sensitivity_peak(r.sampled(), o);
   ASSERT_TRUE(e.reliable) << to_string(e.issue);
   const double ms = model_ms(g, pid.gains, 3.0);
   EXPECT_NEAR(e.peak, ms, 0.01 * ms);
   // Taking e/r as S here is wrong: the plain estimate misses by far more.
-  const SensitivityEstimate naive = estimate_sensitivity_peak(view(r));
+  const SensitivityEstimate naive = estimate_sensitivity_peak(r.sampled());
   EXPECT_GT(std::abs(naive.peak - ms), 0.05 * ms);
-  o.gains.reset();
-  EXPECT_THROW(estimate_sensitivity_peak(view(r), o), std::invalid_argument);
 }
 
 // Noise std 0.5 % of the step: the band shrinks to where noise moves |S| by 2 % rms; reliable
@@ -301,8 +285,8 @@ TEST(Sensitivity, NoiseNarrowsTheBandAndStaysWithinTolerance) {
                                    sigma, 100 + i);
     SensitivityOptions o;
     o.settle_tolerance = 0.03;  // the noise itself moves y by ~3.5 sigma over the tail
-    const SensitivityEstimate a = estimate_sensitivity_peak(view(clean), o);
-    const SensitivityEstimate b = estimate_sensitivity_peak(view(noisy), o);
+    const SensitivityEstimate a = estimate_sensitivity_peak(clean.sampled(), o);
+    const SensitivityEstimate b = estimate_sensitivity_peak(noisy.sampled(), o);
     EXPECT_NEAR(b.noise, sigma, 0.2 * sigma);
     EXPECT_LT(b.w_max, a.w_max);
     if (!a.reliable || !b.reliable) continue;
@@ -317,14 +301,14 @@ TEST(Sensitivity, FlagsDivergedSaturatedAndNotAtRest) {
   // Kp = 10 on (s+1)^-3 is unstable (critical gain 8).
   const StepResponse bad = run(g, with_gains(10.0, 0.0, 0.0, 100.0), 200.0, 4001);
   ASSERT_TRUE(bad.diverged);
-  const SensitivityEstimate d = estimate_sensitivity_peak(view(bad));
+  const SensitivityEstimate d = estimate_sensitivity_peak(bad.sampled());
   EXPECT_FALSE(d.reliable);
   EXPECT_EQ(d.issue, SensitivityIssue::diverged);
   EXPECT_TRUE(std::isnan(d.peak));
   // Growing oscillation still inside the divergence limit: not settled.
   const StepResponse growing = run(g, with_gains(8.5, 0.0, 0.0, 100.0), 60.0, 3001);
   ASSERT_FALSE(growing.diverged);
-  const SensitivityEstimate g_est = estimate_sensitivity_peak(view(growing));
+  const SensitivityEstimate g_est = estimate_sensitivity_peak(growing.sampled());
   EXPECT_EQ(g_est.issue, SensitivityIssue::not_settled);
   EXPECT_GT(g_est.peak, 10.0);  // its approximation shows the resonance
   EXPECT_TRUE(g_est.tail_growing);  // and its tail's modes include one that grows
@@ -335,17 +319,17 @@ TEST(Sensitivity, FlagsDivergedSaturatedAndNotAtRest) {
   const StepResponse sat = run(g, limited, 60.0, 3001);
   SensitivityOptions o;
   o.u_max = 2.0;
-  const SensitivityEstimate s = estimate_sensitivity_peak(view(sat), o);
+  const SensitivityEstimate s = estimate_sensitivity_peak(sat.sampled(), o);
   EXPECT_EQ(s.issue, SensitivityIssue::saturated);
   EXPECT_TRUE(std::isnan(s.peak));
 
   const StepResponse ok = run(g, with_gains(1.0, 0.4, 0.0, 100.0), 80.0, 3001);
   std::vector<double> y(ok.y);
   for (double& v : y) v += 0.1;  // started away from rest
-  SampledResponse shifted = view(ok);
+  SampledResponse shifted = ok.sampled();
   shifted.y = y;
   EXPECT_EQ(estimate_sensitivity_peak(shifted).issue, SensitivityIssue::not_at_rest);
-  EXPECT_TRUE(estimate_sensitivity_peak(view(ok)).reliable);
+  EXPECT_TRUE(estimate_sensitivity_peak(ok.sampled()).reliable);
 }
 
 // An unsettled window either creeps towards its end value (a sluggish PI loop: y - y_end keeps
@@ -353,16 +337,16 @@ TEST(Sensitivity, FlagsDivergedSaturatedAndNotAtRest) {
 TEST(Sensitivity, UnsettledTailCreepsOrRings) {
   const TransferFunction lag = parse_transfer_function("1/(s+1)");
   const StepResponse creeping = run(lag, with_gains(0.5, 0.02, 0.0, 100.0), 10.0, 1001);
-  const SensitivityEstimate c = estimate_sensitivity_peak(view(creeping));
+  const SensitivityEstimate c = estimate_sensitivity_peak(creeping.sampled());
   EXPECT_EQ(c.issue, SensitivityIssue::not_settled);
   EXPECT_TRUE(c.tail_creeping);
   const TransferFunction resonant = parse_transfer_function("1/(s^2+0.05*s+1)");
   const StepResponse ringing = run(resonant, with_gains(0.2, 0.2, 0.0, 100.0), 60.0, 3001);
-  const SensitivityEstimate r = estimate_sensitivity_peak(view(ringing));
+  const SensitivityEstimate r = estimate_sensitivity_peak(ringing.sampled());
   EXPECT_EQ(r.issue, SensitivityIssue::not_settled);
   EXPECT_FALSE(r.tail_creeping);
   const StepResponse settled = run(lag, with_gains(1.0, 1.0, 0.0, 100.0), 20.0, 1001);
-  EXPECT_TRUE(estimate_sensitivity_peak(view(settled)).reliable);
+  EXPECT_TRUE(estimate_sensitivity_peak(settled.sampled()).reliable);
 }
 
 TEST(Sensitivity, StepTimeAndNonUniformSamples) {
@@ -370,13 +354,13 @@ TEST(Sensitivity, StepTimeAndNonUniformSamples) {
   const TransferFunction g = parse_transfer_function("1/(s+1)^2");
   const PidSettings pid = with_gains(2.0, 1.0, 0.3, 20.0);
   const StepResponse r = run(g, pid, 40.0, 4001);
-  const double ref = estimate_sensitivity_peak(view(r)).peak;
+  const double ref = estimate_sensitivity_peak(r.sampled()).peak;
   ExperimentSettings s;
   s.duration = 42.0;
   s.sample_time = 0.01;
   s.t0 = 2.0;
   const StepResponse late = run_step_experiment(Plant(g), pid, s);
-  const SensitivityEstimate e = estimate_sensitivity_peak(view(late));
+  const SensitivityEstimate e = estimate_sensitivity_peak(late.sampled());
   ASSERT_TRUE(e.reliable);
   EXPECT_NEAR(e.peak, ref, 1e-6 * ref);
   // Drop every third sample: non-uniform spacing (slow path), linear interpolation still exact
@@ -401,11 +385,11 @@ TEST(Sensitivity, EvaluateResponseComputesItOnlyWhenAsked) {
   const StepResponse r = run(parse_transfer_function("1/(s+1)^2"), with_gains(2.0, 1.0, 0.3, 20.0),
                              40.0, 2001);
   EvaluationOptions o;
-  EXPECT_FALSE(evaluate_response(view(r), o).sensitivity.has_value());
+  EXPECT_FALSE(evaluate_response(r.sampled(), o).sensitivity.has_value());
   o.sensitivity = SensitivityOptions{};
-  const StepEvaluation e = evaluate_response(view(r), o);
+  const StepEvaluation e = evaluate_response(r.sampled(), o);
   ASSERT_TRUE(e.sensitivity.has_value());
-  EXPECT_EQ(e.sensitivity->peak, estimate_sensitivity_peak(view(r)).peak);
+  EXPECT_EQ(e.sensitivity->peak, estimate_sensitivity_peak(r.sampled()).peak);
 }
 
 // The benchmark batch (cases/ah and the paper's three) at their initial gains, or at the gains
@@ -440,10 +424,11 @@ TEST(Sensitivity, BenchmarkBatchAgreesWithTheModel) {
     o.time = discrete ? SensitivityTime::discrete : SensitivityTime::continuous;
     o.u_min = std::max(pid.u_min, s.actuator_min);
     o.u_max = std::min(pid.u_max, s.actuator_max);
-    o.setpoint_weight_p = pid.setpoint_weight_p;
-    o.setpoint_weight_d = pid.setpoint_weight_d;
-    o.gains = pid.gains;
-    const SensitivityEstimate e = estimate_sensitivity_peak(view(r), o);
+    if (pid.setpoint_weight_p != 1.0 || pid.setpoint_weight_d != 1.0)
+      o.path_ratio = [&pid, discrete](double w, double h) {
+        return feedback_over_reference_path(pid, w, h, discrete);
+      };
+    const SensitivityEstimate e = estimate_sensitivity_peak(r.sampled(), o);
     const TransferFunction& g = *plant.transfer_function();
     const double t_scale = (s.duration - s.t0) / 15.0;
     double exact = model_ms(g, pid.gains, t_scale);
@@ -509,9 +494,6 @@ TEST(Sensitivity, BadInputIsNamed) {
   o = {};
   o.nyquist_fraction = 2.0;
   expect_error(r, "nyquist_fraction", o);
-  o = {};
-  o.setpoint_weight_p = 0.5;
-  expect_error(r, "need the controller gains", o);
   o = {};
   o.time = SensitivityTime::discrete;
   r.t0 = 0.5;

@@ -115,8 +115,7 @@ Action add_step_command(CLI::App& app) {
       throw UsageError("--band must be in (0, 1), got " + std::to_string(opt->band));
     eval.steady_state = known_steady_state(plant, pid, s);
     const StepResponse response = run_step_experiment(plant, pid, s);
-    const StepEvaluation e = evaluate_response(
-        {response.t, response.y, response.u, s.t0, s.amplitude, s.duration, response.diverged}, eval);
+    const StepEvaluation e = evaluate_response(response.sampled(), eval);
     if (!opt->csv.empty()) write_file_atomically(opt->csv, response_csv(response));
     if (response.diverged)
       std::cerr << fmt::format("uslc: warning: the response diverged at t = {:.6g} s\n", response.t.back());

@@ -92,9 +92,7 @@ StepOutput run_prepared(const PreparedStep& p) {
   StepOutput out;
   out.response = run_step_experiment(p.plant, p.pid, p.settings);
   const StepResponse& x = out.response;
-  out.evaluation = evaluate_response(
-      {x.t, x.y, x.u, p.settings.t0, p.settings.amplitude, p.settings.duration, x.diverged},
-      p.evaluation);
+  out.evaluation = evaluate_response(x.sampled(), p.evaluation);
   return out;
 }
 

@@ -25,11 +25,6 @@ Complex frequency_response(const TransferFunction& g, double w) {
   return out;
 }
 
-Complex frequency_response(const PidGains& k, double w) {
-  const Complex s(0.0, w);
-  return k.kp + k.ki / s + k.kd * k.n * s / (s + k.n);
-}
-
 Sensitivities sensitivities(const TransferFunction& model, const PidGains& gains, double time_scale,
                             int points_per_decade) {
   constexpr int kDecades = 6;

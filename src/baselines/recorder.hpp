@@ -28,7 +28,7 @@ class Recorder {
     rec.diverged = r.diverged;
     EvaluationOptions options;
     options.cost = s_.cost;
-    rec.evaluation = evaluate_response({r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, options);
+    rec.evaluation = evaluate_response(r.sampled(), options);
     rec.evaluation.cost = tuning_cost(rec.evaluation, s_, r.duration - r.t0, r.amplitude);
     rec.cost = rec.evaluation.cost;
     rec.move = move;

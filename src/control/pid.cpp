@@ -30,7 +30,30 @@ bool gains_valid(const PidGains& g) noexcept {
          g.n > 0.0;
 }
 
+//! The PID's path with setpoint weights b, c at s = jw (continuous) or z = e^{jwh} (discrete).
+std::complex<double> pid_path(const PidGains& g, double b, double c, double w, double h,
+                              bool discrete) noexcept {
+  if (!discrete) {
+    const std::complex<double> s(0.0, w);
+    return g.kp * b + g.ki / s + g.kd * g.n * c * s / (s + g.n);
+  }
+  const std::complex<double> zinv = std::polar(1.0, -w * h);
+  return g.kp * b + g.ki * h * zinv / (1.0 - zinv) +
+         g.kd * g.n * c * (1.0 - zinv) / (1.0 + g.n * h - zinv);
+}
+
 }  // namespace
+
+std::complex<double> frequency_response(const PidGains& gains, double w) noexcept {
+  return pid_path(gains, 1.0, 1.0, w, 0.0, false);
+}
+
+std::complex<double> feedback_over_reference_path(const PidSettings& settings, double w, double h,
+                                                  bool discrete) noexcept {
+  const PidGains& g = settings.gains;
+  return pid_path(g, 1.0, 1.0, w, h, discrete) /
+         pid_path(g, settings.setpoint_weight_p, settings.setpoint_weight_d, w, h, discrete);
+}
 
 void PidSettings::validate() const {
   require_finite("Kp", gains.kp);

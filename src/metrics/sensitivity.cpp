@@ -136,18 +136,6 @@ void accumulate_uniform(const double* __restrict d, std::size_t n, double h,
   }
 }
 
-//! PID response: feedback path C (b = c = 1) or reference path C_r, at s = jw (continuous) or
-//! z = e^{jwh} (DiscretePid: forward-Euler I, backward-Euler filtered D).
-Complex pid_path(const PidGains& g, double b, double c, double w, double h, bool discrete) {
-  if (!discrete) {
-    const Complex s(0.0, w);
-    return g.kp * b + g.ki / s + g.kd * g.n * c * s / (s + g.n);
-  }
-  const Complex zinv = std::polar(1.0, -w * h);
-  return g.kp * b + g.ki * h * zinv / (1.0 - zinv) +
-         g.kd * g.n * c * (1.0 - zinv) / (1.0 + g.n * h - zinv);
-}
-
 //! The increments of y past the window, modelled on its tail as d[k] = sum_i c_i z_i^(k - f)
 //! (k = increment index, f the first fitted one; the modes come in conjugate pairs, so the sum
 //! is real).
@@ -275,11 +263,7 @@ struct Evaluator {
       if (p.h > 0.0) acc *= discrete ? std::polar(1.0, -x) : sinc(0.5 * x) * std::polar(1.0, -0.5 * x);
       const Complex dy = p.y0 + acc;
       Complex ratio = 1.0;
-      if (weighted) {
-        const PidGains& g = *o.gains;
-        ratio = pid_path(g, 1.0, 1.0, w[i], p.h, discrete) /
-                pid_path(g, o.setpoint_weight_p, o.setpoint_weight_d, w[i], p.h, discrete);
-      }
+      if (weighted) ratio = o.path_ratio(w[i], p.h);
       out[i] = 1.0 - ratio * dy / amplitude;
     }
   }
@@ -289,9 +273,7 @@ bool all_finite(std::span<const double> v) {
   return std::all_of(v.begin(), v.end(), [](double x) { return std::isfinite(x); });
 }
 
-bool weighted_setpoint(const SensitivityOptions& o) {
-  return o.setpoint_weight_p != 1.0 || o.setpoint_weight_d != 1.0;
-}
+bool weighted_setpoint(const SensitivityOptions& o) { return static_cast<bool>(o.path_ratio); }
 
 }  // namespace
 
@@ -325,16 +307,6 @@ void SensitivityOptions::validate() const {
     bad("settle_fraction must be in (0, 1]", settle_fraction);
   if (std::isnan(u_min) || std::isnan(u_max) || !(u_min <= u_max))
     bad("u_min must be <= u_max (u_max", u_max);
-  if (!std::isfinite(setpoint_weight_p)) bad("setpoint_weight_p must be finite", setpoint_weight_p);
-  if (!std::isfinite(setpoint_weight_d)) bad("setpoint_weight_d must be finite", setpoint_weight_d);
-  if (weighted_setpoint(*this)) {
-    if (!gains)
-      throw std::invalid_argument(
-          "SensitivityOptions: setpoint weights b, c != 1 need the controller gains");
-    PidSettings s;
-    s.gains = *gains;
-    s.validate();
-  }
 }
 
 void estimate_sensitivity(const SampledResponse& response, const SensitivityOptions& options,

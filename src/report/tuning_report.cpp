@@ -72,7 +72,7 @@ std::string surface_csv(const TuningResult& result, const ReportOptions& o, doub
     const auto& r = responses[k];
     EvaluationOptions eo;
     const StepEvaluation e =
-        evaluate_response({r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, eo);
+        evaluate_response(r.sampled(), eo);
     const double cost = tuning_cost(e, o.tuner, r.duration - r.t0, r.amplitude);
     out += number(jobs[k].pid.gains.kp) + "," + number(jobs[k].pid.gains.kd) + "," +
            number(std::log10(cost)) + "\n";

@@ -18,10 +18,6 @@ constexpr std::uint64_t kPlantStream = 0;
 constexpr std::uint64_t kExpertStream = 1;
 constexpr std::uint64_t kRowStream = 2;
 
-SampledResponse sampled(const StepResponse& r) {
-  return {r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged};
-}
-
 std::array<double, 4> finite_indicators(const PaperIndicators& p, double window, double amplitude) {
   return {std::isfinite(p.overshoot) ? p.overshoot : 5.0,
           std::isfinite(p.error) ? p.error : -5.0 * std::abs(amplitude),
@@ -162,7 +158,7 @@ PlantRows make_plant_rows(std::size_t plant_id, const DatasetOptions& options) {
     run_step_experiment(sample.plant, pid, settings, response);
     EvaluationOptions eval;
     eval.cost = ex.cost;
-    const StepEvaluation e = evaluate_response(sampled(response), eval);
+    const StepEvaluation e = evaluate_response(response.sampled(), eval);
     row.diverged = response.diverged;
     row.unstable = closed_loop_unstable(sample, row.gains, response);
     row.regime = regime_of(e, row.unstable, ex.target);

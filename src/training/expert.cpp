@@ -51,10 +51,6 @@ double closed_loop_max_real(const PlantSample& sample, const PidGains& gains) {
   return out;
 }
 
-SampledResponse sampled(const StepResponse& r) {
-  return {r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged};
-}
-
 //! The best finite objective wins; NaN counts as the worst.
 double finite_or(double v, double fallback) { return std::isfinite(v) ? v : fallback; }
 
@@ -202,7 +198,7 @@ double reference_objective(const PlantSample& sample, const PidGains& gains,
   if (buffer.diverged) return kDivergedObjective;
   EvaluationOptions eval;
   eval.cost.window = settings.duration;  // not used: the cost is not part of this objective
-  const StepEvaluation e = evaluate_response(sampled(buffer), eval);
+  const StepEvaluation e = evaluate_response(buffer.sampled(), eval);
   const double iae = e.integral.iae / (std::abs(settings.amplitude) * t);
   const double os = finite_or(e.standard.overshoot / 100.0, 1e3);
   const double ms_excess = std::max(0.0, std::min(ms, 1e3) - options.max_sensitivity);
@@ -220,7 +216,7 @@ double target_cost(const Plant& plant, const PidGains& gains, const ExperimentSe
   run_step_experiment(plant, pid, settings, buffer);
   EvaluationOptions eval;
   eval.cost = cost;
-  return evaluate_response(sampled(buffer), eval).cost;
+  return evaluate_response(buffer.sampled(), eval).cost;
 }
 
 ExpertResult run_expert(const PlantSample& sample, std::uint64_t seed,
@@ -287,7 +283,7 @@ ExpertResult run_expert(const PlantSample& sample, std::uint64_t seed,
   {
     EvaluationOptions eval;
     eval.cost.window = search.settings.duration;
-    const StepEvaluation e = evaluate_response(sampled(r), eval);
+    const StepEvaluation e = evaluate_response(r.sampled(), eval);
     double window = search.settings.duration;
     if (!r.diverged && e.paper.settling_time && *e.paper.settling_time > 0.0) {
       window = options.target_window * *e.paper.settling_time;
@@ -306,7 +302,7 @@ ExpertResult run_expert(const PlantSample& sample, std::uint64_t seed,
   {
     EvaluationOptions eval;
     eval.cost.window = result.settings.duration;
-    const StepEvaluation e = evaluate_response(sampled(r), eval);
+    const StepEvaluation e = evaluate_response(r.sampled(), eval);
     const double amplitude = result.settings.amplitude;
     PaperTarget& target = result.target;
     const bool reached = e.paper.rise_time.has_value();

@@ -35,9 +35,19 @@ std::optional<SensitivityOptions> sensitivity_options(const Environment& env,
                                                            : SensitivityTime::continuous;
   o.u_min = std::max(pid.u_min, env.settings().actuator_min);
   o.u_max = std::min(pid.u_max, env.settings().actuator_max);
-  o.setpoint_weight_p = pid.setpoint_weight_p;
-  o.setpoint_weight_d = pid.setpoint_weight_d;
   return o;
+}
+
+//! What turns a response into S with setpoint weights != 1 (empty for b = c = 1): the
+//! controller's C / C_r with these gains.
+std::function<std::complex<double>(double, double)> path_ratio(PidSettings controller,
+                                                               const PidGains& gains,
+                                                               SensitivityTime time) {
+  if (controller.setpoint_weight_p == 1.0 && controller.setpoint_weight_d == 1.0) return {};
+  controller.gains = gains;
+  return [controller, discrete = time == SensitivityTime::discrete](double w, double h) {
+    return feedback_over_reference_path(controller, w, h, discrete);
+  };
 }
 
 //! How far the response's estimated Ms exceeds the limit (0: within it, or no estimate): a
@@ -80,19 +90,21 @@ bool smooth(const StepEvaluation& e, const TunerSettings& s) {
 }  // namespace
 
 Evaluator::Evaluator(const Environment& environment, const TunerSettings& settings)
-    : settings_(settings), sensitivity_(sensitivity_options(environment, settings)) {}
+    : settings_(settings),
+      controller_(environment.controller()),
+      sensitivity_(sensitivity_options(environment, settings)) {}
 
 Trial Evaluator::evaluate(const StepResponse& r, const PidGains& gains) const {
   const TunerSettings& s = settings_;
   EvaluationOptions options;
   options.cost = s.cost;
   options.sensitivity = sensitivity_;
-  if (options.sensitivity) options.sensitivity->gains = gains;  // for setpoint weights != 1
+  if (options.sensitivity)
+    options.sensitivity->path_ratio = path_ratio(controller_, gains, options.sensitivity->time);
   Trial t;
   t.gains = gains;
   t.diverged = r.diverged;
-  t.evaluation =
-      evaluate_response({r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, options);
+  t.evaluation = evaluate_response(r.sampled(), options);
   t.evaluation.cost = tuning_cost(t.evaluation, s, r.duration - r.t0, r.amplitude);
   t.cost = t.evaluation.cost;
   const double excess = r.diverged ? 0.0 : sensitivity_excess(t.evaluation, s);

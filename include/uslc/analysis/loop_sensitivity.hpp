@@ -11,8 +11,7 @@ namespace uslc {
 
 //! G(jw), with the model's delay.
 std::complex<double> frequency_response(const TransferFunction& model, double w);
-//! C(jw) of the PID with its derivative filter N.
-std::complex<double> frequency_response(const PidGains& gains, double w);
+//! (C(jw), the PID's, is control/pid.hpp's.)
 
 //! Max sensitivity Ms = max over a log grid (40 points per decade over 1e-3/T .. 1e3/T) of
 //! 1/|1 + C(jw) G(jw)|, G the model with its delay. Infinite for non-finite values.

@@ -2,6 +2,7 @@
 //! Parallel PID with filtered derivative: C(s) = Kp + Ki/s + Kd*N*s/(s+N)
 //! (MATLAB pid(Kp,Ki,Kd,1/N)), as a continuous state space or a discrete controller.
 
+#include <complex>
 #include <limits>
 
 #include "uslc/plant/state_space.hpp"
@@ -40,6 +41,16 @@ struct PidSettings {
 //! only if Kd != 0, in that order; with neither it has 0 states and u = D [r, y]. Throws
 //! std::invalid_argument on invalid settings.
 StateSpace pid_state_space(const PidSettings& settings);
+
+//! C(jw) of the PID with its derivative filter N (the feedback path).
+std::complex<double> frequency_response(const PidGains& gains, double w) noexcept;
+
+//! C / C_r at w [rad/s]: the feedback path C = Kp + Ki/s + Kd N s/(s + N) over the reference
+//! path C_r = Kp b + Ki/s + Kd N c s/(s + N), at s = jw (continuous) or, for the DiscretePid at
+//! sample time h, at z = e^{jwh} (forward-Euler I, backward-Euler filtered D). With setpoint
+//! weights b, c != 1 it turns what a step response shows into S (metrics/sensitivity.hpp).
+std::complex<double> feedback_over_reference_path(const PidSettings& settings, double w, double h,
+                                                  bool discrete) noexcept;
 
 //! Digital PID at sample time ts: u = Kp (b r - y) + I + Kd v, limited to [u_min, u_max].
 //! Integral: forward Euler on Ki*e after the output; I is stored as the I term (Ki already in it),

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "uslc/control/pid.hpp"
+#include "uslc/metrics/sampled_response.hpp"
 #include "uslc/plant/plant.hpp"
 
 namespace uslc {
@@ -42,6 +43,9 @@ struct StepResponse {
   double duration = 0.0;              //!< the requested window [s]
   double t0 = 0.0;                    //!< step time [s]
   double amplitude = 1.0;             //!< reference step
+
+  //! The response as the indicators read it (views of the buffers above).
+  SampledResponse sampled() const noexcept { return {t, y, u, t0, amplitude, duration, diverged}; }
 };
 
 //! Runs one experiment. Closed-loop experiments need a strictly proper plant.

@@ -2,27 +2,16 @@
 //! Every indicator of one sampled step response at once: standard, paper, integral, cost.
 
 #include <optional>
-#include <span>
 
 #include "uslc/metrics/cost.hpp"
 #include "uslc/metrics/integral_criteria.hpp"
 #include "uslc/metrics/paper_indicators.hpp"
 #include "uslc/metrics/response_shape.hpp"
+#include "uslc/metrics/sampled_response.hpp"
 #include "uslc/metrics/sensitivity.hpp"
 #include "uslc/metrics/step_info.hpp"
 
 namespace uslc {
-
-//! A sampled response, as recorded by an experiment or streamed from a real loop.
-struct SampledResponse {
-  std::span<const double> t;  //!< [s], strictly increasing
-  std::span<const double> y;  //!< measured output
-  std::span<const double> u;  //!< control input (may be empty)
-  double t0 = 0.0;            //!< step time [s]
-  double amplitude = 1.0;     //!< reference step y*
-  double duration = 0.0;      //!< the requested window [s]; 0 means t.back()
-  bool diverged = false;      //!< the experiment stopped early
-};
 
 struct EvaluationOptions {
   StepInfoOptions step_info;

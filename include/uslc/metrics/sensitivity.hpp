@@ -8,21 +8,20 @@
 //! and y is integrated exactly as a piecewise-linear signal (continuous time) or taken as the
 //! sample sequence (discrete time: S_d(e^{jwh}) of the digital loop, exact). With setpoint
 //! weights b, c != 1 the reference path differs from the feedback path C: then
-//! S = 1 - (C / C_r) Dy / A with C_r = Kp b + Ki/s + Kd N c s/(s + N), which needs the gains.
+//! S = 1 - (C / C_r) Dy / A with C_r = Kp b + Ki/s + Kd N c s/(s + N), which needs the controller
+//! (SensitivityOptions::path_ratio).
 //! A saturated u makes the loop nonlinear (e/r is not S): refused (flagged, no number).
 //! See docs/SENSITIVITY.md for the accuracy measured against the model.
 
 #include <complex>
+#include <functional>
 #include <limits>
-#include <optional>
 #include <span>
 #include <string_view>
 
-#include "uslc/control/pid.hpp"
+#include "uslc/metrics/sampled_response.hpp"
 
 namespace uslc {
-
-struct SampledResponse;  // uslc/metrics/evaluation.hpp
 
 enum class SensitivityTime {
   continuous,  //!< analog loop: y piecewise linear between samples, S(jw)
@@ -63,10 +62,10 @@ struct SensitivityOptions {
   //! finite one flags the response saturated. u must be recorded for this check.
   double u_min = -std::numeric_limits<double>::infinity();
   double u_max = std::numeric_limits<double>::infinity();
-  double setpoint_weight_p = 1.0;  //!< b
-  double setpoint_weight_d = 1.0;  //!< c
-  //! The controller's gains: needed only if b or c != 1 (for C / C_r).
-  std::optional<PidGains> gains;
+  //! With setpoint weights b, c != 1: C / C_r at w [rad/s], h the sample spacing (z = e^{jwh}
+  //! in discrete time), from whoever knows the controller (metrics knows none; for uslc's PID,
+  //! control/pid.hpp's feedback_over_reference_path). Empty: b = c = 1, S = 1 - Dy / A.
+  std::function<std::complex<double>(double w, double h)> path_ratio;
   //! Throws std::invalid_argument naming the bad value.
   void validate() const;
 };
@@ -101,7 +100,7 @@ struct SensitivityEstimate {
 //! saturated or not-at-rest responses (peak NaN; approximate if unsettled) and when the peak may lie above the band. Non-uniform sample times are accepted in
 //! continuous time (slower: one sin/cos per sample and frequency).
 //! Throws std::invalid_argument on empty, mismatched or non-increasing samples, t0 outside the
-//! window, a zero amplitude, invalid options, b or c != 1 without gains, and (discrete time)
+//! window, a zero amplitude, invalid options, and (discrete time)
 //! non-uniform samples or t0 off the sample grid.
 SensitivityEstimate estimate_sensitivity_peak(const SampledResponse& response,
                                               const SensitivityOptions& options = {});

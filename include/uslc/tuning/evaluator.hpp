@@ -33,6 +33,7 @@ class Evaluator {
 
  private:
   const TunerSettings& settings_;
+  PidSettings controller_;  //!< its setpoint weights, for the sensitivity estimate
   std::optional<SensitivityOptions> sensitivity_;
 };
 

@@ -606,10 +606,14 @@ TEST(RuntimeFaults, MeasurementNoise) {
 }
 
 // update() never allocates, through a whole session: rest, windows, analysis, policy, the
-// Nelder–Mead refinement, aborts.
-TEST(RuntimeRealTime, UpdateNeverAllocates) {
+// refinement (Nelder–Mead, or the probes of uslc::ProbeRule), aborts.
+class RuntimeRealTime : public ::testing::TestWithParam<rt::Refinement> {};
+
+TEST_P(RuntimeRealTime, UpdateNeverAllocates) {
   G1 g1;
-  rt::HostSelfTuningPid<double> loop(g1.settings(), shipped_policy());
+  auto settings = g1.settings();
+  settings.learning.refinement = GetParam();
+  rt::HostSelfTuningPid<double> loop(settings, shipped_policy());
   test::TickingPlant plant(g1.plant, kDt);
   loop.start();
   std::uint64_t allocations = 0;
@@ -626,9 +630,18 @@ TEST(RuntimeRealTime, UpdateNeverAllocates) {
   }
   EXPECT_EQ(allocations, 0u);
   EXPECT_GT(loop.counters().policy_queries, 0u);
-  EXPECT_GT(loop.counters().refine_windows, 0u);  // the Nelder–Mead refinement ran too
+  if (GetParam() == rt::Refinement::nelder_mead) {
+    EXPECT_GT(loop.counters().refine_windows, 0u);  // the Nelder–Mead refinement ran too
+    EXPECT_EQ(loop.counters().probe_windows, 0u);
+  } else {
+    EXPECT_GT(loop.counters().probe_windows, 0u);  // the probes ran too
+    EXPECT_EQ(loop.counters().refine_windows, 0u);
+  }
   EXPECT_GT(loop.counters().windows_aborted, 0u);
   EXPECT_GT(ticks, 100000);
 }
+
+INSTANTIATE_TEST_SUITE_P(Refinements, RuntimeRealTime,
+                         ::testing::Values(rt::Refinement::nelder_mead, rt::Refinement::probes));
 
 }  // namespace

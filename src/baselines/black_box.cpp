@@ -12,6 +12,7 @@
 #include <string>
 
 #include "recorder.hpp"
+#include "uslc/search/log_box.hpp"
 
 namespace uslc {
 namespace {
@@ -91,10 +92,8 @@ TuningResult tune_black_box(Environment& env, BlackBoxMethod method, const PidGa
   const double half = std::log(10.0) * options.box_decades;
   for (int i = 0; i < 3; ++i) {
     x0[i] = std::log(k0[i]);
-    lo[i] = x0[i] - half;
-    hi[i] = x0[i] + half;
-    if (lo_abs[i] > 0.0) lo[i] = std::max(lo[i], std::log(lo_abs[i]));
-    hi[i] = std::min(hi[i], std::log(hi_abs[i]));
+    const LogInterval<double> box = log_box(x0[i], lo_abs[i], hi_abs[i], half);
+    lo[i] = box.lo, hi[i] = box.hi;
     if (!(lo[i] <= x0[i] && x0[i] <= hi[i]))
       throw std::invalid_argument(std::string("black-box tuning: initial ") + names[i] +
                                   " is outside the gain limits");

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "uslc/search/log_box.hpp"
 #include "uslc/tuning/evaluator.hpp"
 #include "uslc/tuning/tuner.hpp"
 
@@ -165,9 +166,8 @@ std::unique_ptr<ProposalStrategy> make_refinement(const TunerSettings& s, const 
   LogBox box{x0, x0};
   for (std::size_t i = 0; i < 3; ++i) {
     if (!(b[i] > 0.0)) continue;  // fixed at 0 in ln space, never used
-    box.lo[i] = std::min(x0[i], std::max(x0[i] - std::log(100.0),
-                                         lo_bound[i] > 0.0 ? std::log(lo_bound[i]) : -1e300));
-    box.hi[i] = std::max(x0[i], std::min(x0[i] + std::log(100.0), std::log(hi_bound[i])));
+    const LogInterval<double> interval = log_box_holding(x0[i], lo_bound[i], hi_bound[i]);
+    box.lo[i] = interval.lo, box.hi[i] = interval.hi;
   }
   // The residual model serves J only: while the best is too sensitive (ranked by its excess,
   // not by J) and for the restarts, which look for another basin, Nelder–Mead on the merit.

@@ -18,7 +18,8 @@ enum class BlackBoxMethod {
 
 struct BlackBoxOptions {
   //! Search box: each of ln Kp, ln Ki, ln Kd within ln(10) * box_decades of the initial value,
-  //! intersected with the absolute bounds of TunerSettings::limits.
+  //! intersected with the absolute bounds of TunerSettings::limits (search/log_box.hpp; 2 is
+  //! its kLogBoxFactor, the box of every other search of uslc).
   double box_decades = 2.0;
   double initial_step = 1.0;        //!< first step in ln gain (simplex size, trust radius)
   double divergence_penalty = 1e3;  //!< added to J for the optimiser when an experiment diverges

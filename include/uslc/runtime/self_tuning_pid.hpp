@@ -15,6 +15,8 @@
 #include "uslc/runtime/pid.hpp"
 #include "uslc/runtime/policy_view.hpp"
 #include "uslc/runtime/streaming_step_analyzer.hpp"
+#include "uslc/search/log_box.hpp"
+#include "uslc/search/probe_rule.hpp"
 
 namespace uslc::runtime {
 
@@ -156,7 +158,7 @@ struct Safety {
 //! What follows the policy's failed line search (uslc::TunerSettings::Refinement).
 enum class Refinement : std::uint8_t {
   nelder_mead,  //!< Nelder–Mead over ln K from the best, restarted from it with twice the step
-  probes        //!< one gain at a time up and down by explore_scale, halved after 6 misses
+  probes        //!< one gain at a time up and down by explore_scale (uslc::ProbeRule, as the tuner's)
 };
 
 //! Algorithm 1's parameters (uslc::TunerSettings, the same names and defaults).
@@ -239,6 +241,7 @@ struct Counters {
   std::uint32_t reverts = 0;           //!< returns to the last good gains
   std::uint32_t refinements = 0;       //!< Nelder–Mead starts (the first and each restart)
   std::uint32_t refine_windows = 0;    //!< windows whose gains the Nelder–Mead chose
+  std::uint32_t probe_windows = 0;     //!< windows whose gains a probe chose (Refinement::probes)
 };
 
 template <class Scalar>
@@ -365,8 +368,7 @@ class SelfTuningPid {
     exploring_ = false;
     refining_ = false;
     restarts_ = 0;
-    scale_ = s_.learning.explore_scale;
-    move_index_ = 0;
+    probes_ = ProbeRule<Scalar>(s_.learning.explore_scale);
     episode_ = 0;
     session_aborts_ = 0;
     prediction_valid_ = false;
@@ -715,6 +717,7 @@ class SelfTuningPid {
       if (refining_) {
         // uslc::tune: the refinement alone decides the next point.
       } else if (exploring_) {
+        probes_.improved();  // back to the policy; the probes resume from this one
         exploring_ = false;
         step_ = l.initial_step;
       } else if (!first) {
@@ -726,10 +729,7 @@ class SelfTuningPid {
       revert_to_best();
       if (refining_) {
       } else if (exploring_) {
-        if (++move_index_ == 6) {
-          move_index_ = 0;
-          scale_ *= Scalar(0.5);
-        }
+        probes_.failed();
       } else {
         step_ *= l.step_shrink;
         if (l.explore && step_ < l.explore_below) {
@@ -739,7 +739,7 @@ class SelfTuningPid {
             start_refinement(l.explore_scale);
           } else {
             exploring_ = true;
-            move_index_ = 0;
+            probes_.resume();
           }
         }
       }
@@ -748,7 +748,7 @@ class SelfTuningPid {
     StopReason why = StopReason::none;
     if (best_cost_ <= l.threshold) why = StopReason::threshold;
     else if (l.stop_when_target_met && target_met(best_ci_, l.cost, s_.amplitude)) why = StopReason::target;
-    else if (!refining_ && (exploring_ ? scale_ < l.min_explore_scale : step_ < l.min_step)) why = StopReason::stalled;
+    else if (!refining_ && (exploring_ ? probes_.scale() < l.min_explore_scale : step_ < l.min_step)) why = StopReason::stalled;
     else if (episode_ >= l.max_cycles) why = StopReason::cycles;
     else if (refining_) {
       // Converged: again from the best with a bolder step, refine_restarts times (bounded work:
@@ -793,17 +793,12 @@ class SelfTuningPid {
     const Scalar b[3] = {best_.kp, best_.ki, best_.kd};
     const Scalar lo_bound[3] = {g.min.kp, g.min.ki, g.min.kd};
     const Scalar hi_bound[3] = {g.max.kp, g.max.ki, g.max.kd};
-    const Scalar decades = std::log(Scalar(100));
     Scalar x0[3] = {}, lo[3] = {}, hi[3] = {};
     for (int i = 0; i < 3; ++i) {
       if (!(b[i] > 0)) continue;  // lo == hi == 0: not refined
       x0[i] = std::log(b[i]);
-      const Scalar down = lo_bound[i] > 0 ? std::log(lo_bound[i]) : -std::numeric_limits<Scalar>::max();
-      const Scalar a = x0[i] - decades > down ? x0[i] - decades : down;
-      lo[i] = x0[i] < a ? x0[i] : a;
-      const Scalar up = std::log(hi_bound[i]);
-      const Scalar c = x0[i] + decades < up ? x0[i] + decades : up;
-      hi[i] = x0[i] > c ? x0[i] : c;
+      const LogInterval<Scalar> box = log_box_holding(x0[i], lo_bound[i], hi_bound[i]);
+      lo[i] = box.lo, hi[i] = box.hi;
     }
     ++counters_.refinements;
     refiner_.begin(x0, lo, hi, step, s_.learning.min_explore_scale);
@@ -822,7 +817,8 @@ class SelfTuningPid {
       ++counters_.refine_windows;
     } else if (exploring_) {
       Scalar* g[3] = {&proposal.kp, &proposal.ki, &proposal.kd};
-      *g[move_index_ / 2] *= std::exp(move_index_ % 2 ? -scale_ : scale_);
+      *g[probes_.gain()] *= std::exp(probes_.log_factor());
+      ++counters_.probe_windows;
     } else {
       proposal = move(best_, prediction_, step_, policy_.labels, l.alpha);
     }
@@ -865,8 +861,9 @@ class SelfTuningPid {
   bool have_best_ = false, prediction_valid_ = false, exploring_ = false, verifying_ = false;
   bool ready_ = true;   //!< no analysis or policy work pending
   bool judging_ = false;  //!< a closed window's candidate awaits its verdict
-  Scalar step_ = 1, scale_ = Scalar(0.5);
-  int move_index_ = 0, episode_ = 0, session_aborts_ = 0;
+  Scalar step_ = 1;
+  ProbeRule<Scalar> probes_{Scalar(0.5)};  //!< Refinement::probes
+  int episode_ = 0, session_aborts_ = 0;
   NelderMead<Scalar, 3> refiner_{};  //!< the refinement over ln K (refining_)
   Scalar refine_point_[3] = {};      //!< its point under trial
   bool refining_ = false;

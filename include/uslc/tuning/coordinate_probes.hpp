@@ -1,13 +1,11 @@
 #pragma once
 //! Single-gain probes with pattern moves, for when the policy's direction fails at small steps:
-//! one gain at a time up and down by exp(scale).
-//!
-//! The probe rule (not yet the runtime's, whose probes halve after six misses): the six probes
-//! are tried in turn (Kp up, Kp down, Ki up, ..., Kd down); one that improves comes first again,
-//! a little bolder (the scale times growth, at most its first value), and its reverse, which
-//! only goes back to a worse point, is skipped next. After kFailuresToHalve failed probes in a
-//! row (every probe but that reverse) the scale halves; below min_scale the probes have stalled.
+//! one gain at a time up and down by exp(scale), by the probe rule the runtime shares
+//! (search/probe_rule.hpp: the order, the skipped reverse, halving after five failures). An
+//! improving probe also makes the next a little bolder (the scale times growth, at most its first
+//! value); below min_scale the probes have stalled.
 
+#include "uslc/search/probe_rule.hpp"
 #include "uslc/tuning/proposal_strategy.hpp"
 
 namespace uslc {
@@ -20,14 +18,12 @@ struct CoordinateProbeSettings {
 
 class CoordinateProbes final : public ProposalStrategy {
  public:
-  static constexpr int kFailuresToHalve = 5;
-
   explicit CoordinateProbes(const CoordinateProbeSettings& settings)
-      : s_(settings), scale_(settings.scale) {}
+      : s_(settings), rule_(settings.scale) {}
 
   std::optional<Proposal> propose(const History& history) override;
   void observe(const Trial& trial, bool improved) override { judge(trial, improved); }
-  bool stalled() const override { return scale_ < s_.min_scale; }
+  bool stalled() const override { return rule_.scale() < s_.min_scale; }
 
   //! True when the probes have improved `interval` times since they took over: the policy gets
   //! one try from the new best (PolicyLineSearch::start_trial).
@@ -40,10 +36,7 @@ class CoordinateProbes final : public ProposalStrategy {
 
  private:
   CoordinateProbeSettings s_;
-  double scale_;
-  int probe_ = 0;       // 0..5: gain probe_ / 2, up if even, down if odd
-  int good_probe_ = 0;  // the probe that last improved
-  int failures_ = 0;    // since the last improvement or scale change
+  ProbeRule<double> rule_;
   int interval_ = 1, wins_ = 0;
 };
 

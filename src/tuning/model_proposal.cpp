@@ -10,18 +10,19 @@
 #include <vector>
 
 #include "uslc/metrics/evaluation.hpp"
+#include "uslc/metrics/integral_criteria.hpp"
 #include "uslc/metrics/paper_indicators.hpp"
 #include "uslc/metrics/step_info.hpp"
 #include "uslc/plant/plant.hpp"
 #include "uslc/analysis/loop_sensitivity.hpp"
-#include "uslc/tuning/evaluator.hpp"  // kTooSensitive: ranked as the evaluator ranks, behind every robust point
+#include "uslc/search/log_box.hpp"
+#include "uslc/tuning/evaluator.hpp"  // ranked as the evaluator ranks: too sensitive behind every robust point
 
 namespace uslc {
 namespace {
 
 constexpr double kUnusable = 1e6;      // diverged or no finite J: behind everything
 constexpr int kGridAxis = 9, kIaeStarts = 3, kCostStarts = 12, kLocalEvaluations = 300;
-constexpr double kGridDecades = 2.0;
 constexpr int kMsPointsPerDecade = 100;  // a delayed loop's ripples need more than the expert's 40
 constexpr double kMaxBias = 0.2;         // of a residual: 20 % of a target time, 26 % of overshoot
 
@@ -86,13 +87,12 @@ struct Search {
     double ms = std::numeric_limits<double>::quiet_NaN();
     if (ms_limit > 0.0) {
       ms = max_sensitivity(*model, g, time_scale, kMsPointsPerDecade);
-      if (!(ms <= ms_limit)) return last_iae = kTooSensitive * (1.0 + std::min(ms - ms_limit, 1e6));
+      const double excess = std::min(ms - ms_limit, 1e6);
+      if (excess > 0.0) return last_iae = Evaluator::merit(j, excess);
     }
-    double iae = 0.0;  // trapezoidal, over the window after the step
-    for (std::size_t k = 1; k < r.t.size(); ++k)
-      if (r.t[k - 1] >= r.t0)
-        iae += 0.5 * (std::abs(r.amplitude - r.y[k]) + std::abs(r.amplitude - r.y[k - 1])) * (r.t[k] - r.t[k - 1]);
-    iae /= std::abs(r.amplitude) * time_scale;
+    // The experiment's own samples: the checks of integral_criteria hold.
+    const double iae = integral_criteria_unchecked(r.t, r.e, {}, r.t0).iae /
+                       (std::abs(r.amplitude) * time_scale);
     if (std::isfinite(iae)) last_iae = std::min(iae, 0.5 * kTooSensitive);
     if (j < best_cost) best_cost = j, best = {g, j, ms, 0};
     return j;
@@ -126,14 +126,11 @@ std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
   std::array<double, 3> lo{}, hi{}, x0{};
   for (std::size_t i = 0; i < 3; ++i) {
     s.free[i] = c[i] > 0.0;
-    x0[i] = s.free[i] ? std::log(c[i]) : 0.0;
-    const double half = s.free[i] ? kGridDecades * std::log(10.0) : 0.0;
-    lo[i] = x0[i] - half, hi[i] = x0[i] + half;
-    if (s.free[i]) {
-      if (lo_abs[i] > 0.0) lo[i] = std::max(lo[i], std::log(lo_abs[i]));
-      hi[i] = std::min(hi[i], std::log(hi_abs[i]));
-      if (!(lo[i] <= hi[i])) return std::nullopt;
-    }
+    if (!s.free[i]) continue;  // lo == hi == x0 == 0: fixed
+    x0[i] = std::log(c[i]);
+    const LogInterval<double> box = log_box(x0[i], lo_abs[i], hi_abs[i]);
+    lo[i] = box.lo, hi[i] = box.hi;
+    if (!(lo[i] <= hi[i])) return std::nullopt;
   }
   if (measured) {
     s.value(measured->gains);

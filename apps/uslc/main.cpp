@@ -45,7 +45,6 @@ std::vector<double> parse_number_list(const std::string& text, const std::string
 
 namespace {
 
-std::string number_text(double v) { return fmt::format("{:.6g}", v); }
 
 //! The value of an option as a finite double, if it is one.
 std::optional<double> as_number(const std::string& text) {
@@ -92,14 +91,14 @@ CLI::Validator whole_check(long long lo, long long hi, std::string rule) {
 }  // namespace
 
 CLI::Validator at_least(double min) {
-  return number_check([min](double v) { return v >= min; }, ">= " + number_text(min));
+  return number_check([min](double v) { return v >= min; }, ">= " + shown_number(min));
 }
 CLI::Validator above(double min) {
-  return number_check([min](double v) { return v > min; }, "> " + number_text(min));
+  return number_check([min](double v) { return v > min; }, "> " + shown_number(min));
 }
 CLI::Validator in_range(double lo, double hi) {
   return number_check([lo, hi](double v) { return v >= lo && v <= hi; },
-                      "in [" + number_text(lo) + ", " + number_text(hi) + "]");
+                      "in [" + shown_number(lo) + ", " + shown_number(hi) + "]");
 }
 CLI::Validator whole_at_least(long long min) {
   return whole_check(min, std::numeric_limits<long long>::max(), ">= " + std::to_string(min));

@@ -1,6 +1,7 @@
 #include "uslc/support/shown_input.hpp"
 
 #include <algorithm>
+#include <cstdio>
 
 namespace uslc {
 
@@ -14,6 +15,12 @@ std::string shown_input(std::string_view input) {
   if (input.size() > kShownInputLength)
     shown += "... (" + std::to_string(input.size()) + " characters)";
   return shown;
+}
+
+std::string shown_number(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%g", value);
+  return buffer;
 }
 
 }  // namespace uslc

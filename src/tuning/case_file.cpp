@@ -19,12 +19,6 @@
 namespace uslc {
 namespace {
 
-std::string num(double v) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%g", v);
-  return buffer;
-}
-
 std::string_view type_name(const toml::node& node) {
   switch (node.type()) {
     case toml::node_type::table: return "table";
@@ -135,16 +129,16 @@ class Section {
 
   //! Value checks, named after the key.
   double positive(std::string_view key, double v) const {
-    if (!(std::isfinite(v) && v > 0.0)) fail(key, "must be finite and > 0, got " + num(v), table_.get(key));
+    if (!(std::isfinite(v) && v > 0.0)) fail(key, "must be finite and > 0, got " + shown_number(v), table_.get(key));
     return v;
   }
   double non_negative(std::string_view key, double v) const {
     if (!(std::isfinite(v) && v >= 0.0))
-      fail(key, "must be finite and >= 0, got " + num(v), table_.get(key));
+      fail(key, "must be finite and >= 0, got " + shown_number(v), table_.get(key));
     return v;
   }
   double finite(std::string_view key, double v) const {
-    if (!std::isfinite(v)) fail(key, "must be finite, got " + num(v), table_.get(key));
+    if (!std::isfinite(v)) fail(key, "must be finite, got " + shown_number(v), table_.get(key));
     return v;
   }
   std::uint64_t seed(std::string_view key, std::uint64_t fallback) {
@@ -231,7 +225,7 @@ CasePlant read_plant(Section& s, const CasePlant& defaults) {
   }
   p.uncertainty = s.number("uncertainty", defaults.uncertainty);
   if (!(p.uncertainty >= 0.0 && p.uncertainty < 1.0))
-    s.fail("uncertainty", "must be in [0, 1), got " + num(p.uncertainty));
+    s.fail("uncertainty", "must be in [0, 1), got " + shown_number(p.uncertainty));
   p.seed = s.seed("seed", defaults.seed);
   return p;
 }
@@ -256,7 +250,7 @@ CaseController read_controller(Section& s, double& ts) {
   if (c.u_min == std::numeric_limits<double>::infinity()) s.fail("u_min", "must not be +inf");
   if (c.u_max == -std::numeric_limits<double>::infinity()) s.fail("u_max", "must not be -inf");
   if (!(c.u_min < c.u_max))
-    s.fail("u_max", "must be > u_min, got u_min = " + num(c.u_min) + ", u_max = " + num(c.u_max));
+    s.fail("u_max", "must be > u_min, got u_min = " + shown_number(c.u_min) + ", u_max = " + shown_number(c.u_max));
   c.anti_windup = s.choice("anti_windup",
                            {{"none", AntiWindup::none},
                             {"clamping", AntiWindup::clamping},
@@ -277,7 +271,7 @@ CaseController read_controller(Section& s, double& ts) {
       if (gains[i].second != 0.0) {
         s.fail("fixed",
                std::string("only a gain of 0 can be fixed, got ") + gains[i].first + " = " +
-                   num(gains[i].second),
+                   shown_number(gains[i].second),
                &entry);
       }
       c.fixed[i] = true;
@@ -297,8 +291,8 @@ CaseExperiment read_experiment(Section& s, double controller_ts) {
     if (controller_ts > 0.0 &&
         std::abs(controller_ts - e.sample_time) > 1e-12 * std::max(controller_ts, e.sample_time)) {
       s.fail("sample_time", "must equal [controller] ts (the experiment samples at the "
-                            "controller's rate), got " + num(e.sample_time) + " and " +
-                                num(controller_ts));
+                            "controller's rate), got " + shown_number(e.sample_time) + " and " +
+                                shown_number(controller_ts));
     }
   } else if (controller_ts > 0.0) {
     e.sample_time = controller_ts;
@@ -306,19 +300,19 @@ CaseExperiment read_experiment(Section& s, double controller_ts) {
     s.fail("sample_time", "missing (a number is required)");
   }
   if (e.duration < e.sample_time)
-    s.fail("duration", "must be at least one sample time, got " + num(e.duration));
+    s.fail("duration", "must be at least one sample time, got " + shown_number(e.duration));
   e.t0 = s.non_negative("t0", s.number("t0", 0.0));
-  if (!(e.t0 < e.duration)) s.fail("t0", "must be < duration, got " + num(e.t0));
+  if (!(e.t0 < e.duration)) s.fail("t0", "must be < duration, got " + shown_number(e.t0));
   e.noise_std = s.non_negative("noise_std", s.number("noise_std", 0.0));
   e.noise_seed = s.seed("noise_seed", 0);
   e.disturbance = s.finite("disturbance", s.number("disturbance", 0.0));
   e.disturbance_time = s.number("disturbance_time", e.disturbance_time);
   if (!(e.disturbance_time >= 0.0))
-    s.fail("disturbance_time", "must be >= 0, got " + num(e.disturbance_time));
+    s.fail("disturbance_time", "must be >= 0, got " + shown_number(e.disturbance_time));
   e.actuator_min = s.number("actuator_min", e.actuator_min);
   e.actuator_max = s.number("actuator_max", e.actuator_max);
   if (!(e.actuator_min < e.actuator_max))
-    s.fail("actuator_max", "must be > actuator_min, got " + num(e.actuator_max));
+    s.fail("actuator_max", "must be > actuator_min, got " + shown_number(e.actuator_max));
   e.divergence_limit = s.positive("divergence_limit", s.number("divergence_limit", 1e6));
   s.finish();
   return e;
@@ -348,7 +342,7 @@ void read_target(Section& s, CaseTarget& t) {
     s.fail("settling_band", "only for indicators = \"standard\"");
   t.settling_band = s.number("settling_band", t.settling_band);
   if (!(t.settling_band > 0.0 && t.settling_band < 1.0))
-    s.fail("settling_band", "must be in (0, 1), got " + num(t.settling_band));
+    s.fail("settling_band", "must be in (0, 1), got " + shown_number(t.settling_band));
   s.finish();
 }
 

@@ -2,20 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <stdexcept>
 #include <string>
 
+#include "uslc/support/shown_input.hpp"
+
 namespace uslc {
-namespace {
-
-std::string num(double v) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%g", v);
-  return buffer;
-}
-
-}  // namespace
 
 std::size_t requested_samples(const ExperimentSettings& s) {
   return static_cast<std::size_t>(std::llround(s.duration / s.sample_time)) + 1;
@@ -42,10 +34,10 @@ void complete_external_response(StepResponse& out, const ExperimentSettings& s) 
   }
   const double tolerance = 1e-9 * s.sample_time;
   if (out.t.front() > s.t0 + tolerance)
-    throw std::invalid_argument("the first sample t = " + num(out.t.front()) +
+    throw std::invalid_argument("the first sample t = " + shown_number(out.t.front()) +
                                 " is after the step t0");
   if (!out.diverged && out.t.back() < s.t0 - tolerance)
-    throw std::invalid_argument("the last sample t = " + num(out.t.back()) +
+    throw std::invalid_argument("the last sample t = " + shown_number(out.t.back()) +
                                 " is before the step t0");
   // Divergence as run_step_experiment decides it: the arrays end at the first such sample.
   const double limit = s.divergence_limit * std::max(1.0, std::abs(s.amplitude));

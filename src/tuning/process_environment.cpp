@@ -32,12 +32,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 using nlohmann::json;
 
-std::string num(double v) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%g", v);
-  return buffer;
-}
-
 //! The command line as shown in messages: arguments joined by spaces, long ones shortened.
 std::string command_text(const std::vector<std::string>& argv) {
   std::string text;
@@ -135,7 +129,7 @@ void ProcessOptions::validate() const {
   auto positive = [](double v, const char* name) {
     if (!(v > 0.0) || std::isnan(v))
       throw std::invalid_argument(std::string("plant process: ") + name + " must be > 0, got " +
-                                  num(v));
+                                  shown_number(v));
   };
   positive(timeout, "timeout");
   positive(startup_timeout, "startup timeout");
@@ -463,7 +457,7 @@ struct ProcessEnvironment::Peer {
       if (buffer.size() > limit) too_long(what, limit);
       const int ms = milliseconds_until(deadline);
       if (ms == 0) {
-        fail(prefix() + " did not answer " + what + " within " + num(timeout) +
+        fail(prefix() + " did not answer " + what + " within " + shown_number(timeout) +
              " s (timeout); stopped it");
       }
       pollfd p{from_child, POLLIN, 0};
@@ -567,9 +561,9 @@ void ProcessEnvironment::close() noexcept { peer_->stop(true); }
 void ProcessEnvironment::set_safe_gains(const PidGains& gains) {
   for (double g : {gains.kp, gains.ki, gains.kd, gains.n})
     if (!std::isfinite(g))
-      throw std::invalid_argument("process environment: safe gains must be finite, got " + num(g));
+      throw std::invalid_argument("process environment: safe gains must be finite, got " + shown_number(g));
   if (!(gains.n > 0.0))
-    throw std::invalid_argument("process environment: safe gains need n > 0, got " + num(gains.n));
+    throw std::invalid_argument("process environment: safe gains need n > 0, got " + shown_number(gains.n));
   peer_->safe_gains = gains;
 }
 
@@ -625,7 +619,7 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
   for (double g : {gains.kp, gains.ki, gains.kd, gains.n}) {
     if (!std::isfinite(g))
       throw std::invalid_argument(peer.prefix() + ": " + what + ": gains must be finite, got " +
-                                  num(g));
+                                  shown_number(g));
   }
   const ExperimentSettings& s = settings_;
   const json request = experiment_request(id, gains, settings_, controller_);

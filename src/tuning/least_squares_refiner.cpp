@@ -28,6 +28,167 @@ bool usable(const LeastSquaresRefiner::Sample& s) {
   return true;
 }
 
+using Point = LeastSquaresRefiner::Point;
+using Sample = LeastSquaresRefiner::Sample;
+
+//! One ask's view of ln K: the free coordinates, and displacements measured in radii, each
+//! coordinate stretched by its stretch (the trust region is an ellipse, longer along the gains
+//! the residuals are less sensitive to). The radius is the refiner's, as it shrinks.
+struct Frame {
+  const Sample& best;
+  const std::vector<Sample>& samples;
+  const Point &lo, &hi, &stretch;
+  const double& radius;
+  double max_step;
+  std::array<std::size_t, 3> free{};
+  Eigen::Index nf = 0;
+
+  Frame(const Sample& b, const std::vector<Sample>& all, const Point& l, const Point& h,
+        const Point& st, const double& r, double step)
+      : best(b), samples(all), lo(l), hi(h), stretch(st), radius(r), max_step(step) {
+    for (std::size_t i = 0; i < 3; ++i)
+      if (hi[i] > lo[i]) free[static_cast<std::size_t>(nf++)] = i;
+  }
+  std::size_t coordinate(Eigen::Index j) const { return free[static_cast<std::size_t>(j)]; }
+
+  Eigen::VectorXd scaled(const Point& p, const Point& from) const {
+    Eigen::VectorXd d(nf);
+    for (Eigen::Index j = 0; j < nf; ++j) {
+      const std::size_t i = coordinate(j);
+      d(j) = (p[i] - from[i]) / (radius * stretch[i]);
+    }
+    return d;
+  }
+  //! The point a scaled step from the best leads to, inside the box and the step limit.
+  Point point_at(const Eigen::VectorXd& step) const {
+    Point p = best.x;
+    for (Eigen::Index j = 0; j < nf; ++j) {
+      const std::size_t i = coordinate(j);
+      const double move = std::clamp(radius * stretch[i] * step(j), -max_step, max_step);
+      p[i] = std::clamp(best.x[i] + move, lo[i], hi[i]);
+    }
+    return p;
+  }
+  double length(const Point& p) const { return scaled(p, best.x).norm(); }
+  //! A point (nearly) run before: its outcome is known.
+  bool asked_before(const Point& p) const {
+    for (const Sample& q : samples)
+      if (scaled(p, q.x).norm() < 0.1) return true;
+    return false;
+  }
+};
+
+//! What the model is fitted to: the usable samples within reach, as scaled displacements from
+//! the best (m x nf) and residual changes (m x 4); and the displacements to the points past a
+//! cliff within reach.
+struct Neighbourhood {
+  Eigen::MatrixXd d, dr;
+  std::vector<Eigen::VectorXd> cliffs;
+};
+
+Neighbourhood neighbourhood(const Frame& f) {
+  std::vector<const Sample*> near;
+  for (const Sample& s : f.samples) {
+    const double d = f.length(s.x);
+    if (usable(s) && d > 1e-12 && d <= kReach) near.push_back(&s);
+  }
+  const auto m = static_cast<Eigen::Index>(near.size());
+  Neighbourhood out;
+  for (const Sample& q : f.samples) {
+    if (q.smooth || !(f.length(q.x) <= kReach)) continue;
+    const Eigen::VectorXd d = f.scaled(q.x, f.best.x);
+    if (d.norm() > 1e-12) out.cliffs.push_back(d);
+  }
+  out.d.resize(m, f.nf);
+  out.dr.resize(m, 4);
+  for (Eigen::Index k = 0; k < m; ++k) {
+    const Sample& s = *near[static_cast<std::size_t>(k)];
+    out.d.row(k) = f.scaled(s.x, f.best.x).transpose();
+    for (Eigen::Index q = 0; q < 4; ++q)
+      out.dr(k, q) = s.r[static_cast<std::size_t>(q)] - f.best.r[static_cast<std::size_t>(q)];
+  }
+  return out;
+}
+
+//! Geometry: the direction the samples span least (with fewer samples than dimensions, one
+//! they do not span), away from them, or its opposite. False when both are boxed in.
+bool geometry_step(const Frame& f, const Eigen::MatrixXd& d,
+                   const Eigen::JacobiSVD<Eigen::MatrixXd>& svd, Point& next) {
+  Eigen::VectorXd v = Eigen::VectorXd::Unit(f.nf, 0);
+  if (d.rows() > 0) {
+    v = svd.matrixV().col(f.nf - 1);
+    if ((d * v).sum() > 0.0) v = -v;
+  }
+  next = f.point_at(v);
+  if (f.length(next) < 0.5 || f.asked_before(next)) next = f.point_at(-v);
+  return !(f.length(next) < 0.5 || f.asked_before(next));
+}
+
+//! The stretch for the next step: each gain by how much less sensitive the residuals are to it
+//! than to the most sensitive one (per unit of ln K, from the model a, 4 x nf), at most
+//! kMaxStretch: on a long flat valley (a gain with little effect that must still move far) the
+//! steps can follow it.
+Point next_stretch(const Frame& f, const Eigen::MatrixXd& a) {
+  Point sensitivity{};
+  double most = 0.0;
+  for (Eigen::Index j = 0; j < f.nf; ++j) {
+    const std::size_t i = f.coordinate(j);
+    sensitivity[i] = a.col(j).norm() / f.stretch[i];
+    most = std::max(most, sensitivity[i]);
+  }
+  Point out = f.stretch;
+  if (most > 0.0)
+    for (Eigen::Index j = 0; j < f.nf; ++j) {
+      const std::size_t i = f.coordinate(j);
+      out[i] = std::clamp(most / std::max(sensitivity[i], 1e-300), 1.0, kMaxStretch);
+    }
+  return out;
+}
+
+//! Minimises |r0 + a s| over |s| <= 1 given h = a'a and g = a'r0 (Levenberg–Marquardt: the
+//! smallest damping mu that keeps the step inside, by bisection in ln mu).
+Eigen::VectorXd damped_step(const Eigen::MatrixXd& h, const Eigen::VectorXd& g, double& mu) {
+  const Eigen::Index nf = h.rows();
+  const auto solve = [&](double damping) -> Eigen::VectorXd {
+    const Eigen::MatrixXd hm = h + damping * Eigen::MatrixXd::Identity(nf, nf);
+    return -hm.ldlt().solve(g);
+  };
+  const double tiny = 1e-12 * (h.trace() + 1e-300);
+  mu = tiny;
+  Eigen::VectorXd s = solve(mu);
+  if (!(s.allFinite() && s.norm() <= 1.0)) {
+    double lo = std::log(tiny), hi = std::log(std::max(g.norm(), 2.0 * tiny));
+    for (int it = 0; it < 60; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      const Eigen::VectorXd sm = solve(std::exp(mid));
+      (sm.allFinite() && sm.norm() <= 1.0 ? hi : lo) = mid;
+    }
+    mu = std::exp(hi);
+    s = solve(mu);
+  }
+  return s;
+}
+
+//! Keeps the step on the best's side of the bisector between it and every point past a cliff
+//! within reach: the cliff lies somewhere between them, and the model knows nothing of it. Each
+//! violated half-space is met by the model's own minimiser on its boundary (the projection in
+//! the metric of the damped model), a few rounds.
+void keep_off_cliffs(Eigen::VectorXd& s, const Eigen::MatrixXd& metric,
+                     const std::vector<Eigen::VectorXd>& cliffs) {
+  const auto metric_ldlt = metric.ldlt();
+  for (int round = 0; round < 8; ++round) {
+    bool violated = false;
+    for (const auto& cliff : cliffs) {
+      const double excess = s.dot(cliff) - 0.5 * cliff.squaredNorm();
+      if (!(excess > 1e-12)) continue;
+      const Eigen::VectorXd w = metric_ldlt.solve(cliff);
+      s -= (excess / cliff.dot(w)) * w;
+      violated = true;
+    }
+    if (!violated) break;
+  }
+}
+
 }  // namespace
 
 LeastSquaresRefiner::LeastSquaresRefiner(const Point& lo, const Point& hi, double radius,
@@ -42,73 +203,15 @@ LeastSquaresRefiner::LeastSquaresRefiner(const Point& lo, const Point& hi, doubl
 }
 
 bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& samples, Point& next) {
-  std::array<std::size_t, 3> free{};
-  Eigen::Index nf = 0;
-  for (std::size_t i = 0; i < 3; ++i)
-    if (hi_[i] > lo_[i]) free[static_cast<std::size_t>(nf++)] = i;
-  if (nf == 0) return false;
-  // Displacements are measured in radii, each coordinate stretched by its stretch_ (the trust
-  // region is an ellipse, longer along the gains the residuals are less sensitive to).
-  const auto scaled = [&](const Point& p, const Point& from) {
-    Eigen::VectorXd d(nf);
-    for (Eigen::Index j = 0; j < nf; ++j) {
-      const std::size_t i = free[static_cast<std::size_t>(j)];
-      d(j) = (p[i] - from[i]) / (radius_ * stretch_[i]);
-    }
-    return d;
-  };
-  // The point a scaled step from the best leads to, inside the box and the step limit.
-  const auto point_at = [&](const Eigen::VectorXd& step) {
-    Point p = best.x;
-    for (Eigen::Index j = 0; j < nf; ++j) {
-      const std::size_t i = free[static_cast<std::size_t>(j)];
-      const double move = std::clamp(radius_ * stretch_[i] * step(j), -max_step_, max_step_);
-      p[i] = std::clamp(best.x[i] + move, lo_[i], hi_[i]);
-    }
-    return p;
-  };
-  const auto length = [&](const Point& p) { return scaled(p, best.x).norm(); };
-  // A point (nearly) run before: its outcome is known.
-  const auto asked_before = [&](const Point& p) {
-    for (const Sample& q : samples)
-      if (scaled(p, q.x).norm() < 0.1) return true;
-    return false;
-  };
+  const Frame f(best, samples, lo_, hi_, stretch_, radius_, max_step_);
+  if (f.nf == 0) return false;
   while (radius_ >= min_radius_) {
-    // The usable samples within reach.
-    std::vector<const Sample*> near;
-    for (const Sample& s : samples) {
-      const double d = length(s.x);
-      if (usable(s) && d > 1e-12 && d <= kReach) near.push_back(&s);
-    }
-    const auto m = static_cast<Eigen::Index>(near.size());
-    std::vector<Eigen::VectorXd> cliffs;  // displacements in radii to the points past a cliff
-    for (const Sample& q : samples) {
-      if (q.smooth || !(length(q.x) <= kReach)) continue;
-      const Eigen::VectorXd d = scaled(q.x, best.x);
-      if (d.norm() > 1e-12) cliffs.push_back(d);
-    }
-    Eigen::MatrixXd d(m, nf), dr(m, 4);
-    for (Eigen::Index k = 0; k < m; ++k) {
-      const Sample& s = *near[static_cast<std::size_t>(k)];
-      d.row(k) = scaled(s.x, best.x).transpose();
-      for (Eigen::Index q = 0; q < 4; ++q)
-        dr(k, q) = s.r[static_cast<std::size_t>(q)] - best.r[static_cast<std::size_t>(q)];
-    }
-
+    const Neighbourhood near = neighbourhood(f);
+    const Eigen::Index m = near.d.rows();
     Eigen::JacobiSVD<Eigen::MatrixXd> svd;
-    if (m > 0) svd.compute(d, Eigen::ComputeThinU | Eigen::ComputeFullV);
-    if (m < nf || svd.singularValues()(nf - 1) < kPoised) {
-      // Geometry: explore the direction the samples span least (with fewer samples than
-      // dimensions, one they do not span), away from them.
-      Eigen::VectorXd v = Eigen::VectorXd::Unit(nf, 0);
-      if (m > 0) {
-        v = svd.matrixV().col(nf - 1);
-        if ((d * v).sum() > 0.0) v = -v;
-      }
-      next = point_at(v);
-      if (length(next) < 0.5 || asked_before(next)) next = point_at(-v);
-      if (length(next) < 0.5 || asked_before(next)) {  // boxed in: a smaller radius
+    if (m > 0) svd.compute(near.d, Eigen::ComputeThinU | Eigen::ComputeFullV);
+    if (m < f.nf || svd.singularValues()(f.nf - 1) < kPoised) {
+      if (!geometry_step(f, near.d, svd, next)) {  // boxed in: a smaller radius
         radius_ *= 0.5;
         continue;
       }
@@ -116,69 +219,22 @@ bool LeastSquaresRefiner::ask(const Sample& best, const std::vector<Sample>& sam
       return true;
     }
 
-    // The model r ≈ r0 + a s over the scaled step s; minimise |r0 + a s| over |s| <= 1
-    // (Levenberg–Marquardt: the smallest damping mu that keeps the step inside).
-    const Eigen::MatrixXd a = svd.solve(dr).transpose();  // 4 x nf
-    // Next time, stretch each gain by how much less sensitive the residuals are to it than to
-    // the most sensitive one (per unit of ln K), at most kMaxStretch: on a long flat valley
-    // (a gain with little effect that must still move far) the steps can follow it.
-    Point sensitivity{};
-    double most = 0.0;
-    for (Eigen::Index j = 0; j < nf; ++j) {
-      const std::size_t i = free[static_cast<std::size_t>(j)];
-      sensitivity[i] = a.col(j).norm() / stretch_[i];
-      most = std::max(most, sensitivity[i]);
-    }
-    Point stretch_next = stretch_;
-    if (most > 0.0)
-      for (Eigen::Index j = 0; j < nf; ++j) {
-        const std::size_t i = free[static_cast<std::size_t>(j)];
-        stretch_next[i] = std::clamp(most / std::max(sensitivity[i], 1e-300), 1.0, kMaxStretch);
-      }
+    // The model r ≈ r0 + a s over the scaled step s; minimise |r0 + a s| over |s| <= 1, off
+    // the cliffs, then back within the radius.
+    const Eigen::MatrixXd a = svd.solve(near.dr).transpose();  // 4 x nf
+    const Point stretch_next = next_stretch(f, a);
     Eigen::Vector4d r0;
     for (Eigen::Index q = 0; q < 4; ++q) r0(q) = best.r[static_cast<std::size_t>(q)];
     const Eigen::MatrixXd h = a.transpose() * a;
-    const Eigen::VectorXd g = a.transpose() * r0;
-    const auto solve = [&](double mu) -> Eigen::VectorXd {
-      const Eigen::MatrixXd hm = h + mu * Eigen::MatrixXd::Identity(nf, nf);
-      return -hm.ldlt().solve(g);
-    };
-    const double tiny = 1e-12 * (h.trace() + 1e-300);
-    double mu = tiny;
-    Eigen::VectorXd s = solve(mu);
-    if (!(s.allFinite() && s.norm() <= 1.0)) {
-      double lo = std::log(tiny), hi = std::log(std::max(g.norm(), 2.0 * tiny));
-      for (int it = 0; it < 60; ++it) {
-        const double mid = 0.5 * (lo + hi);
-        const Eigen::VectorXd sm = solve(std::exp(mid));
-        (sm.allFinite() && sm.norm() <= 1.0 ? hi : lo) = mid;
-      }
-      mu = std::exp(hi);
-      s = solve(mu);
-    }
-    // Stay on the best's side of the bisector between it and every point past a cliff within
-    // reach: the cliff lies somewhere between them, and the model knows nothing of it. Each
-    // violated half-space is met by the model's own minimiser on its boundary (the projection in
-    // the metric of h), a few rounds; then back within the radius.
-    const Eigen::MatrixXd metric = h + mu * Eigen::MatrixXd::Identity(nf, nf);
-    const auto metric_ldlt = metric.ldlt();
-    for (int round = 0; round < 8; ++round) {
-      bool violated = false;
-      for (const auto& cliff : cliffs) {
-        const double excess = s.dot(cliff) - 0.5 * cliff.squaredNorm();
-        if (!(excess > 1e-12)) continue;
-        const Eigen::VectorXd w = metric_ldlt.solve(cliff);
-        s -= (excess / cliff.dot(w)) * w;
-        violated = true;
-      }
-      if (!violated) break;
-    }
+    double mu = 0.0;
+    Eigen::VectorXd s = damped_step(h, a.transpose() * r0, mu);
+    keep_off_cliffs(s, h + mu * Eigen::MatrixXd::Identity(f.nf, f.nf), near.cliffs);
     if (s.norm() > 1.0) s /= s.norm();
-    next = point_at(s);
-    const Eigen::VectorXd taken = scaled(next, best.x);
+    next = f.point_at(s);
+    const Eigen::VectorXd taken = f.scaled(next, best.x);
     predicted_ = r0.squaredNorm() - (r0 + a * taken).squaredNorm();
     at_radius_ = taken.norm() >= 0.9;  // after the cliffs and the box: may the radius grow?
-    if (!(taken.norm() >= 0.05 && predicted_ > 1e-12 * r0.squaredNorm()) || asked_before(next)) {
+    if (!(taken.norm() >= 0.05 && predicted_ > 1e-12 * r0.squaredNorm()) || f.asked_before(next)) {
       radius_ *= 0.5;  // the model sees no progress within the radius
       continue;
     }

@@ -222,6 +222,7 @@ TEST(PaperIndicators, AllocationFree) {
 TEST(PaperIndicators, RandomizedProperties) {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> zeta_d(0.05, 0.95), wn_d(0.5, 50.0), amp_d(-10.0, 10.0);
+  int reached = 0;  // trials that reached y*: the time checks below ran
   for (int trial = 0; trial < 300; ++trial) {
     const double zeta = zeta_d(rng), wn = wn_d(rng);
     double amp = amp_d(rng);
@@ -240,8 +241,10 @@ TEST(PaperIndicators, RandomizedProperties) {
       EXPECT_LE(*p.settling_time, *p.rise_time);
       EXPECT_GE(*p.settling_time, 0.0);
       EXPECT_LE(*p.rise_time, t.back());
+      ++reached;
     }
   }
+  EXPECT_GE(reached, 100);
 }
 
 }  // namespace

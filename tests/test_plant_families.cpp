@@ -92,6 +92,7 @@ TEST(Families, AllPresentWithGainsAndTimeScalesOverTheDecades) {
 TEST(Families, DcGainsFollowTheSampledGainWithinTheBias) {
   // Every numerator and denominator coefficient is biased by at most 20 %, so the DC gain is
   // within [0.8/1.2, 1.2/0.8] of K (the second order G2B-like family: -K).
+  int unstable = 0;  // the sign check below ran
   for (const PlantSample& s : draw(11, 600)) {
     if (s.family == PlantFamily::integrating) {
       EXPECT_TRUE(std::isinf(s.model.dc_gain()));
@@ -102,8 +103,10 @@ TEST(Families, DcGainsFollowTheSampledGainWithinTheBias) {
     EXPECT_LE(ratio, 1.2 / 0.8 + 1e-9) << s.description;
     if (s.family == PlantFamily::unstable) {
       EXPECT_LT(s.model.dc_gain(), 0.0) << s.description;
+      ++unstable;
     }
   }
+  EXPECT_GE(unstable, 1);
 }
 
 TEST(Families, StabilityAsStated) {

@@ -52,6 +52,7 @@ TEST(Tuner, BestIsNeverWorseThanInitialAndCostsAreMonotone) {
     EXPECT_LE(r.best_cost, r.initial_cost);
     double best = INFINITY;
     bool best_too_sensitive = false;
+    int improvements = 0;  // robust candidates accepted for a lower cost: the rule below ran
     for (const auto& c : r.history) {
       if (ms_limit == 0.0) {
         EXPECT_FALSE(c.too_sensitive);
@@ -63,6 +64,7 @@ TEST(Tuner, BestIsNeverWorseThanInitialAndCostsAreMonotone) {
         }
         if (c.cycle > 0 && best_too_sensitive == c.too_sensitive && !c.too_sensitive) {
           EXPECT_LT(c.cost, best);
+          ++improvements;
         }
         best = c.cost;
         best_too_sensitive = c.too_sensitive;
@@ -73,6 +75,7 @@ TEST(Tuner, BestIsNeverWorseThanInitialAndCostsAreMonotone) {
     }
     EXPECT_EQ(r.experiments, static_cast<int>(r.history.size()));
     EXPECT_EQ(r.responses.size(), r.history.size());
+    EXPECT_GE(improvements, 1) << "ms_limit " << ms_limit;
   }
 }
 
@@ -459,10 +462,13 @@ TEST(Tuner, RobustnessCheckKeepsTheLearnedLoopsMsWithinTheLimit) {
     o.adjust_tuner = [limit](TunerSettings& t) { t.max_sensitivity = limit; };
     const CaseRun run = run_case(tc, o);
     ms_by_limit[limit > 0.0] = max_sensitivity(model, run.result.best_gains, time_scale, 2000);
+    int accepted = 0;  // with the limit: the check below ran
     for (const auto& c : run.result.history)
       if (c.accepted && c.cycle > 0 && limit > 0.0) {
         EXPECT_FALSE(c.too_sensitive);
+        ++accepted;
       }
+    if (limit > 0.0) EXPECT_GE(accepted, 1);
   }
   EXPECT_GT(ms_by_limit[0], 5.0);
   EXPECT_LE(ms_by_limit[1], 2.0);

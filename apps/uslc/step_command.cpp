@@ -146,9 +146,7 @@ Action add_step_command(CLI::App& app) {
     const StepSetup setup = make_setup(*opt, *cmd);
     const ExperimentSettings& s = setup.experiment;
     const StepResponse response = run_step_experiment(setup.plant, setup.pid, s);
-    StepEvaluation e = evaluate_response(
-        {response.t, response.y, response.u, s.t0, s.amplitude, s.duration, response.diverged},
-        setup.evaluation);
+    StepEvaluation e = evaluate_response(response.sampled(), setup.evaluation);
     // With a case, J is the tuner's: its targets, weights, scale and indicator set.
     if (setup.case_cost) e.cost = tuning_cost(e, *setup.case_cost, s.duration - s.t0, s.amplitude);
     if (!opt->csv.empty()) write_file_atomically(opt->csv, response_csv(response));

@@ -14,6 +14,7 @@
 #include "uslc/training/plant_families.hpp"
 #include "uslc/tuning/ask_tell.hpp"
 #include "uslc/tuning/environment.hpp"
+#include "uslc/tuning/evaluator.hpp"
 
 namespace uslc {
 namespace {
@@ -33,7 +34,7 @@ ModelRun run_on_model(SimulatedEnvironment& env, const PidGains& g, const TunerS
   const StepResponse r = env.run(g);
   if (r.diverged) return {kInf, true};
   StepEvaluation ev =
-      evaluate_response({r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, eo);
+      evaluate_response(r.sampled(), eo);
   return {tuning_cost(ev, t, r.duration - r.t0, r.amplitude), false};
 }
 
@@ -172,7 +173,7 @@ void robust_optimise(const BenchPlant& p, const Plant& plant, const TransferFunc
     const double ms = max_sensitivity(tf, g, p.time_scale, kBenchMsPointsPerDecade);
     const bool robust = !r.diverged && std::isfinite(j) && ms <= kBenchRobustMs;
     if (robust && j < best.cost) best = {j, g, ms};
-    opt.tell(robust ? j : 1e3 * (1.0 + std::max(0.0, std::min(ms, 1e6) - kBenchRobustMs)));
+    opt.tell(robust ? j : kTooSensitive * (1.0 + std::max(0.0, std::min(ms, 1e6) - kBenchRobustMs)));
   }
 }
 

@@ -31,6 +31,12 @@ TunerSettings settings(int cycles) {
   t.stop_when_target_met = false;
   t.max_sensitivity = 0.0;  // the mechanics alone; the robustness check has its own tests
   t.model.proposals = 0;    // and so have the model proposals
+  // and the safety frame (test_safe_experiments.cpp): no stop before the budget, no
+  // verification, constraints that nothing here breaks.
+  t.settle.experiments = 0;
+  t.verification.enabled = false;
+  t.safety.max_overshoot = 1e6;
+  t.safety.max_abs_u = 1e300;
   return t;
 }
 

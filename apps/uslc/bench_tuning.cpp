@@ -182,6 +182,13 @@ void full_budget(TunerSettings& t, int budget) {
   t.max_cycles = budget;
   t.threshold = 0.0;
   t.stop_when_target_met = false;
+  t.verification.enabled = false;  // the bench measures learning; a settled run stops early
+}
+
+//! A run that stopped early (settled) keeps its final J for the rest of the budget.
+void hold_to_budget(std::vector<double>& trace, int budget) {
+  if (!trace.empty() && static_cast<int>(trace.size()) < budget)
+    trace.resize(static_cast<std::size_t>(budget), trace.back());
 }
 
 Outcome measure(const PlantRun& p, const CaseRun& run) {
@@ -210,6 +217,8 @@ Outcome measure(const PlantRun& p, const CaseRun& run) {
       o.robust_trace.push_back(best);
     }
   }
+  hold_to_budget(o.trace, run.tuner.max_cycles);
+  hold_to_budget(o.robust_trace, run.tuner.max_cycles);
   return o;
 }
 

@@ -65,10 +65,15 @@ void print_cycle(const CycleRecord& c) {
       c.cycle, to_string(c.phase), c.gains.kp, c.gains.ki, c.gains.kd,
       optional_percent(c.evaluation.standard.overshoot), optional_time(p.rise_time),
       optional_time(p.settling_time), c.cost,
-      c.diverged ? "diverged" : (c.accepted ? "accepted" : "rejected"),
+      c.aborted    ? "aborted"
+      : c.diverged ? "diverged"
+      : c.unsafe   ? "unsafe"
+                   : (c.accepted ? "accepted" : "rejected"),
       c.refiner == Refiner::none
           ? std::string(to_string(c.move))
           : fmt::format("{} ({})", to_string(c.move), to_string(c.refiner)));
+  if (c.unsafe && !c.unsafe_reason.empty() && c.unsafe_reason != "diverged")
+    std::cerr << fmt::format("          {}: {}\n", c.aborted ? "aborted" : "unsafe", c.unsafe_reason);
 }
 
 //! Refuses an --out folder that holds an input of the run: the report replaces it whole.
@@ -129,8 +134,17 @@ void print_summary(const std::string& name, const TuningResult& result, const st
                            result.initial_cost, shown_percent(result.initial.standard.overshoot));
   std::cout << fmt::format("  learned  Kp={:.6g} Ki={:.6g} Kd={:.6g}  J={:.4g}  overshoot={}\n",
                            b.kp, b.ki, b.kd, result.best_cost, shown_percent(result.best.standard.overshoot));
-  std::cout << fmt::format("  max overshoot while learning {}\n",
-                           shown_percent(result.max_overshoot_during_learning));
+  std::cout << fmt::format("  max overshoot while learning {}; unsafe experiments {} ({} aborted)\n",
+                           shown_percent(result.max_overshoot_during_learning),
+                           result.unsafe_experiments, result.aborted_experiments);
+  const Verification& v = result.verification;
+  const StandardStepInfo& s = v.evaluation.standard;
+  if (v.ran)
+    std::cout << fmt::format(
+        "  {} on {:.4g} s: overshoot={} rise={:.4g} s settling (2 %)={:.4g} s peak |u|={:.4g}{}{}\n",
+        v.verified ? "verified" : "NOT verified", v.window, shown_percent(s.overshoot),
+        s.rise_time, s.settling_time, v.peak_abs_u, v.target_met ? ", target met" : ", target not met",
+        v.reason.empty() ? "" : " (" + v.reason + ")");
   if (!out.empty()) std::cout << "  report: " << out << "/index.html\n";
 }
 
@@ -181,7 +195,8 @@ int run_tune(const TuneOptions& o) {
   }
   if (o.json) std::cout << tuning_json(run->result).dump(2) << "\n";
   else print_summary(tc.name, run->result, o.out);
-  return 0;
+  // 0: verified and the threshold or target met (a rule: verified); 3: ended without.
+  return accomplished(run->result) ? 0 : 3;
 }
 
 }  // namespace

@@ -71,6 +71,7 @@ bool has_pid_limits(const PidSettings& p) {
 void start_response(const ExperimentSettings& s, StepResponse& out) {
   for (auto* v : {&out.t, &out.r, &out.y, &out.u, &out.e}) v->clear();
   out.diverged = false;
+  out.aborted = false;
   out.duration = s.duration;
   out.t0 = s.t0;
   out.amplitude = s.amplitude;

@@ -17,6 +17,11 @@ TunerSettings make_tuner_settings(const TuningCase& tc) {
   t.threshold = tc.learning.threshold;
   t.stop_when_target_met = tc.learning.stop_at_target;
   t.max_sensitivity = tc.learning.max_sensitivity;
+  t.safety = tc.safety;
+  t.settle.experiments = tc.learning.settle_experiments;
+  t.settle.tolerance = tc.learning.settle_tolerance;
+  t.verification.enabled = tc.learning.verify;
+  t.verification.max_window = tc.learning.verify_max_window;
   t.descents.kd_factor = tc.learning.second_start;
   t.descents.pi_factor = tc.learning.second_start_pi;
   t.descents.count = tc.learning.descents;
@@ -40,8 +45,8 @@ TunerSettings make_tuner_settings(const TuningCase& tc) {
 
 namespace {
 
-//! The case's method (overrides applied) in an environment.
-TuningResult run_method(Environment& env, const TuningCase& c, const TunerSettings& tuner,
+//! The case's method (overrides applied) in an environment, before its verification.
+TuningResult run_unverified(Environment& env, const TuningCase& c, const TunerSettings& tuner,
                         const PidGains& initial, const RunCaseOptions& options,
                         const CycleCallback& on_cycle) {
   switch (c.learning.method) {
@@ -80,6 +85,16 @@ TuningResult run_method(Environment& env, const TuningCase& c, const TunerSettin
       return tune_mrac(env, initial, tuner, {}, on_cycle);
   }
   throw std::invalid_argument(c.source + ": unknown learning method");
+}
+
+//! The case's method, verified: tune() verifies its own result; the others' here.
+TuningResult run_method(Environment& env, const TuningCase& c, const TunerSettings& tuner,
+                        const PidGains& initial, const RunCaseOptions& options,
+                        const CycleCallback& on_cycle) {
+  TuningResult result = run_unverified(env, c, tuner, initial, options, on_cycle);
+  if (c.learning.method != LearningMethod::uslc && tuner.verification.enabled)
+    verify_result(env, result, tuner);
+  return result;
 }
 
 //! The case with the options' method and seed.

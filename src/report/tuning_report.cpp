@@ -81,6 +81,20 @@ std::string surface_csv(const TuningResult& result, const ReportOptions& o, doub
   return out;
 }
 
+//! The verified indicators, or why the result is not verified.
+std::string verification_html(const Verification& v) {
+  if (!v.ran) return "<p>Not verified: the verification was off.</p>";
+  const StandardStepInfo& s = v.evaluation.standard;
+  std::string out = std::string("<p>") + (v.verified ? "Verified" : "<b>Not verified</b>") +
+                    " on a " + number(v.window) + " s window (Kp " + number(v.gains.kp) + ", Ki " +
+                    number(v.gains.ki) + ", Kd " + number(v.gains.kd) + "): overshoot " +
+                    number(s.overshoot) + " %, rise " + number(s.rise_time) + " s, 2 % settling " +
+                    number(s.settling_time) + " s, peak |u| " + number(v.peak_abs_u) +
+                    (v.target_met ? "; the target is met" : "; the target is not met");
+  if (!v.reason.empty()) out += ". " + html_escape(v.reason);
+  return out + ".</p>";
+}
+
 }  // namespace
 
 nlohmann::json cycle_json(const CycleRecord& c) {
@@ -91,6 +105,9 @@ nlohmann::json cycle_json(const CycleRecord& c) {
           {"best_cost", c.best_cost},
           {"accepted", c.accepted},
           {"diverged", c.diverged},
+          {"unsafe", c.unsafe},
+          {"aborted", c.aborted},
+          {"unsafe_reason", c.unsafe_reason},
           {"predicted", c.predicted},
           {"step", c.step},
           {"move", to_string(c.move)},
@@ -99,6 +116,35 @@ nlohmann::json cycle_json(const CycleRecord& c) {
           {"next", to_json(c.next)},
           {"indicators", to_json(c.evaluation)}};
 }
+
+namespace {
+
+//! A bound for JSON: an infinite one is none (null).
+nlohmann::json bound(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
+
+nlohmann::json safety_json(const SafetyLimits& l) {
+  return {{"max_overshoot", l.max_overshoot}, {"y_min", bound(l.y_min)},
+          {"y_max", bound(l.y_max)},         {"max_abs_u", bound(l.max_abs_u)},
+          {"persistence", l.persistence}};
+}
+
+nlohmann::json verification_json(const Verification& v) {
+  const StandardStepInfo& s = v.evaluation.standard;
+  const auto finite = [](double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); };
+  return {{"ran", v.ran},
+          {"verified", v.verified},
+          {"reason", v.reason},
+          {"gains", to_json(v.gains)},
+          {"window", v.window},
+          {"overshoot", finite(s.overshoot)},
+          {"rise_time", finite(s.rise_time)},
+          {"settling_time", finite(s.settling_time)},
+          {"peak_abs_u", finite(v.peak_abs_u)},
+          {"target_met", v.target_met},
+          {"experiments", v.experiments}};
+}
+
+}  // namespace
 
 nlohmann::json tuning_json(const TuningResult& r) {
   nlohmann::json history = nlohmann::json::array();
@@ -111,6 +157,12 @@ nlohmann::json tuning_json(const TuningResult& r) {
           {"best", side(r.best_gains, r.best_cost, r.best)},
           {"max_overshoot_during_learning", r.max_overshoot_during_learning},
           {"relearn_events", r.relearn_events},
+          {"accomplished", accomplished(r)},
+          {"verified", r.verification.verified},
+          {"verification", verification_json(r.verification)},
+          {"unsafe", r.unsafe_experiments},
+          {"aborted", r.aborted_experiments},
+          {"safety", safety_json(r.safety)},
           {"history", history}};
 }
 
@@ -230,7 +282,8 @@ void write_tuning_report_files(const fs::path& dir, const TuningResult& result, 
        << "<p>" << (result.converged ? "converged" : "not converged") << " (" << html_escape(stop_text(result))
        << ") after " << result.cycles << " learning cycles, " << result.experiments
        << " experiments; max overshoot while learning " << number(result.max_overshoot_during_learning)
-       << " %.</p>";
+       << " %; " << result.unsafe_experiments << " unsafe experiments (" << result.aborted_experiments
+       << " aborted).</p>" << verification_html(result.verification);
   for (const char* f : {"responses", "cost", "delta", "gains"})
     html << "<img src='" << f << ".svg' alt='" << f << "'>";
   if (surface) html << "<img src='surface.svg' alt='cost surface'>";

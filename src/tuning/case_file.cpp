@@ -385,6 +385,15 @@ CaseLearning read_learning(Section& s) {
   if (!(l.max_sensitivity == 0.0 || (std::isfinite(l.max_sensitivity) && l.max_sensitivity > 1.0)))
     s.fail("max_sensitivity", "must be 0 (no robustness check) or > 1, got " +
                                   std::to_string(l.max_sensitivity));
+  if (const auto n = s.integer("settle_experiments")) {
+    if (*n < 0 || *n > 1000000) s.fail("settle_experiments", "must be in [0, 1000000], got " + std::to_string(*n));
+    l.settle_experiments = static_cast<int>(*n);
+  }
+  l.settle_tolerance = s.non_negative("settle_tolerance", s.number("settle_tolerance", l.settle_tolerance));
+  l.verify = s.boolean("verify").value_or(l.verify);
+  l.verify_max_window = s.number("verify_max_window", l.verify_max_window);
+  if (!(std::isfinite(l.verify_max_window) && l.verify_max_window >= 1.0 && l.verify_max_window <= 1000.0))
+    s.fail("verify_max_window", "must be in [1, 1000] (times the window), got " + num(l.verify_max_window));
   l.second_start = s.non_negative("second_start", s.number("second_start", l.second_start));
   l.second_start_pi = s.number("second_start_pi", l.second_start_pi);
   if (!(std::isfinite(l.second_start_pi) && l.second_start_pi > 0.0))
@@ -410,6 +419,26 @@ CaseLearning read_learning(Section& s) {
   }
   s.finish();
   return l;
+}
+
+//! [safety]: the constraints, and the Ms limit (into the learning's, where it was first).
+void read_safety(Section& s, SafetyConstraints& c, double& max_sensitivity, bool sensitivity_set) {
+  if (s.has("max_sensitivity") && sensitivity_set)
+    s.fail("max_sensitivity", "given in [learning] too: keep one");
+  max_sensitivity = s.number("max_sensitivity", max_sensitivity);
+  if (!(max_sensitivity == 0.0 || (std::isfinite(max_sensitivity) && max_sensitivity > 1.0)))
+    s.fail("max_sensitivity", "must be 0 (no robustness check) or > 1, got " + num(max_sensitivity));
+  c.max_overshoot = s.non_negative("max_overshoot", s.number("max_overshoot", c.max_overshoot));
+  c.y_min = s.number("y_min", c.y_min);
+  c.y_max = s.number("y_max", c.y_max);
+  if (!(c.y_min < c.y_max)) s.fail("y_max", "must be above y_min");
+  c.max_abs_u = s.non_negative("max_abs_u", s.number("max_abs_u", c.max_abs_u));
+  if (!std::isfinite(c.max_abs_u)) s.fail("max_abs_u", "must be finite (0: the default)");
+  if (const auto n = s.integer("persistence")) {
+    if (*n < 1 || *n > 1000) s.fail("persistence", "must be in [1, 1000], got " + std::to_string(*n));
+    c.persistence = static_cast<int>(*n);
+  }
+  s.finish();
 }
 
 std::vector<MorphingStep> read_morphing(Section& s, const CasePlant& base) {
@@ -501,6 +530,11 @@ TuningCase parse_case(const toml::table& root, std::string_view source_name, boo
   if (const toml::table* l = top.table("learning")) {
     Section s(*l, "[learning]", source);
     c.learning = read_learning(s);
+  }
+  if (const toml::table* t = top.table("safety")) {
+    Section s(*t, "[safety]", source);
+    const toml::table* l = top.table("learning");
+    read_safety(s, c.safety, c.learning.max_sensitivity, l && l->get("max_sensitivity"));
   }
   if (const toml::table* m = top.table("morphing")) {
     Section s(*m, "[morphing]", source);

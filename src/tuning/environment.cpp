@@ -15,6 +15,22 @@ std::string num(double v) {
   return buffer;
 }
 
+//! Stops a simulated response where it crossed a bound for `persistence` samples (its arrays
+//! end at the sample that confirmed it), as a rig told the bounds would stop itself. It counts
+//! as diverged when the loop was unstable: the whole window diverged, or the LTI loop's poles.
+void abort_at_bound(StepResponse& r, const SafetyLimits& limits, const Plant& plant,
+                    const PidSettings& pid, const ExperimentSettings& s) {
+  const std::size_t k = first_crossing(r, limits);
+  if (k >= r.t.size()) return;
+  const std::size_t end = k + static_cast<std::size_t>(limits.persistence);
+  if (!r.diverged) {
+    const std::optional<double> final_value = known_steady_state(plant, pid, s);
+    r.diverged = final_value && std::isnan(*final_value);
+  }
+  for (auto* v : {&r.t, &r.r, &r.y, &r.u, &r.e}) v->resize(std::min(end, v->size()));
+  r.aborted = true;
+}
+
 }  // namespace
 
 std::size_t requested_samples(const ExperimentSettings& s) {
@@ -84,7 +100,17 @@ StepResponse SimulatedEnvironment::run(const PidGains& gains) {
   ExperimentSettings s = settings_;
   s.noise_seed = settings_.noise_seed + static_cast<std::uint64_t>(experiments_);
   ++experiments_;
-  return run_step_experiment(plant_, pid, s);
+  StepResponse r = run_step_experiment(plant_, pid, s);
+  if (abort_) abort_at_bound(r, *abort_, plant_, pid, s);
+  return r;
+}
+
+StepResponse SimulatedEnvironment::run_window(const PidGains& gains, double duration) {
+  const double kept = settings_.duration;
+  settings_.duration = duration;
+  StepResponse r = run(gains);
+  settings_.duration = kept;
+  return r;
 }
 
 std::string SimulatedEnvironment::describe() const { return "simulated " + plant_.describe(); }

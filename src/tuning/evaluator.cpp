@@ -91,6 +91,7 @@ Trial Evaluator::evaluate(const StepResponse& r, const PidGains& gains) const {
   Trial t;
   t.gains = gains;
   t.diverged = r.diverged;
+  t.aborted = r.aborted;
   t.evaluation =
       evaluate_response({r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, options);
   t.evaluation.cost = tuning_cost(t.evaluation, s, r.duration - r.t0, r.amplitude);
@@ -99,8 +100,15 @@ Trial Evaluator::evaluate(const StepResponse& r, const PidGains& gains) const {
   t.too_sensitive = excess > 0.0;
   t.merit = merit(t.cost, excess);
   t.sample = {log_gains(gains), tuning_residuals(t.evaluation, s, r.duration - r.t0, r.amplitude),
-              !r.diverged && smooth(t.evaluation, s)};
+              !r.diverged && !r.aborted && smooth(t.evaluation, s)};
   return t;
+}
+
+void Evaluator::judge_safety(Trial& t, const StepResponse& r, const SafetyLimits& limits) {
+  t.unsafe_reason = safety_violation(r, t.evaluation, limits);
+  if (t.aborted && t.unsafe_reason.empty()) t.unsafe_reason = "aborted";
+  t.unsafe = !t.unsafe_reason.empty();
+  if (t.unsafe && !t.diverged) t.merit += kUnsafe;
 }
 
 double tuning_cost(const StepEvaluation& e, const TunerSettings& s, double window,

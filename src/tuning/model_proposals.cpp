@@ -12,6 +12,7 @@ namespace {
 struct ModelMove {
   PidGains gains;
   IdentifiedModel fit;
+  double predicted_cost;  // J on the model
 };
 
 //! The gains a model of the episode's responses proposes, searched around centre; nullopt if
@@ -39,7 +40,7 @@ std::optional<ModelMove> propose_on_fit(const TunerSettings& s, const PidSetting
                          // The correction is local: for the proposals that follow the first.
                          warm_start ? measured : std::nullopt, warm_start);
   if (!p) return std::nullopt;
-  return ModelMove{p->gains, *fit};
+  return ModelMove{p->gains, *fit, p->predicted_cost};
 }
 
 }  // namespace
@@ -75,7 +76,8 @@ std::optional<Proposal> ModelProposals::propose(const History& h) {
   target_ = m->gains;
   fit_ = m->fit;
   ++made_;
-  return Proposal{m->gains, base, Move::model, 0.0, Refiner::none, m->fit.model.to_string()};
+  return Proposal{m->gains,        base, Move::model, 0.0, Refiner::none, m->fit.model.to_string(),
+                  m->predicted_cost};
 }
 
 void ModelProposals::observe(const Trial& trial, bool improved) {

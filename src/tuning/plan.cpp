@@ -143,11 +143,11 @@ void TuningPlan::observe(const Trial& trial, bool improved) {
     case Stage::restart:
       break;
   }
-  // A later descent has started (from its own best, accepted unless it diverged). A diverged
-  // start ends the later descents: this one goes on from the last one's best. The start counts
+  // A later descent has started (from its own best, accepted unless it is unsafe). An unsafe
+  // (or diverged) start ends the later descents: this one goes on from the last one's best. The start counts
   // as the policy's first step of the new descent.
-  if (trial.diverged) descents_over_ = true;
-  later_ = !trial.diverged;
+  if (trial.diverged || trial.unsafe) descents_over_ = true;
+  later_ = !trial.diverged && !trial.unsafe;
   descent_ = new_descent();
   stage_ = Stage::descent;
   descent_->observe(trial, improved);

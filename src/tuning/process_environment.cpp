@@ -655,6 +655,19 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
   }
 }
 
+StepResponse ProcessEnvironment::run_window(const PidGains& gains, double duration) {
+  const double kept = settings_.duration;
+  settings_.duration = duration;
+  try {
+    StepResponse r = run(gains);
+    settings_.duration = kept;
+    return r;
+  } catch (...) {
+    settings_.duration = kept;
+    throw;
+  }
+}
+
 ExperimentReply parse_experiment_reply(std::string_view line, int id, const ExperimentSettings& s) {
   using Kind = ExperimentReply::Kind;
   ExperimentReply result;

@@ -49,6 +49,13 @@ void TunerSettings::validate() const {
   require(max_sensitivity == 0.0 || (std::isfinite(max_sensitivity) && max_sensitivity > 1.0),
           "max sensitivity must be 0 (off) or a finite value > 1");
   limits.validate();
+  safety.validate();
+  require(settle.experiments >= 0 && std::isfinite(settle.tolerance) && settle.tolerance >= 0.0,
+          "settle needs experiments >= 0 and a finite tolerance >= 0");
+  require(std::isfinite(verification.growth) && verification.growth > 1.0 &&
+              std::isfinite(verification.max_window) && verification.max_window >= 1.0 &&
+              verification.candidates >= 1,
+          "verification needs growth > 1, max_window >= 1 and candidates >= 1");
   cost.target.rise_time > 0.0 && cost.target.settling_time > 0.0
       ? void()
       : throw std::invalid_argument("tuner: target times must be > 0");
@@ -82,6 +89,8 @@ std::string_view to_string(StopReason reason) {
       return "rule";
     case StopReason::fit_failed:
       return "fit failed";
+    case StopReason::settled:
+      return "settled";
   }
   return "?";
 }
@@ -100,6 +109,7 @@ struct Episode {
           const Environment& env, const PolicySetup& policy, bool later_descents)
       : incumbent(first),
         samples{first.sample},
+        best_merits{first.merit},
         plan(s, env.controller(), env.settings(), policy, incumbent, later_descents),
         first_response(first_response),
         cycles(counted ? 1 : 0) {}
@@ -111,7 +121,18 @@ struct Episode {
     samples.push_back(trial.sample);
     const Incumbent::Verdict verdict = incumbent.offer(trial, running == Move::restart);
     plan.observe(trial, verdict.improved);
+    best_merits.push_back(incumbent.global().merit);
     return verdict.best_so_far;
+  }
+
+  //! Done: the best improved by less than the tolerance over the last experiments, and the
+  //! next proposal promises no more (StopReason::settled).
+  bool settled(const SettleSettings& s, const Proposal& next) const {
+    const auto n = static_cast<std::size_t>(s.experiments);
+    if (n == 0 || best_merits.size() <= n) return false;
+    const double now = best_merits.back(), then = best_merits[best_merits.size() - 1 - n];
+    if (then - now > s.tolerance * std::abs(then)) return false;
+    return !(std::isfinite(next.predicted_cost) && next.predicted_cost < now * (1.0 - s.tolerance));
   }
 
   //! Threshold and target on the best, the plan's own stall, the budget (none: go on).
@@ -127,6 +148,7 @@ struct Episode {
 
   Incumbent incumbent;
   std::vector<LeastSquaresRefiner::Sample> samples;  // the residual model's data
+  std::vector<double> best_merits;                   // the best of all's, after each trial
   TuningPlan plan;
   std::size_t first_response;  // in TuningResult::responses
   int cycles;                  // learning cycles, against max_cycles
@@ -141,6 +163,9 @@ CycleRecord record_of(int cycle, const Trial& t) {
   rec.diverged = t.diverged;
   rec.cost = t.cost;
   rec.too_sensitive = t.too_sensitive;
+  rec.unsafe = t.unsafe;
+  rec.aborted = t.aborted;
+  rec.unsafe_reason = t.unsafe_reason;
   return rec;
 }
 
@@ -149,6 +174,24 @@ void record_proposal(CycleRecord& rec, const Proposal& p) {
   rec.step = p.step;
   rec.refiner = p.refiner;
   rec.identified_model = p.identified_model;
+}
+
+//! One experiment, evaluated and judged against the safety limits (resolved from the first,
+//! and from then on given to the environment, which may abort at them).
+Trial run_and_judge(Environment& env, const Evaluator& evaluator, const TunerSettings& s,
+                    const PidGains& gains, TuningResult& result) {
+  if (result.responses.empty()) env.set_abort_limits({});  // none before the first: a new run
+  const StepResponse& response = result.responses.emplace_back(env.run(gains));
+  Trial trial = evaluator.evaluate(response, gains);
+  if (result.responses.size() == 1) {
+    result.safety =
+        resolve_safety(s.safety, response, trial.evaluation, env.controller(), env.settings());
+    env.set_abort_limits(result.safety);
+  }
+  Evaluator::judge_safety(trial, response, result.safety);
+  result.unsafe_experiments += trial.unsafe ? 1 : 0;
+  result.aborted_experiments += trial.aborted ? 1 : 0;
+  return trial;
 }
 
 double overshoot_of(const Trial& t) {
@@ -176,8 +219,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   PidGains candidate = initial;
   int monitored = 0;
   for (int cycle = 0; cycle < s.max_cycles + s.monitor_experiments; ++cycle) {
-    result.responses.push_back(env.run(candidate));                              // run
-    const Trial trial = evaluator.evaluate(result.responses.back(), candidate);  // evaluate
+    const Trial trial = run_and_judge(env, evaluator, s, candidate, result);  // run, evaluate
     CycleRecord rec = record_of(cycle, trial);
     const bool learning = cycle == 0 || episode;
     if (learning) {
@@ -210,6 +252,8 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       std::optional<Proposal> next;
       if (reason == StopReason::none && !(next = episode->plan.propose(history)))  // propose
         reason = StopReason::stalled;
+      if (reason == StopReason::none && episode->settled(s.settle, *next))
+        reason = StopReason::settled;
       if (reason == StopReason::none) {
         record_proposal(rec, *next);
         rec.predicted = setup.predict(episode->incumbent.best());
@@ -236,7 +280,14 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   result.best_gains = best.gains;
   result.best = best.evaluation;
   result.best_cost = best.cost;
+  if (s.verification.enabled) verify_result(env, result, s);
   return result;
+}
+
+bool accomplished(const TuningResult& r) {
+  if (!r.verification.verified) return false;
+  if (r.stop_reason == StopReason::rule) return true;
+  return r.converged && (r.stop_reason != StopReason::target || r.verification.target_met);
 }
 
 }  // namespace uslc

@@ -10,6 +10,9 @@ check() {
   shift
   if "$@"; then echo "ok   $name"; else echo "FAIL $name"; failures=$((failures + 1)); fi
 }
+# ended RC: uslc tune ran to its end, whatever it achieved (0: accomplished, 3: ended without;
+# 2 is an error).
+ended() { test "$1" -eq 0 -o "$1" -eq 3; }
 finish() {
   if [ "$failures" -ne 0 ]; then echo "$failures $1 checks failed"; exit 1; fi
   echo "all $1 checks passed"

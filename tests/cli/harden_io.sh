@@ -37,7 +37,7 @@ open(dst, "w").write(toml)
 PY
 out="$work/o ut'; touch $pwn/semi; '\$(touch $pwn/sub)\`touch $pwn/tick\`<script>"$'\n'"x"
 "$uslc" tune "$work/evil.toml" --quiet --out "$out" > /dev/null 2> "$work/evil.err"
-check "hostile name and --out: exit 0" test $? -eq 0
+check "hostile name and --out: ran to its end (exit 0 or 3)" ended $?
 check "hostile name and --out: no command ran" test -z "$(ls -A "$pwn")"
 check "hostile --out: the report is at that very path" test -s "$out/index.html" -a -s "$out/responses.svg"
 check "hostile name: literal text in HTML and SVG" $py - "$out" <<'PY'
@@ -101,7 +101,7 @@ echo stale > "$work/rep/stale-from-an-earlier-run.csv"
 echo stale > "$work/rep/responses/experiment-9999.csv"
 ln -s ../victim "$work/rep/responses.svg.tmp"
 "$uslc" tune cases/g1-paper.toml --quiet --out "$work/rep" > /dev/null 2>&1
-check "tune --out over an earlier report: exit 0" test $? -eq 0
+check "tune --out over an earlier report: exit 3 (G1 ends without its target)" test $? -eq 3
 check "earlier report replaced whole" test ! -e "$work/rep/stale-from-an-earlier-run.csv" \
   -a ! -e "$work/rep/responses/experiment-9999.csv" -a ! -e "$work/rep/responses.svg.tmp"
 check "the planted symlink's target untouched" test "$(head -1 "$work/victim")" = "t,r,y,u"

@@ -27,6 +27,15 @@ expect_ok() {
   check "$name: exit 0" test $rc -eq 0
   [ "$rc" -eq 0 ] || head -c 400 "$work/ok.err"
 }
+# expect_ended NAME ARGS...: a tune that ran to its end (exit 0 or 3, not an error).
+expect_ended() {
+  local name=$1
+  shift
+  timeout 60 "$uslc" "$@" > "$work/ok.out" 2> "$work/ok.err"
+  local rc=$?
+  check "$name: ran to its end" ended $rc
+  ended "$rc" || head -c 400 "$work/ok.err"
+}
 
 # --- zero plants -------------------------------------------------------------------------------
 for zero in "0" "0*s" "s-s" "0/(s+1)"; do
@@ -61,7 +70,7 @@ for aw in none clamping back-calculation; do
     start=$(date +%s)
     timeout 60 "$uslc" tune "$work/limits.toml" --json --quiet > "$work/limits.json" 2> "$work/err"
     rc=$?
-    check "limits $mode $aw: exit 0 within 60 s" test $rc -eq 0
+    check "limits $mode $aw: ran to its end within 60 s" ended $rc
     check "limits $mode $aw: a finite result" $py -c "import json,math; j=json.load(open('$work/limits.json')); assert math.isfinite(j['best']['cost'])"
     echo "     ($(( $(date +%s) - start )) s)"
   done
@@ -146,7 +155,7 @@ expect_refused "train unknown exclude-family" "--exclude-family: no row of famil
 sed 's/kd = 1.0/kd = 0.0/' cases/g1-paper.toml > "$work/kd0.toml"
 expect_refused "uslc kd = 0" "method uslc needs initial gains > 0" tune "$work/kd0.toml"
 sed 's/kd = 1.0/kd = 0.0\nfixed = ["kd"]/' cases/g1-paper.toml | sed 's/^cycles = 100/cycles = 3/' > "$work/pi.toml"
-expect_ok "uslc kd fixed at 0" tune "$work/pi.toml" --json --quiet
+expect_ended "uslc kd fixed at 0" tune "$work/pi.toml" --json --quiet
 check "fixed kd stays 0" $py -c "import json; j=json.load(open('$work/ok.out')); assert j['best']['gains']['kd'] == 0, j['best']"
 
 # Datasets: CRLF read, a duplicate column and a constant set refused.

@@ -11,7 +11,7 @@ cd "$src"
 "$uslc" tune cases/g1-paper.toml --json --quiet > "$work/sim.json"
 "$uslc" tune cases/g1-paper.toml --json --quiet --plant-process "$plant --plant 8/(s^2+0.878*s+21.5)" \
   --out "$work/pp" > "$work/pp.json" 2> "$work/pp.err"
-check "tune through a plant process exits 0" test $? -eq 0
+check "tune through a plant process exits 3, as the simulation (G1 ends without its target)" test $? -eq 3
 check "same result as the simulation" $py - "$work/sim.json" "$work/pp.json" <<'PY'
 import json, sys
 a, b = (json.load(open(p)) for p in sys.argv[1:3])

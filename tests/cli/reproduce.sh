@@ -27,7 +27,7 @@ done
 
 # The same case through uslc tune: the doc's numbers are the tune's.
 "$uslc" tune cases/g1-paper.toml --json --quiet > "$work/tune.json" 2> /dev/null
-check "tune --json exits 0" test $? -eq 0
+check "tune --json exits 3 (G1 ends without its target)" test $? -eq 3
 check "numbers match uslc tune --json" $py - "$work/tune.json" "$work/out/reproduction/reproduction.json" \
   "$work/out/REPRODUCTION.md" <<'PY'
 import json, sys

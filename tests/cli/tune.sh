@@ -6,38 +6,64 @@ source "$(dirname "$0")/common.sh"
 cd "$src"
 
 # A tune of the paper's G1 case with the shipped policy: the documented JSON keys, and a best
-# that is never worse than the initial gains.
+# that is never worse than the initial gains. G1 ends without meeting its threshold or target
+# (it settles at J 0.0168 > 0.01; its verified loop overshoots 13 %, docs/TUNING.md): exit 3.
 "$uslc" tune cases/g1-paper.toml --json --quiet > "$work/tune.json" 2> "$work/err"
-check "tune --json exits 0" test $? -eq 0
-check "tune --json shape" $py - "$work/tune.json" <<'PY'
+rc=$?
+check "tune --json exits 3 (ended without meeting the target)" test $rc -eq 3
+check "tune --json shape" $py - "$work/tune.json" $rc <<'PY'
 import json, sys
 j = json.load(open(sys.argv[1]))
-for k in ["converged", "cycles", "experiments", "initial", "best", "max_overshoot_during_learning", "history"]:
+for k in ["converged", "cycles", "experiments", "initial", "best", "max_overshoot_during_learning",
+          "history", "unsafe", "aborted", "verified", "verification", "accomplished", "safety"]:
     assert k in j, k
+assert j["accomplished"] == (sys.argv[2] == "0")
+v = j["verification"]
+assert v["ran"] and v["experiments"] >= 1 and v["window"] >= 2.0, v
+assert set(v) >= {"verified", "reason", "overshoot", "rise_time", "settling_time", "peak_abs_u", "target_met"}
+assert j["verified"] == v["verified"] and (v["verified"] or v["reason"])
+assert j["unsafe"] == sum(c["unsafe"] for c in j["history"]) and j["aborted"] == sum(c["aborted"] for c in j["history"])
+assert all(c["unsafe"] == (c["unsafe_reason"] != "") for c in j["history"])
 for side in ["initial", "best"]:
     assert set(j[side]) >= {"gains", "cost", "indicators"}, j[side].keys()
     assert set(j[side]["indicators"]) >= {"standard", "paper", "iae", "cost"}
 assert j["best"]["cost"] <= j["initial"]["cost"]
-assert len(j["history"]) == j["experiments"] >= 1
+assert len(j["history"]) + v["experiments"] == j["experiments"] >= 2
 h = j["history"][0]
-assert set(h) >= {"cycle", "gains", "cost", "accepted", "predicted", "step", "indicators"}
+assert set(h) >= {"cycle", "gains", "cost", "accepted", "predicted", "step", "indicators", "unsafe"}
 PY
+
+# A case that meets its target and verifies exits 0; one whose only gains break a constraint
+# (an effort bound no loop of G1 keeps) says "not verified" and exits 3.
+sed 's/^threshold = 0.01/threshold = 0.05/' cases/g1-paper.toml > "$work/easy.toml"
+"$uslc" tune "$work/easy.toml" --json --quiet > "$work/easy.json" 2> "$work/err"
+check "tune: threshold met and verified: exit 0" test $? -eq 0
+printf '\n[safety]\nmax_abs_u = 0.001\n' | cat cases/g1-paper.toml - > "$work/strict.toml"
+"$uslc" tune "$work/strict.toml" --quiet > "$work/strict.out" 2> "$work/err"
+check "tune: not verified: exit 3" test $? -eq 3
+check "tune: not verified says why" grep -q "NOT verified.*not verified: |u|" "$work/strict.out"
 
 # Every baseline through the same case: the same JSON shape, never worse than the initial gains.
 for m in nelder-mead bobyqa random ziegler-nichols simc amigo mrac; do
   "$uslc" tune cases/g1-paper.toml --method $m --json --quiet > "$work/$m.json" 2> "$work/err"
-  check "tune --method $m exits 0" test $? -eq 0
-  check "tune --method $m shape" $py - "$work/$m.json" <<'PY'
+  rc=$?
+  check "tune --method $m exits 0 or 3" test $rc -eq 0 -o $rc -eq 3
+  check "tune --method $m shape" $py - "$work/$m.json" $rc $m <<'PY'
 import json, sys
 j = json.load(open(sys.argv[1]))
 assert j["best"]["cost"] <= j["initial"]["cost"]
-assert len(j["history"]) == j["experiments"] <= 100
+assert len(j["history"]) + j["verification"]["experiments"] == j["experiments"]
+assert len(j["history"]) <= 100
+assert j["accomplished"] == (sys.argv[2] == "0")
+if sys.argv[3] in ("ziegler-nichols", "simc", "amigo"):  # a rule: exit 0 when its loop verifies
+    assert j["verified"] == (sys.argv[2] == "0"), (j["verified"], sys.argv[2])
 PY
 done
 
 # --out writes the report: data, figures and the page.
 "$uslc" tune cases/g1-paper.toml --out "$work/report" --quiet > /dev/null 2>&1
-check "tune --out exits 0" test $? -eq 0
+check "tune --out exits 3 (G1 as above)" test $? -eq 3
+check "report page shows the verification" grep -q "erified on a" "$work/report/index.html"
 for f in cycles.csv responses.csv report.json index.html responses.svg cost.svg delta.svg gains.svg surface.svg; do
   check "report has $f" test -s "$work/report/$f"
 done
@@ -45,10 +71,10 @@ check "no temporary files left" test -z "$(find "$work/report" -name '*.tmp*')"
 check "cycles.csv names each cycle's move and refiner" $py - "$work/report/cycles.csv" <<'PY'
 import csv, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
-assert len(rows) == 100 and rows[0]["move"] == "model", (len(rows), rows[0]["move"])
+assert len(rows) <= 100 and rows[0]["move"] == "model", (len(rows), rows[0]["move"])
 moves = {r["move"] for r in rows}
 assert moves <= {"model", "policy", "explore", "refine", "restart", "hold"}, moves
-assert rows[-1]["move"] == "hold"  # the budget ends learning: the best gains are kept
+assert rows[-1]["move"] == "hold"  # the stop ends learning: the best gains are kept
 assert sum(r["move"] == "model" for r in rows) <= 8  # model_proposals
 assert sum(r["move"] == "restart" for r in rows) <= 5  # at most descents - 1 = 5 later descents
 for r in rows:

@@ -39,6 +39,9 @@ struct ExperimentSettings {
 struct StepResponse {
   std::vector<double> t, r, y, u, e;  //!< u: controller output after saturation, at the sample
   bool diverged = false;              //!< stopped early: arrays end at the diverging sample
+  //! stopped at a safety bound (tuning/safety.hpp): the arrays end where the crossing was
+  //! confirmed; diverged too when the loop was unstable
+  bool aborted = false;
   double duration = 0.0;              //!< the requested window [s]
   double t0 = 0.0;                    //!< step time [s]
   double amplitude = 1.0;             //!< reference step

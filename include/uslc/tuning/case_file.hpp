@@ -17,6 +17,7 @@
 #include "uslc/experiment/step_experiment.hpp"
 #include "uslc/metrics/cost.hpp"
 #include "uslc/plant/plant.hpp"
+#include "uslc/tuning/safety.hpp"
 
 namespace uslc {
 
@@ -114,6 +115,14 @@ struct CaseLearning {
   //! Model proposals in a row at most (TunerSettings::model_proposals), 0 to 1000; 0 turns
   //! them off.
   int model_proposals = 8;
+  //! Stop when done (TunerSettings::settle): keys settle_experiments (0 turns it off) and
+  //! settle_tolerance.
+  int settle_experiments = 10;
+  double settle_tolerance = 0.02;
+  //! The final experiment on the learned gains (TunerSettings::verification): keys verify and
+  //! verify_max_window (times the case's window, >= 1).
+  bool verify = true;
+  double verify_max_window = 9.0;
   //! The policy model file, as written; a relative path is relative to the repository root.
   std::filesystem::path policy = "models/uslc-policy.json";
 };
@@ -134,6 +143,10 @@ struct TuningCase {
   CaseExperiment experiment;
   CaseTarget target;
   CaseLearning learning;
+  //! [safety]: max_overshoot, y_min, y_max, max_abs_u, persistence (TunerSettings::safety), and
+  //! max_sensitivity (into learning.max_sensitivity; [learning] max_sensitivity, the old key,
+  //! still works, not both).
+  SafetyConstraints safety;
   std::vector<MorphingStep> morphing;  //!< [morphing] schedule, at_experiment increasing
 };
 

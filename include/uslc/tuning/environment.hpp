@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "uslc/experiment/step_experiment.hpp"
+#include "uslc/tuning/safety.hpp"
 
 namespace uslc {
 
@@ -22,6 +23,16 @@ class Environment {
   //! The PID settings other than the gains (limits, setpoint weights, anti-windup).
   virtual const PidSettings& controller() const = 0;
   virtual std::string describe() const = 0;
+  //! One experiment on a longer window (the verification); an environment whose window cannot
+  //! change runs its own (the response's duration says which).
+  virtual StepResponse run_window(const PidGains& gains, double duration) {
+    (void)duration;
+    return run(gains);
+  }
+  //! The bounds within which the following experiments must stay: one that crosses them
+  //! persistently is stopped there (StepResponse::aborted), where the environment can stop it.
+  //! This one cannot: its experiments run whole, and the tuner marks them unsafe afterwards.
+  virtual void set_abort_limits(const SafetyLimits& limits) { (void)limits; }
   int experiments() const { return experiments_; }
 
  protected:
@@ -48,6 +59,7 @@ class SimulatedEnvironment : public Environment {
   //! Throws std::invalid_argument on invalid settings.
   SimulatedEnvironment(Plant plant, PidSettings controller, ExperimentSettings settings);
   StepResponse run(const PidGains& gains) override;
+  StepResponse run_window(const PidGains& gains, double duration) override;
   const ExperimentSettings& settings() const override { return settings_; }
   const PidSettings& controller() const override { return controller_; }
   //! The plant of the next experiment (reports only: the tuner sees the responses alone).
@@ -55,8 +67,11 @@ class SimulatedEnvironment : public Environment {
   std::string describe() const override;
   //! Replaces the plant from the next experiment on (a plant change during operation).
   void set_plant(Plant plant) { plant_ = std::move(plant); }
+  //! From now on an experiment stops where y or u crosses a bound persistently.
+  void set_abort_limits(const SafetyLimits& limits) override { abort_ = limits; }
 
  private:
+  std::optional<SafetyLimits> abort_;
   Plant plant_;
   PidSettings controller_;
   ExperimentSettings settings_;

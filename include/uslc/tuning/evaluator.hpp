@@ -5,6 +5,7 @@
 
 #include "uslc/metrics/sensitivity.hpp"
 #include "uslc/tuning/environment.hpp"
+#include "uslc/tuning/safety.hpp"
 #include "uslc/tuning/trial.hpp"
 
 namespace uslc {
@@ -14,6 +15,8 @@ struct TunerSettings;
 //! The merit of a too sensitive candidate is at least this: behind every robust one, whose cost
 //! stays below it.
 inline constexpr double kTooSensitive = 1e3;
+//! An unsafe candidate's merit is this plus its own: behind every safe one.
+inline constexpr double kUnsafe = 1e7;
 
 class Evaluator {
  public:
@@ -30,6 +33,10 @@ class Evaluator {
   static double merit(double cost, double ms_excess) {
     return ms_excess > 0.0 ? kTooSensitive * (1.0 + ms_excess) : cost;
   }
+
+  //! Checks a trial against the safety limits: an unsafe one (a broken constraint, or
+  //! diverged) ranks behind every safe one, by its own merit.
+  static void judge_safety(Trial& trial, const StepResponse& response, const SafetyLimits& limits);
 
  private:
   const TunerSettings& settings_;

@@ -15,10 +15,11 @@ class Incumbent {
     bool improved = false;     //!< became the descent's best (what the proposing strategy is told)
     bool best_so_far = false;  //!< and is the best of all (CycleRecord::accepted)
   };
-  //! Offers a trial: better merit than the descent's best, not diverged; a descent's start
-  //! (fresh_start) is accepted unless it diverged.
+  //! Offers a trial: better merit than the descent's best, safe (not diverged, no constraint
+  //! broken); a descent's start (fresh_start) is accepted unless it is unsafe.
   Verdict offer(const Trial& trial, bool fresh_start) {
-    const bool improved = !trial.diverged && (fresh_start || trial.merit < best_.merit);
+    const bool improved =
+        !trial.diverged && !trial.unsafe && (fresh_start || trial.merit < best_.merit);
     if (improved) {
       best_ = trial;
       if (best_.merit < global_.merit) global_ = best_;

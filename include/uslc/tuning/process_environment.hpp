@@ -96,6 +96,8 @@ class ProcessEnvironment : public Environment {
   //! and cut at the first sample where y or u is not finite (null on the wire) or
   //! |y| > divergence_limit * max(1, |amplitude|), or where the peer says "diverged": true.
   StepResponse run(const PidGains& gains) override;
+  //! The request carries the window: the peer runs it.
+  StepResponse run_window(const PidGains& gains, double duration) override;
   const ExperimentSettings& settings() const override { return settings_; }
   const PidSettings& controller() const override { return controller_; }
   std::string describe() const override;

@@ -3,6 +3,7 @@
 //! as the evaluator judged it; a Proposal is the next gains with where they came from.
 
 #include <array>
+#include <limits>
 #include <string>
 
 #include "uslc/control/pid.hpp"
@@ -41,6 +42,10 @@ struct Trial {
   double cost = 0.0;           //!< J
   double merit = 0.0;          //!< what the evaluator ranks (Evaluator::merit)
   bool too_sensitive = false;  //!< its estimated Ms exceeds the limit
+  //! It broke a safety constraint (tuning/safety.hpp), or diverged: never the best.
+  bool unsafe = false;
+  bool aborted = false;        //!< stopped where it crossed a bound (SimulatedEnvironment)
+  std::string unsafe_reason;   //!< what it broke ("" when safe)
   //! ln K and the cost's residuals: the residual model's data point.
   LeastSquaresRefiner::Sample sample{};
 };
@@ -55,6 +60,8 @@ struct Proposal {
   double step = 0.0;  //!< CycleRecord::step: the policy's fraction or the probes' ln factor
   Refiner refiner = Refiner::none;
   std::string identified_model;  //!< for Move::model
+  //! The proposing strategy's own prediction of J (a model proposal's, on its model); NaN: none.
+  double predicted_cost = std::numeric_limits<double>::quiet_NaN();
 };
 
 std::string_view to_string(Move move);

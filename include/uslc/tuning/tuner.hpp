@@ -20,8 +20,26 @@
 #include "uslc/tuning/policy_line_search.hpp"
 #include "uslc/tuning/residual_trust_region.hpp"
 #include "uslc/tuning/restart.hpp"
+#include "uslc/tuning/safety.hpp"
 
 namespace uslc {
+
+//! Stop when done (StopReason::settled): the best's merit improved by less than `tolerance`
+//! (relative) over the last `experiments` experiments, and the next proposal's own prediction
+//! (a model proposal's J on its model, where there is one) promises no more than that.
+struct SettleSettings {
+  int experiments = 10;    //!< 0 turns the rule off
+  double tolerance = 0.02;
+};
+
+//! The final experiment on the learned gains (Verification): the case's window first, grown
+//! `growth` times until the 2 % band holds over its last third, up to `max_window` times it.
+struct VerificationSettings {
+  bool enabled = true;
+  double growth = 3.0;
+  double max_window = 9.0;
+  int candidates = 3;  //!< gains tried, best first, until one verifies
+};
 
 struct TunerSettings {
   // The loop's budget and stop rules.
@@ -38,6 +56,11 @@ struct TunerSettings {
   //! it is rejected however low its cost; an estimate that could not be made (an unsettled or
   //! saturated window) rejects nothing, the cost judges that response. 0 turns the check off.
   double max_sensitivity = 2.0;
+  //! What an experiment may do whatever its cost (tuning/safety.hpp): an unsafe one is recorded
+  //! so and never becomes the best.
+  SafetyConstraints safety;
+  SettleSettings settle;
+  VerificationSettings verification;
 
   // The guard every proposal passes (Guard).
   GainLimits limits;             //!< absolute bounds and per-cycle change factor
@@ -86,6 +109,7 @@ enum class StopReason {
   stalled,     //!< the plan has nothing more to propose, or a step or scale fell below its minimum
   rule,        //!< a tuning rule was applied (baselines/tuning_rules.hpp)
   fit_failed,  //!< a tuning rule's model fit failed (TuningResult::stop_detail says why)
+  settled,     //!< the last experiments stopped paying (SettleSettings): done, target or not
 };
 
 std::string_view to_string(Phase phase);
@@ -99,6 +123,9 @@ struct CycleRecord {
   double cost = 0.0;                //!< J of this experiment
   bool accepted = false;            //!< became the best so far
   bool too_sensitive = false;       //!< rejected: its estimated Ms exceeds max_sensitivity
+  bool unsafe = false;              //!< broke a safety constraint (or diverged)
+  bool aborted = false;             //!< stopped where it crossed a bound
+  std::string unsafe_reason;        //!< what it broke ("" when safe)
   double best_cost = 0.0;           //!< J of the best after this cycle
   std::array<double, 3> predicted{};  //!< the policy's output from the best's features
   double step = 0.0;                //!< fraction of the predicted move (policy) or ln factor (explore)
@@ -108,6 +135,19 @@ struct CycleRecord {
   std::string identified_model;     //!< for Move::model: the model fitted to the responses so far
   PidGains next;                    //!< the next candidate (after the guard)
   Phase phase = Phase::learn;
+};
+
+//! The final experiment(s) on the learned gains (TunerSettings::verification).
+struct Verification {
+  bool ran = false;
+  bool verified = false;     //!< safe, and settled within the window
+  std::string reason;        //!< why not verified ("" when verified)
+  PidGains gains;            //!< the gains verified (or last tried)
+  double window = 0.0;       //!< the verification window [s] (duration - t0)
+  StepEvaluation evaluation; //!< its indicators (standard: overshoot, rise, 2 % settling)
+  double peak_abs_u = 0.0;
+  bool target_met = false;   //!< every indicator of the verified response meets its target
+  int experiments = 0;       //!< the verification's own
 };
 
 struct TuningResult {
@@ -124,9 +164,17 @@ struct TuningResult {
   double best_cost = 0.0;
   double max_overshoot_during_learning = 0.0;  //!< standard overshoot [%], worst experiment
   int relearn_events = 0;
+  SafetyLimits safety;              //!< the constraints in force (defaults resolved)
+  int unsafe_experiments = 0;       //!< of history, the verification's not included
+  int aborted_experiments = 0;
+  Verification verification;
   std::vector<CycleRecord> history;
   std::vector<StepResponse> responses;  //!< one per experiment, same order as history
 };
+
+//! What a run achieved, for exit codes: verified, and (unless a rule, which has no target) the
+//! threshold or target met, the target by the verified response too.
+bool accomplished(const TuningResult& result);
 
 //! The stop reason as reports print it: its name, and what failed for fit_failed.
 std::string stop_text(const TuningResult& result);
@@ -143,6 +191,11 @@ std::array<double, 4> tuning_residuals(const StepEvaluation& e, const TunerSetti
 
 //! True when every indicator of the set meets its target.
 bool target_met(const StepEvaluation& e, const TunerSettings& settings, double amplitude);
+
+//! The final experiments on result.best_gains, then on the next best safe gains of the history
+//! while one does not verify (TunerSettings::verification); result.best* follow the gains that
+//! verified. Resolves result.safety from the first response when it is not set yet.
+void verify_result(Environment& environment, TuningResult& result, const TunerSettings& settings);
 
 //! Runs Algorithm 1 from the initial gains. The returned best gains are never worse (in cost)
 //! than the initial ones: the initial experiment is the first best.

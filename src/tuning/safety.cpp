@@ -1,0 +1,97 @@
+#include "uslc/tuning/safety.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+namespace uslc {
+namespace {
+
+//! The default overshoot bound: no tighter than the initial loop's own (it ran safely).
+constexpr double kDefaultOvershoot = 0.3;
+//! The default effort bound where the loop has no finite limits, times the initial peak |u|.
+constexpr double kDefaultEffortFactor = 10.0;
+
+//! %g with 4 significant digits.
+std::string g4(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.4g", v);
+  return b;
+}
+
+bool outside(double y, double u, const SafetyLimits& l) {
+  return !(y >= l.y_min && y <= l.y_max) || !(std::abs(u) <= l.max_abs_u);
+}
+
+}  // namespace
+
+void SafetyConstraints::validate() const {
+  const auto require = [](bool ok, const std::string& what) {
+    if (!ok) throw std::invalid_argument("safety: " + what);
+  };
+  require(std::isfinite(max_overshoot) && max_overshoot >= 0.0,
+          "max_overshoot must be finite and >= 0 (0: the default)");
+  require(!std::isnan(y_min) && !std::isnan(y_max) && y_min < y_max, "y_min must be < y_max");
+  require(std::isfinite(max_abs_u) && max_abs_u >= 0.0,
+          "max_abs_u must be finite and >= 0 (0: the default)");
+  require(persistence >= 1 && persistence <= 1000, "persistence must be in [1, 1000]");
+}
+
+double peak_abs_u(const StepResponse& r) {
+  double peak = 0.0;
+  for (double u : r.u) peak = std::max(peak, std::isfinite(u) ? std::abs(u) : HUGE_VAL);
+  return peak;
+}
+
+SafetyLimits resolve_safety(const SafetyConstraints& c, const StepResponse& initial,
+                            const StepEvaluation& e, const PidSettings& pid,
+                            const ExperimentSettings& x) {
+  c.validate();
+  SafetyLimits l;
+  const double initial_overshoot = e.standard.overshoot / 100.0;
+  l.max_overshoot = c.max_overshoot > 0.0 ? c.max_overshoot
+                    : std::isfinite(initial_overshoot)
+                        ? std::max(initial_overshoot, kDefaultOvershoot)
+                        : kDefaultOvershoot;
+  l.y_min = c.y_min;
+  l.y_max = c.y_max;
+  l.persistence = c.persistence;
+  l.resolved = true;
+  const double lo = std::max(pid.u_min, x.actuator_min), hi = std::min(pid.u_max, x.actuator_max);
+  if (c.max_abs_u > 0.0)
+    l.max_abs_u = c.max_abs_u;
+  else if (std::isfinite(lo) && std::isfinite(hi))
+    l.max_abs_u = std::max(std::abs(lo), std::abs(hi));
+  else if (const double peak = peak_abs_u(initial); peak > 0.0 && std::isfinite(peak))
+    l.max_abs_u = kDefaultEffortFactor * peak;
+  return l;
+}
+
+std::size_t first_crossing(const StepResponse& r, const SafetyLimits& l) {
+  const std::size_t n = std::min(r.y.size(), r.u.size());
+  int run = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    run = outside(r.y[k], r.u[k], l) ? run + 1 : 0;
+    if (run >= l.persistence) return k + 1 - static_cast<std::size_t>(run);
+  }
+  return n;
+}
+
+std::string safety_violation(const StepResponse& r, const StepEvaluation& e,
+                             const SafetyLimits& l) {
+  if (r.diverged) return "diverged";
+  if (const std::size_t k = first_crossing(r, l); k < std::min(r.y.size(), r.u.size())) {
+    const double y = r.y[k], u = r.u[k];
+    if (!(std::abs(u) <= l.max_abs_u))
+      return "|u| " + g4(std::abs(u)) + " > " + g4(l.max_abs_u) + " at t = " + g4(r.t[k]);
+    return "y " + g4(y) + " outside [" + g4(l.y_min) + ", " + g4(l.y_max) +
+           "] at t = " + g4(r.t[k]);
+  }
+  const double os = e.standard.overshoot / 100.0;
+  if (std::isfinite(os) && os > l.max_overshoot)
+    return "overshoot " + g4(100.0 * os) + "% > " + g4(100.0 * l.max_overshoot) + "%";
+  return {};
+}
+
+}  // namespace uslc

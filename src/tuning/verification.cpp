@@ -1,0 +1,129 @@
+// The final experiment on the learned gains (verify_result, TunerSettings::verification): a
+// window long enough to settle, the safety limits checked, the verified indicators reported.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "uslc/tuning/evaluator.hpp"
+#include "uslc/tuning/tuner.hpp"
+
+namespace uslc {
+namespace {
+
+std::string g4(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.4g", v);
+  return b;
+}
+
+//! The 2 % band holds over the window's last third: settled, not merely passing through.
+bool band_holds(const StepEvaluation& e, double window) {
+  const double ts = e.standard.settling_time;
+  return std::isfinite(ts) && ts <= window * 2.0 / 3.0;
+}
+
+//! The gains to verify, best first: the best, then the history's other safe robust
+//! experiments by cost, each gains once.
+std::vector<PidGains> candidates(const TuningResult& r, int count) {
+  std::vector<const CycleRecord*> safe;
+  for (const CycleRecord& c : r.history)
+    if (!c.unsafe && !c.diverged && !c.too_sensitive && c.phase != Phase::monitor)
+      safe.push_back(&c);
+  std::stable_sort(safe.begin(), safe.end(),
+                   [](const CycleRecord* a, const CycleRecord* b) { return a->cost < b->cost; });
+  std::vector<PidGains> out{r.best_gains};
+  for (const CycleRecord* c : safe) {
+    if (static_cast<int>(out.size()) >= count) break;
+    const bool seen = std::any_of(out.begin(), out.end(), [&](const PidGains& g) {
+      return g.kp == c->gains.kp && g.ki == c->gains.ki && g.kd == c->gains.kd;
+    });
+    if (!seen) out.push_back(c->gains);
+  }
+  return out;
+}
+
+//! One candidate on windows that grow until the band holds (or the cap): verified or why not.
+Verification verify_gains(Environment& env, const Evaluator& evaluator, const TunerSettings& s,
+                          const SafetyLimits& limits, const PidGains& gains) {
+  const ExperimentSettings& es = env.settings();
+  const double first = es.duration - es.t0, cap = first * s.verification.max_window;
+  Verification v;
+  v.ran = true;
+  v.gains = gains;
+  for (double window = first;; window = std::min(cap, window * s.verification.growth)) {
+    const StepResponse r = env.run_window(gains, es.t0 + window);
+    ++v.experiments;
+    Trial t = evaluator.evaluate(r, gains);
+    Evaluator::judge_safety(t, r, limits);
+    v.window = r.duration - r.t0;
+    v.evaluation = t.evaluation;
+    v.peak_abs_u = peak_abs_u(r);
+    v.target_met = target_met(t.evaluation, s, r.amplitude);
+    if (t.unsafe) {
+      v.reason = t.unsafe_reason;
+      return v;
+    }
+    if (band_holds(t.evaluation, v.window)) {
+      v.verified = true;
+      return v;
+    }
+    // A window that did not grow (an environment of fixed window) cannot show more.
+    if (window >= cap || v.window < window * (1.0 - 1e-9)) {
+      v.reason = "not settled within " + g4(v.window) + " s (2 % band)";
+      return v;
+    }
+  }
+}
+
+//! Methods other than tune() neither resolve the limits nor judge their experiments: here,
+//! from their first experiment, each record after the fact.
+void judge_records(TuningResult& result, const Evaluator& evaluator, const Environment& env,
+                   const TunerSettings& s) {
+  const StepResponse& first = result.responses.front();
+  result.safety =
+      resolve_safety(s.safety, first, evaluator.evaluate(first, result.initial_gains).evaluation,
+                     env.controller(), env.settings());
+  for (std::size_t i = 0; i < result.history.size() && i < result.responses.size(); ++i) {
+    CycleRecord& c = result.history[i];
+    c.unsafe_reason = safety_violation(result.responses[i], c.evaluation, result.safety);
+    c.unsafe = !c.unsafe_reason.empty();
+    result.unsafe_experiments += c.unsafe ? 1 : 0;
+  }
+}
+
+}  // namespace
+
+void verify_result(Environment& env, TuningResult& result, const TunerSettings& s) {
+  if (result.responses.empty()) return;
+  const Evaluator evaluator(env, s);
+  if (!result.safety.resolved) judge_records(result, evaluator, env, s);
+  int experiments = 0;
+  Verification first;
+  for (const PidGains& gains : candidates(result, s.verification.candidates)) {
+    Verification v = verify_gains(env, evaluator, s, result.safety, gains);
+    experiments += v.experiments;
+    if (!first.ran) first = v;
+    if (!v.verified) continue;
+    v.experiments = experiments;
+    if (v.gains.kp != result.best_gains.kp || v.gains.ki != result.best_gains.ki ||
+        v.gains.kd != result.best_gains.kd) {
+      v.reason = "the best gains did not verify (" + first.reason + "): the next best did";
+      result.best_gains = v.gains;
+      for (const CycleRecord& c : result.history)
+        if (c.gains.kp == v.gains.kp && c.gains.ki == v.gains.ki && c.gains.kd == v.gains.kd)
+          result.best = c.evaluation, result.best_cost = c.cost;
+    }
+    result.verification = v;
+    result.experiments += experiments;
+    return;
+  }
+  first.experiments = experiments;
+  first.reason = "not verified: " + first.reason;
+  result.verification = first;
+  result.experiments += experiments;
+}
+
+}  // namespace uslc

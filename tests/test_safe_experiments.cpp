@@ -1,0 +1,224 @@
+// The safety frame of the tuner (docs/TUNING.md, "Safety constraints", "Stop when done",
+// "Verification"): constraints apart from the cost, the settled stop, the final experiment.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "uslc/tuning/case_file.hpp"
+#include "uslc/tuning/safety.hpp"
+#include "uslc/tuning/tuner.hpp"
+
+namespace uslc {
+namespace {
+
+const TransferFunction kG1 = parse_transfer_function("8/(s^2+0.878*s+21.5)");
+
+SimulatedEnvironment g1_environment(double duration = 2.0) {
+  PidSettings pid;
+  pid.gains.n = 100;
+  ExperimentSettings s;
+  s.sample_time = 1e-3;
+  s.duration = duration;
+  return SimulatedEnvironment(Plant(kG1), pid, s);
+}
+
+TunerSettings settings(int cycles) {
+  TunerSettings t;
+  t.max_cycles = cycles;
+  t.threshold = 0.0;
+  t.stop_when_target_met = false;
+  t.max_sensitivity = 0.0;
+  t.model.proposals = 0;
+  t.settle.experiments = 0;
+  return t;
+}
+
+Predictor constant(double dkp, double dki, double dkd) {
+  return [=](std::span<const double, kFeatureCount>, std::span<double, 3> out) {
+    out[0] = dkp, out[1] = dki, out[2] = dkd;
+  };
+}
+
+StepResponse response(std::vector<double> y, std::vector<double> u) {
+  StepResponse r;
+  for (std::size_t k = 0; k < y.size(); ++k) r.t.push_back(0.1 * static_cast<double>(k));
+  r.y = std::move(y);
+  r.u = std::move(u);
+  r.duration = r.t.back();
+  return r;
+}
+
+TEST(Safety, DefaultsFollowTheInitialLoop) {
+  const StepResponse initial = response({0, 0.5, 1.2, 1.0}, {5, 2, -1, 1});
+  StepEvaluation e;
+  e.standard.overshoot = 20.0;  // below 30 %: the default bound is 30 %
+  PidSettings pid;
+  ExperimentSettings x;
+  SafetyLimits l = resolve_safety({}, initial, e, pid, x);
+  EXPECT_DOUBLE_EQ(l.max_overshoot, 0.3);
+  EXPECT_DOUBLE_EQ(l.max_abs_u, 50.0);  // 10 x the initial peak |u| without finite limits
+  e.standard.overshoot = 45.0;          // an initial loop above 30 % sets the bound itself
+  pid.u_min = -4, pid.u_max = 7;        // finite limits are the effort bound
+  l = resolve_safety({}, initial, e, pid, x);
+  EXPECT_DOUBLE_EQ(l.max_overshoot, 0.45);
+  EXPECT_DOUBLE_EQ(l.max_abs_u, 7.0);
+  SafetyConstraints set;
+  set.max_overshoot = 0.05, set.max_abs_u = 3, set.y_max = 1.1;
+  l = resolve_safety(set, initial, e, pid, x);
+  EXPECT_DOUBLE_EQ(l.max_overshoot, 0.05);
+  EXPECT_DOUBLE_EQ(l.max_abs_u, 3.0);
+  EXPECT_DOUBLE_EQ(l.y_max, 1.1);
+}
+
+TEST(Safety, ABoundIsCrossedOnlyPersistently) {
+  SafetyLimits l;
+  l.y_max = 1.1;
+  l.persistence = 3;
+  StepEvaluation e;
+  e.standard.overshoot = 0.0;
+  // Two samples above (noise) are not a crossing; three are, from the first of them.
+  const StepResponse spike = response({0, 1.2, 1.2, 1.0, 1.0, 1.0}, {0, 0, 0, 0, 0, 0});
+  EXPECT_EQ(first_crossing(spike, l), spike.y.size());
+  EXPECT_EQ(safety_violation(spike, e, l), "");
+  const StepResponse over = response({0, 1.0, 1.2, 1.3, 1.2, 1.0}, {0, 0, 0, 0, 0, 0});
+  EXPECT_EQ(first_crossing(over, l), 2u);
+  EXPECT_NE(safety_violation(over, e, l).find("outside"), std::string::npos);
+  l.max_abs_u = 4.0;
+  const StepResponse effort = response({0, 0, 0, 0}, {5, 5, 5, 5});
+  EXPECT_NE(safety_violation(effort, e, l).find("|u| 5 > 4"), std::string::npos);
+  e.standard.overshoot = 40.0;
+  EXPECT_NE(safety_violation(spike, e, l).find("overshoot 40% > 30%"), std::string::npos);
+}
+
+TEST(Safety, AnUnsafeExperimentIsRecordedAndNeverTheBest) {
+  // Less damping: G1's overshoot grows, past a bound of 5 % set on purpose, while J may fall.
+  auto env = g1_environment();
+  TunerSettings t = settings(12);
+  t.safety.max_overshoot = 0.05;
+  t.verification.enabled = false;
+  const TuningResult r =
+      tune(env, constant(0.5, 0.5, -1.0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
+  int unsafe = 0;
+  for (const CycleRecord& c : r.history) {
+    const bool over = c.evaluation.standard.overshoot > 5.0;
+    EXPECT_EQ(c.unsafe, over || c.diverged) << "cycle " << c.cycle;
+    if (c.unsafe) {
+      ++unsafe;
+      EXPECT_FALSE(c.unsafe_reason.empty());
+      if (c.cycle > 0) EXPECT_FALSE(c.accepted) << "cycle " << c.cycle;
+    }
+  }
+  EXPECT_GT(unsafe, 0);  // the test can fail: some experiment did break the bound
+  EXPECT_EQ(r.unsafe_experiments, unsafe);
+  EXPECT_LE(r.best.standard.overshoot, std::max(5.0, r.initial.standard.overshoot));
+}
+
+TEST(Settle, StopsWhenTheLastExperimentsStopPaying) {
+  auto env = g1_environment();
+  TunerSettings t = settings(100);
+  t.settle.experiments = 6;
+  t.verification.enabled = false;
+  const TuningResult r = tune(env, constant(0, 0, 0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
+  // A policy that proposes no move: nothing can improve by 2 %, so the run settles early.
+  EXPECT_EQ(r.stop_reason, StopReason::settled);
+  EXPECT_FALSE(r.converged);
+  EXPECT_LT(r.cycles, 100);
+  const double then = r.history[r.history.size() - 1 - 6].best_cost;
+  EXPECT_LE(then - r.best_cost, 0.02 * then);
+  // Off: the budget.
+  t.settle.experiments = 0;
+  const TuningResult all = tune(env, constant(0, 0, 0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
+  EXPECT_NE(all.stop_reason, StopReason::settled);
+}
+
+TEST(Verification, GrowsTheWindowUntilTheLoopSettles) {
+  // A sluggish loop (small gains) on a 2 s window: its 2 % band is reached later, so the
+  // verification window grows past 2 s.
+  auto env = g1_environment(2.0);
+  TunerSettings t = settings(1);
+  const TuningResult r = tune(env, constant(0, 0, 0), LabelSpace::log_gain, {1, 3, 0.05, 100}, t);
+  const Verification& v = r.verification;
+  ASSERT_TRUE(v.ran);
+  EXPECT_TRUE(v.verified) << v.reason;
+  EXPECT_GT(v.window, 2.0);
+  EXPECT_GE(v.experiments, 2);
+  EXPECT_LE(v.evaluation.standard.settling_time, v.window * 2.0 / 3.0);
+  EXPECT_EQ(r.experiments, 1 + v.experiments);
+  EXPECT_GT(v.peak_abs_u, 0.0);
+}
+
+TEST(Verification, NotVerifiedSaysWhy) {
+  // An effort bound below what every loop here needs: the initial loop itself breaks it, so no
+  // gains verify.
+  auto env = g1_environment();
+  TunerSettings t = settings(3);
+  t.safety.max_abs_u = 1e-3;
+  const TuningResult r = tune(env, constant(0, 0, 0), LabelSpace::log_gain, {90, 3, 1, 100}, t);
+  EXPECT_FALSE(r.verification.verified);
+  EXPECT_NE(r.verification.reason.find("not verified: |u|"), std::string::npos)
+      << r.verification.reason;
+  EXPECT_FALSE(accomplished(r));
+}
+
+TEST(Abort, ASimulatedExperimentStopsAtABoundAndTheBestStays) {
+  // 1/(s+1)^3 under PI control is unstable beyond Kp = 8: from Kp = 2, Kp x e^3 diverges. With
+  // the default effort bound (10 x the initial peak |u|) the experiment stops where u crosses
+  // it, long before the divergence limit, and counts as unsafe and diverged.
+  PidSettings pid;
+  ExperimentSettings x;
+  x.sample_time = 0.01;
+  x.duration = 30.0;
+  SimulatedEnvironment env(Plant(parse_transfer_function("1/(s+1)^3")), pid, x);
+  TunerSettings t = settings(4);
+  t.limits.max_change_factor = 1000.0;
+  t.verification.enabled = false;
+  const TuningResult r = tune(env, constant(3, 0, 0), LabelSpace::log_gain, {2, 0.5, 0, 100}, t);
+  int aborted = 0;
+  for (std::size_t i = 0; i < r.history.size(); ++i) {
+    const CycleRecord& c = r.history[i];
+    if (!c.aborted) continue;
+    ++aborted;
+    EXPECT_TRUE(c.unsafe);
+    EXPECT_FALSE(c.accepted);
+    EXPECT_EQ(c.diverged, c.gains.kp > 8.0) << "cycle " << c.cycle;  // unstable: diverged too
+    EXPECT_LT(r.responses[i].t.size(), requested_samples(x));        // stopped early
+    int over = 0;  // it stopped as soon as the crossing was confirmed
+    for (double u : r.responses[i].u) over += std::abs(u) > r.safety.max_abs_u ? 1 : 0;
+    EXPECT_EQ(over, r.safety.persistence);
+  }
+  EXPECT_GE(aborted, 1);
+  EXPECT_EQ(r.aborted_experiments, aborted);
+  EXPECT_LT(r.best_gains.kp, 8.0);
+  // The next experiment after an aborted one starts from the best safe gains.
+  for (std::size_t i = 1; i + 1 < r.history.size(); ++i)
+    if (r.history[i].aborted) EXPECT_LT(r.history[i].next.kp, r.history[i].gains.kp);
+}
+
+TEST(CaseFile, SafetyTableAndTheOldKey) {
+  const std::string base =
+      "[plant]\ntransfer_function = \"1/(s+1)\"\n[controller]\nkp = 1\nki = 1\nkd = 0\n"
+      "[experiment]\nduration = 5\nsample_time = 0.01\n";
+  const TuningCase c = parse_case(base +
+                                      "[safety]\nmax_overshoot = 0.1\ny_max = 2\nmax_abs_u = 50\n"
+                                      "persistence = 4\nmax_sensitivity = 1.8\n",
+                                  "t");
+  EXPECT_DOUBLE_EQ(c.safety.max_overshoot, 0.1);
+  EXPECT_DOUBLE_EQ(c.safety.y_max, 2.0);
+  EXPECT_DOUBLE_EQ(c.safety.max_abs_u, 50.0);
+  EXPECT_EQ(c.safety.persistence, 4);
+  EXPECT_DOUBLE_EQ(c.learning.max_sensitivity, 1.8);
+  EXPECT_DOUBLE_EQ(
+      parse_case(base + "[learning]\nmax_sensitivity = 1.7\n", "t").learning.max_sensitivity, 1.7);
+  EXPECT_THROW(
+      parse_case(base + "[learning]\nmax_sensitivity = 1.7\n[safety]\nmax_sensitivity = 1.8\n",
+                 "t"),
+      std::invalid_argument);
+  EXPECT_THROW(parse_case(base + "[safety]\ny_min = 2\ny_max = 1\n", "t"), std::invalid_argument);
+  EXPECT_THROW(parse_case(base + "[safety]\nmax_overshot = 0.1\n", "t"), std::invalid_argument);
+  EXPECT_THROW(parse_case(base + "[learning]\nverify_max_window = 0.5\n", "t"),
+               std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace uslc

@@ -105,8 +105,10 @@ TEST_P(BlackBox, ImprovesG1WithinItsBudget) {
   o.method = GetParam();
   const CaseRun run = run_case(g1_case(40), o);
   const TuningResult& r = run.result;
-  EXPECT_LE(r.experiments, 40);
-  EXPECT_EQ(r.history.size(), static_cast<std::size_t>(r.experiments));
+  EXPECT_LE(r.history.size(), 40u);
+  EXPECT_TRUE(r.verification.ran);  // the case runner verifies every method's result
+  EXPECT_EQ(r.history.size() + static_cast<std::size_t>(r.verification.experiments),
+            static_cast<std::size_t>(r.experiments));
   EXPECT_EQ(r.responses.size(), r.history.size());
   EXPECT_LT(r.best_cost, (GetParam() == LearningMethod::random ? 0.9 : 0.3) * r.initial_cost)
       << to_string(GetParam());

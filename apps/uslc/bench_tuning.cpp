@@ -217,8 +217,10 @@ Outcome measure(const PlantRun& p, const CaseRun& run) {
       o.robust_trace.push_back(best);
     }
   }
-  hold_to_budget(o.trace, run.tuner.max_cycles);
-  hold_to_budget(o.robust_trace, run.tuner.max_cycles);
+  if (r.stop_reason == StopReason::settled) {
+    hold_to_budget(o.trace, run.tuner.max_cycles);
+    hold_to_budget(o.robust_trace, run.tuner.max_cycles);
+  }
   return o;
 }
 

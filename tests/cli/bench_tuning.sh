@@ -30,7 +30,8 @@ assert p["model_optimisation_grid_cost"] is not None, p
 assert best <= p["model_optimisation_cost"] <= p["model_optimisation_grid_cost"], p
 for m in methods:
     r = p["methods"][m]
-    assert r["experiments"] <= 12 and len(r["trace"]) == r["experiments"], (m, r["experiments"])
+    # A run that settled keeps its final J for the rest of the budget.
+    assert r["experiments"] <= 12 and len(r["trace"]) in (r["experiments"], 12), (m, r["experiments"])
     assert all(a >= b for a, b in zip(r["trace"], r["trace"][1:])), m   # best so far
     assert r["final_cost"] >= best - 1e-12, m                           # best known is the minimum
     assert r["ms"] is not None and r["ms"] >= 1.0, m                    # |S| peaks at >= 1
@@ -55,7 +56,7 @@ nm = p["methods"]["nelder-mead"]["robust"]["final_cost"]
 for m in methods:
     r, q = p["methods"][m], p["methods"][m]["robust"]
     t = [inf if x is None else x for x in q["trace"]]
-    assert len(t) == r["experiments"], m
+    assert len(t) == len(r["trace"]), m
     assert all(a >= b for a, b in zip(t, t[1:])), m                     # best so far
     assert q["final_cost"] == t[-1] and q["final_cost"] >= rbest - 1e-15, m
     assert all(x >= rbest - 1e-15 for x in t), m

@@ -12,12 +12,18 @@ cd "$src"
 "$uslc" tune cases/g1-paper.toml --json --quiet --plant-process "$plant --plant 8/(s^2+0.878*s+21.5)" \
   --out "$work/pp" > "$work/pp.json" 2> "$work/pp.err"
 check "tune through a plant process exits 3, as the simulation (G1 ends without its target)" test $? -eq 3
-check "same result as the simulation" $py - "$work/sim.json" "$work/pp.json" <<'PY'
+# The same as the simulation up to the first experiment the simulation aborts at a bound: a
+# version 1 peer cannot be stopped, so its whole reply comes back, marked unsafe, not aborted.
+check "same result as the simulation up to the first abort" $py - "$work/sim.json" "$work/pp.json" <<'PY'
 import json, sys
 a, b = (json.load(open(p)) for p in sys.argv[1:3])
-assert a["experiments"] == b["experiments"], (a["experiments"], b["experiments"])
-assert [h["cost"] for h in a["history"]] == [h["cost"] for h in b["history"]]
-assert a["best"]["gains"] == b["best"]["gains"]
+first = next((i for i, h in enumerate(a["history"]) if h["aborted"]), len(a["history"]))
+assert [h["cost"] for h in a["history"][:first]] == [h["cost"] for h in b["history"][:first]]
+assert not any(h["aborted"] for h in b["history"])
+if first < len(a["history"]):
+    assert b["history"][first]["unsafe"] and b["history"][first]["gains"] == a["history"][first]["gains"]
+else:
+    assert a["best"]["gains"] == b["best"]["gains"]
 PY
 check "transcript: one request and one reply per experiment" $py - "$work/pp/plant-transcript.jsonl" "$work/pp.json" <<'PY'
 import json, sys

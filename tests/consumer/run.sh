@@ -26,8 +26,11 @@ echo "$out"
 grep -qx "policy $policy" <<<"$out" || { echo "tune_plant did not use the installed policy" >&2; exit 1; }
 # The installed CLI, run outside the repository, on an installed case (by its path, and by the
 # relative name the README uses: found in PREFIX/share/uslc).
-(cd "$work/elsewhere" && "$prefix/bin/uslc" tune "$prefix/share/uslc/cases/g1-paper.toml" --quiet)
-(cd "$work/elsewhere" && "$prefix/bin/uslc" tune cases/g1-10-1-1.toml --quiet --json >"$work/relative.json")
+# Exit 3: G1 ends without meeting its target (README); 2 would be an error.
+rc=0; (cd "$work/elsewhere" && "$prefix/bin/uslc" tune "$prefix/share/uslc/cases/g1-paper.toml" --quiet) || rc=$?
+[ "$rc" -eq 3 ] || { echo "tune g1-paper: exit $rc, expected 3" >&2; exit 1; }
+rc=0; (cd "$work/elsewhere" && "$prefix/bin/uslc" tune cases/g1-10-1-1.toml --quiet --json >"$work/relative.json") || rc=$?
+[ "$rc" -eq 3 ] || { echo "tune g1-10-1-1: exit $rc, expected 3" >&2; exit 1; }
 if [ -n "$python" ] && [ -d "$prefix/lib/python3/dist-packages/uslc" ]; then
   (cd "$work/elsewhere" && PYTHONPATH="$prefix/lib/python3/dist-packages" "$python" -c "
 import sys, uslc
@@ -41,7 +44,8 @@ fi
 # Breaking the installed policy must break the CLI: the file it read is the installed one.
 echo '{"broken": true}' >"$policy"
 # Started through PATH (argv[0] is then "uslc"), it still finds its installation.
-if (cd "$work/elsewhere" && PATH="$prefix/bin:$PATH" uslc tune cases/g1-paper.toml --quiet 2>"$work/err"); then
+rc=0; (cd "$work/elsewhere" && PATH="$prefix/bin:$PATH" uslc tune cases/g1-paper.toml --quiet 2>"$work/err") || rc=$?
+if [ "$rc" -ne 2 ]; then
   echo "the CLI did not read the installed policy" >&2
   exit 1
 fi

@@ -39,8 +39,9 @@ def cli():
 
 
 def run_cli(*args, cwd=None):
-    """The CLI's stdout parsed as JSON, or (exit code, stderr) when it fails."""
+    """The CLI's stdout parsed as JSON, or (exit code, stderr) when it fails (exit 3, a tune that
+    ended without meeting its target, is no failure)."""
     done = subprocess.run([cli(), *args], capture_output=True, text=True, cwd=cwd, check=False)
-    if done.returncode != 0:
+    if done.returncode not in (0, 3):
         return done.returncode, done.stderr
     return json.loads(done.stdout)

@@ -31,7 +31,7 @@ def test_tune_matches_the_cli_bit_for_bit(cli_result):
     assert tuple(result.gains) == tuple(cli_result["best"]["gains"][k] for k in ("kp", "ki", "kd", "n"))
     assert result.cost == cli_result["best"]["cost"]
     assert result.cost < result.initial_cost  # it learned something
-    assert len(result.responses) == result.experiments
+    assert len(result.responses) == len(result.history)  # the verification's are not kept
     assert result.responses[0]["y"].shape == (2001,)
 
 
@@ -67,8 +67,13 @@ def test_a_callable_plant_tunes_as_the_simulated_one(cli_result):
     calls = []
     result = uslc.tune(simulate_with_step(calls), experiment=EXPERIMENT, controller=CONTROLLER,
                        learning=LEARNING)
-    # The same samples give the same tune, bit for bit.
-    assert result.json == cli_result
+    # The same samples give the same tune, bit for bit, up to the first experiment the simulation
+    # aborts at a safety bound: a plant function cannot be stopped mid-experiment, so its whole
+    # reply comes back, marked unsafe (docs/TUNING.md, "Abort within an experiment").
+    sim = cli_result["history"]
+    first = next((i for i, h in enumerate(sim) if h["aborted"]), len(sim))
+    assert result.json["history"][:first] == sim[:first]
+    assert first == len(sim) or result.json["history"][first]["unsafe"]
     assert len(calls) == result.experiments
     gains, experiment = calls[0]
     assert isinstance(gains, uslc.Gains) and gains == (1.0, 0.1, 0.5, 100.0)
@@ -116,8 +121,8 @@ def test_an_exception_in_the_plant_ends_the_tune_and_is_raised_again():
     assert calls == [1, 2, 3]  # nothing ran after it
     assert "plant" in "".join(str(f.name) for f in error.traceback)  # the plant's own traceback
     # and the next tune runs as usual
-    assert uslc.tune(simulate_with_step([]), experiment=EXPERIMENT, controller=CONTROLLER,
-                     learning={"cycles": 2}).experiments == 2
+    assert len(uslc.tune(simulate_with_step([]), experiment=EXPERIMENT, controller=CONTROLLER,
+                         learning={"cycles": 2}).history) == 2
 
 
 def test_an_exception_in_on_cycle_ends_the_tune():

@@ -43,7 +43,7 @@ double model_cost(const BenchPlant& p, const Plant& plant, const TunerSettings& 
   EvaluationOptions eo;
   eo.cost = t.cost;
   const StepEvaluation e =
-      evaluate_response({r.t, r.y, r.u, r.t0, r.amplitude, r.duration, r.diverged}, eo);
+      evaluate_response(r.sampled(), eo);
   return tuning_cost(e, t, r.duration - r.t0, r.amplitude);
 }
 

@@ -96,6 +96,13 @@ void use_full_budget(TunerSettings& t, int budget) {
   t.max_cycles = budget;
   t.threshold = 0.0;
   t.stop_when_target_met = false;
+  t.verification.enabled = false;  // the bench measures learning; a settled run stops early
+}
+
+//! A run that stopped early (settled) keeps its final J for the rest of the budget.
+void hold_to_budget(std::vector<double>& trace, int budget) {
+  if (!trace.empty() && static_cast<int>(trace.size()) < budget)
+    trace.resize(static_cast<std::size_t>(budget), trace.back());
 }
 
 MethodOutcome measure_outcome(const BenchPlant& p, const CaseRun& run) {
@@ -110,7 +117,9 @@ MethodOutcome measure_outcome(const BenchPlant& p, const CaseRun& run) {
   o.overshoot = r.best.standard.overshoot;
   const auto& tf = run.plant.transfer_function();
   o.ms = tf ? max_sensitivity(*tf, r.best_gains, p.time_scale, kBenchMsPointsPerDecade) : kNaN;
+  const bool settled = r.stop_reason == StopReason::settled;
   for (const auto& c : r.history) o.trace.push_back(c.best_cost);
+  if (settled) hold_to_budget(o.trace, run.tuner.max_cycles);
   if (!tf) return o;
   // Ms only for the experiments that would lower the robust best: the others cannot change the
   // trace, so the result is that of screening every experiment.
@@ -122,6 +131,7 @@ MethodOutcome measure_outcome(const BenchPlant& p, const CaseRun& run) {
     }
     o.robust_trace.push_back(best);
   }
+  if (settled) hold_to_budget(o.robust_trace, run.tuner.max_cycles);
   return o;
 }
 

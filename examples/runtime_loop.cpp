@@ -57,7 +57,9 @@ int main(int argc, char** argv) {
     s.sample_time = dt;
     s.amplitude = tc.experiment.amplitude;
     s.window = tc.experiment.duration;
-    s.learning = rt::learning<double>(uslc::make_tuner_settings(tc));
+    const uslc::TunerSettings tuner = uslc::make_tuner_settings(tc);
+    s.learning = rt::learning<double>(tuner);
+    s.safety = rt::safety<double>(tuner.safety);  // the case's [safety], as uslc tune
     rt::HostSelfTuningPid<double> loop(s, uslc::Policy::load(policy_path));
     const rt::Gains<double> initial = loop.committed_gains();
     std::printf("case %s, initial gains kp %g ki %g kd %g\n", tc.name.c_str(), initial.kp, initial.ki, initial.kd);

@@ -335,9 +335,12 @@ TEST(RuntimeSafety, UnstableCandidatesAreAbortedAndNeverAccepted) {
   const LoopRun r = run_loop(loop, p, 3000.0, no_fault);
   EXPECT_FALSE(loop.tuning());
   const auto& c = loop.counters();
-  EXPECT_GT(c.aborts[int(rt::AbortReason::error_limit)] + c.aborts[int(rt::AbortReason::rate_limit)] +
-                c.aborts[int(rt::AbortReason::saturation)],
-            0u);
+  // Aborted by an emergency limit or, first, by a bound of learning (|u|, overshoot).
+  std::uint32_t unsafe_aborts = 0;
+  for (auto why : {rt::AbortReason::error_limit, rt::AbortReason::rate_limit, rt::AbortReason::saturation,
+                   rt::AbortReason::output_bound, rt::AbortReason::effort_bound, rt::AbortReason::overshoot_bound})
+    unsafe_aborts += c.aborts[int(why)];
+  EXPECT_GT(unsafe_aborts, 0u);
   EXPECT_TRUE(r.revert_rule_held);
   for (const auto& g : r.accepted) EXPECT_TRUE(stable_on(plant, controller, g)) << g.kp;
   expect_finite(loop.gains());

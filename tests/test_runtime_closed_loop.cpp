@@ -81,6 +81,7 @@ Outcome compare(const std::string& case_file) {
   s.amplitude = ex.amplitude;
   s.window = ex.duration - ex.t0;
   s.learning = rt::learning<double>(ts);
+  s.safety = rt::safety<double>(ts.safety);
   rt::HostSelfTuningPid<double> loop(s, policy);
   test::TickingPlant p(plant, kDt);
   EXPECT_TRUE(loop.start());
@@ -100,6 +101,11 @@ Outcome compare(const std::string& case_file) {
   std::printf("[runtime] failure %d, unsettled windows %u, aborted %u, Nelder-Mead starts %u (%u windows)\n",
               int(loop.failure()), loop.counters().unsettled, loop.counters().windows_aborted,
               loop.counters().refinements, loop.counters().refine_windows);
+  std::printf("[runtime] aborts by reason:");
+  for (int i = 0; i < rt::kAbortReasons; ++i)
+    if (loop.counters().aborts[i] > 0)
+      std::printf(" %s %u", rt::to_string(static_cast<rt::AbortReason>(i)), loop.counters().aborts[i]);
+  std::printf(", over the overshoot bound %u\n", loop.counters().over_bound);
   const rt::Gains<double> g = loop.best_gains();
   o.runtime = offline_cost(plant, controller, {g.kp, g.ki, g.kd, g.n}, ex, ts);
   std::printf(

@@ -53,4 +53,18 @@ Learning<Scalar> learning(const TunerSettings& t) {
 template Learning<float> learning<float>(const TunerSettings&);
 template Learning<double> learning<double>(const TunerSettings&);
 
+template <class Scalar>
+Safety<Scalar> safety(const SafetyConstraints& c, Safety<Scalar> base) {
+  c.validate();
+  base.max_overshoot = static_cast<Scalar>(c.max_overshoot);
+  base.y_min = static_cast<Scalar>(c.y_min);
+  base.y_max = static_cast<Scalar>(c.y_max);
+  base.max_abs_u = static_cast<Scalar>(c.max_abs_u);
+  base.bound_persistence = c.persistence;
+  return base;
+}
+
+template Safety<float> safety<float>(const SafetyConstraints&, Safety<float>);
+template Safety<double> safety<double>(const SafetyConstraints&, Safety<double>);
+
 }  // namespace uslc::runtime

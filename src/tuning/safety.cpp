@@ -1,5 +1,7 @@
 #include "uslc/tuning/safety.hpp"
 
+#include "uslc/safety/experiment_bounds.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -7,11 +9,6 @@
 
 namespace uslc {
 namespace {
-
-//! The default overshoot bound: no tighter than the initial loop's own (it ran safely).
-constexpr double kDefaultOvershoot = 0.3;
-//! The default effort bound where the loop has no finite limits, times the initial peak |u|.
-constexpr double kDefaultEffortFactor = 10.0;
 
 //! %g with 4 significant digits.
 std::string g4(double v) {
@@ -21,7 +18,7 @@ std::string g4(double v) {
 }
 
 bool outside(double y, double u, const SafetyLimits& l) {
-  return !(y >= l.y_min && y <= l.y_max) || !(std::abs(u) <= l.max_abs_u);
+  return outside_bounds(y, u, l.y_min, l.y_max, l.max_abs_u);
 }
 
 }  // namespace
@@ -50,31 +47,22 @@ SafetyLimits resolve_safety(const SafetyConstraints& c, const StepResponse& init
   c.validate();
   SafetyLimits l;
   const double initial_overshoot = e.standard.overshoot / 100.0;
-  l.max_overshoot = c.max_overshoot > 0.0 ? c.max_overshoot
-                    : std::isfinite(initial_overshoot)
-                        ? std::max(initial_overshoot, kDefaultOvershoot)
-                        : kDefaultOvershoot;
+  l.max_overshoot = c.max_overshoot > 0.0 ? c.max_overshoot : default_max_overshoot(initial_overshoot);
   l.y_min = c.y_min;
   l.y_max = c.y_max;
   l.persistence = c.persistence;
   l.resolved = true;
   const double lo = std::max(pid.u_min, x.actuator_min), hi = std::min(pid.u_max, x.actuator_max);
-  if (c.max_abs_u > 0.0)
-    l.max_abs_u = c.max_abs_u;
-  else if (std::isfinite(lo) && std::isfinite(hi))
-    l.max_abs_u = std::max(std::abs(lo), std::abs(hi));
-  else if (const double peak = peak_abs_u(initial); peak > 0.0 && std::isfinite(peak))
-    l.max_abs_u = kDefaultEffortFactor * peak;
+  l.max_abs_u = c.max_abs_u > 0.0 ? c.max_abs_u : default_max_abs_u(lo, hi, peak_abs_u(initial));
   return l;
 }
 
 std::size_t first_crossing(const StepResponse& r, const SafetyLimits& l) {
   const std::size_t n = std::min(r.y.size(), r.u.size());
-  int run = 0;
-  for (std::size_t k = 0; k < n; ++k) {
-    run = outside(r.y[k], r.u[k], l) ? run + 1 : 0;
-    if (run >= l.persistence) return k + 1 - static_cast<std::size_t>(run);
-  }
+  PersistentCrossing crossing;
+  for (std::size_t k = 0; k < n; ++k)
+    if (crossing.add(outside(r.y[k], r.u[k], l), l.persistence))
+      return k + 1 - static_cast<std::size_t>(crossing.run());
   return n;
 }
 

@@ -15,6 +15,7 @@
 #include "uslc/runtime/pid.hpp"
 #include "uslc/runtime/policy_view.hpp"
 #include "uslc/runtime/streaming_step_analyzer.hpp"
+#include "uslc/safety/experiment_bounds.hpp"
 #include "uslc/search/log_box.hpp"
 #include "uslc/search/probe_rule.hpp"
 
@@ -53,10 +54,13 @@ enum class AbortReason : std::uint8_t {
   error_limit,       //!< |r - y| above abort_error
   rate_limit,        //!< |dy/dt| above abort_rate
   saturation,        //!< output at its limit for longer than saturation_time
+  output_bound,      //!< y outside [y_min, y_max] for bound_persistence ticks
+  effort_bound,      //!< |u| above the effort bound for bound_persistence ticks
+  overshoot_bound,   //!< y past the setpoint by more than the overshoot bound, as long
   setpoint_changed,  //!< the caller's setpoint moved during the window (pilot input)
   paused             //!< pause() or abort() during a window
 };
-inline constexpr int kAbortReasons = 8;
+inline constexpr int kAbortReasons = 11;
 
 enum class StopReason : std::uint8_t { none, threshold, target, stalled, cycles };
 
@@ -93,7 +97,7 @@ inline const char* to_string(SetupError e) noexcept {
     case SetupError::cost: return "cost: targets finite, target times > 0, weights finite and >= 0";
     case SetupError::learning: return "learning: a parameter is outside its range (see TunerSettings)";
     case SetupError::bounds: return "bounds: need finite 0 <= min <= max, max_change_factor > 1, min_absolute_step > 0";
-    case SetupError::safety: return "safety: every threshold and time must be finite and > 0";
+    case SetupError::safety: return "safety: every threshold and time must be finite and > 0 (max_overshoot, max_abs_u >= 0; y_min < y_max; bound_persistence in [1, 1000])";
     case SetupError::policy: return "policy: not a valid 12 -> 3 network with finite parameters";
     case SetupError::workspace: return "workspace: buffers missing or smaller than required_capacity() / 2 x widest layer";
   }
@@ -121,6 +125,9 @@ inline const char* to_string(AbortReason r) noexcept {
     case AbortReason::error_limit: return "error_limit";
     case AbortReason::rate_limit: return "rate_limit";
     case AbortReason::saturation: return "saturation";
+    case AbortReason::output_bound: return "output_bound";
+    case AbortReason::effort_bound: return "effort_bound";
+    case AbortReason::overshoot_bound: return "overshoot_bound";
     case AbortReason::setpoint_changed: return "setpoint_changed";
     case AbortReason::paused: return "paused";
   }
@@ -146,9 +153,21 @@ struct Safety {
   Scalar abort_error = Scalar(2);       //!< abort when |r - y| exceeds this [A]
   Scalar abort_rate = 0;                //!< abort when |dy/dt| exceeds this [A/s]; 0: 20/target_rise
   Scalar saturation_time = Scalar(0.1); //!< abort when the output stays at a limit this long [s]
+  // The tuner's safety constraints and defaults (uslc::SafetyConstraints, safety/experiment_bounds.hpp).
+  //! Largest overshoot past the setpoint in a window, a fraction of the step; 0: max(the first
+  //! window's standard overshoot, 0.3). A completed window whose standard overshoot is above it
+  //! is unsafe (rejected) too.
+  Scalar max_overshoot = 0;
+  Scalar y_min = -std::numeric_limits<Scalar>::infinity();  //!< output bounds (absolute) [y]
+  Scalar y_max = std::numeric_limits<Scalar>::infinity();
+  //! Largest |u|; 0: the PID's limits where both are finite, else 10 x the first window's peak |u|.
+  Scalar max_abs_u = 0;
+  int bound_persistence = kDefaultBoundPersistence;  //!< ticks in a row past a bound to abort
   Scalar setpoint_tolerance = Scalar(0.01);  //!< the caller's setpoint may move this much [A]
   Scalar max_dt_factor = 5;             //!< dt above this x sample_time is a timing fault
-  int max_aborts = 10;                  //!< aborted windows per session before giving up
+  //! Windows aborted per session before giving up: faults and the emergency limits above, not
+  //! the bounds of learning below (those reject the candidate, and learning goes on).
+  int max_aborts = 10;
   bool verify = true;                   //!< run the best gains once more before done
   //! The verification passes when its cost <= max(best cost x (1 + this), threshold).
   Scalar verify_tolerance = Scalar(0.25);
@@ -237,6 +256,7 @@ struct Counters {
   std::uint32_t accepted = 0;
   std::uint32_t rejected = 0;
   std::uint32_t unsettled = 0;         //!< windows rejected: still oscillating at their end
+  std::uint32_t over_bound = 0;        //!< windows rejected: standard overshoot above the bound
   std::uint32_t policy_queries = 0;
   std::uint32_t reverts = 0;           //!< returns to the last good gains
   std::uint32_t refinements = 0;       //!< Nelder–Mead starts (the first and each restart)
@@ -320,10 +340,11 @@ class SelfTuningPid {
       case Status::verifying: {
         if (std::abs(setpoint - base_) > s_.safety.setpoint_tolerance * amp) {
           abort_window(AbortReason::setpoint_changed);
-        } else if (const AbortReason x = excursion(e); x != AbortReason::none) {
+        } else if (const AbortReason x = excursion(e, measurement, u, true); x != AbortReason::none) {
           abort_window(x);
         } else {
           analyzer_.add(t_, measurement - y_base_, u - u_base_);
+          peak_abs_u_ = std::abs(u) > peak_abs_u_ ? std::abs(u) : peak_abs_u_;
           t_ += dt;
           if (t_ - dt + Scalar(0.5) * dt >= s_.window || analyzer_.size() >= analyzer_.capacity())
             close_window();
@@ -333,7 +354,7 @@ class SelfTuningPid {
       case Status::waiting: {
         if (judging_) {
           // The last window's candidate still runs: an excursion rejects it at once.
-          if (const AbortReason x = excursion(e); x != AbortReason::none) {
+          if (const AbortReason x = excursion(e, measurement, u, false); x != AbortReason::none) {
             candidate_unsafe(x);
             break;
           }
@@ -371,6 +392,7 @@ class SelfTuningPid {
     probes_ = ProbeRule<Scalar>(s_.learning.explore_scale);
     episode_ = 0;
     session_aborts_ = 0;
+    reset_bounds();
     prediction_valid_ = false;
     verifying_ = false;
     failure_ = Failure::none;
@@ -437,6 +459,9 @@ class SelfTuningPid {
   Scalar best_cost() const noexcept { return best_cost_; }
   Scalar last_cost() const noexcept { return last_cost_; }
   Scalar verification_cost() const noexcept { return verify_cost_; }
+  //! The bounds of learning in force: as set, else the defaults once the first window has run.
+  Scalar effort_bound() const noexcept { return max_abs_u_; }
+  Scalar overshoot_bound() const noexcept { return max_overshoot_; }
   //! The indicators of the last analysed window.
   const WindowIndicators<Scalar>& last_indicators() const noexcept { return last_; }
   //! The setpoint offset applied now (the excitation).
@@ -489,7 +514,10 @@ class SelfTuningPid {
         !(fin(f.calm_timeout) && f.calm_timeout >= 0) || !(f.tail_fraction > 0 && f.tail_fraction <= 1) ||
         !pos(f.tail_band) || !(f.tail_decay > 0 && f.tail_decay <= 1) ||
         !pos(f.saturation_time) || !pos(f.setpoint_tolerance) || !(fin(f.max_dt_factor) && f.max_dt_factor >= 1) ||
-        f.max_aborts < 0 || !(fin(f.verify_tolerance) && f.verify_tolerance >= 0))
+        f.max_aborts < 0 || !(fin(f.verify_tolerance) && f.verify_tolerance >= 0) ||
+        !(fin(f.max_overshoot) && f.max_overshoot >= 0) || std::isnan(f.y_min) || std::isnan(f.y_max) ||
+        !(f.y_min < f.y_max) || !(fin(f.max_abs_u) && f.max_abs_u >= 0) ||
+        f.bound_persistence < 1 || f.bound_persistence > 1000)
       return SetupError::safety;
     if (s.analysis_samples_per_tick < 1) return SetupError::learning;
     if (!p.valid()) return SetupError::policy;
@@ -500,12 +528,46 @@ class SelfTuningPid {
     return SetupError::ok;
   }
 
-  AbortReason excursion(Scalar e) const noexcept {
+  //! Once per tick while a window or its candidate runs; in_window: the step is on (the
+  //! overshoot bound applies).
+  AbortReason excursion(Scalar e, Scalar y, Scalar u, bool in_window) noexcept {
     const Scalar amp = std::abs(s_.amplitude);
+    const int n = s_.safety.bound_persistence;
+    const bool y_out = !(y >= s_.safety.y_min && y <= s_.safety.y_max);  // NaN is out
+    const bool u_out = !(std::abs(u) <= max_abs_u_);
+    const bool over = in_window && (y - y_base_) / s_.amplitude - 1 > max_overshoot_;
+    const bool y_crossed = y_crossing_.add(y_out, n), u_crossed = u_crossing_.add(u_out, n);
+    const bool over_crossed = overshoot_crossing_.add(over, n);
     if (std::abs(e) > s_.safety.abort_error * amp) return AbortReason::error_limit;
     if (std::abs(rate_) > abort_rate_ * amp) return AbortReason::rate_limit;
     if (sat_for_ > s_.safety.saturation_time) return AbortReason::saturation;
+    if (y_crossed) return AbortReason::output_bound;
+    if (u_crossed) return AbortReason::effort_bound;
+    if (over_crossed) return AbortReason::overshoot_bound;
     return AbortReason::none;
+  }
+
+  static bool learning_bound(AbortReason why) noexcept {
+    return why == AbortReason::output_bound || why == AbortReason::effort_bound ||
+           why == AbortReason::overshoot_bound;
+  }
+
+  //! The bounds before the first window: as set, else the PID's limits (|u|) or none.
+  void reset_bounds() noexcept {
+    const Safety<Scalar>& f = s_.safety;
+    const Scalar inf = std::numeric_limits<Scalar>::infinity();
+    max_overshoot_ = f.max_overshoot > 0 ? f.max_overshoot : inf;
+    max_abs_u_ = f.max_abs_u > 0 ? f.max_abs_u : default_max_abs_u(s_.pid.u_min, s_.pid.u_max, inf);
+    bounds_resolved_ = false;
+  }
+
+  //! The defaults from the first window, as uslc::resolve_safety takes them from the initial
+  //! experiment.
+  void resolve_bounds() noexcept {
+    const Safety<Scalar>& f = s_.safety;
+    if (!(f.max_overshoot > 0)) max_overshoot_ = default_max_overshoot(last_.overshoot / 100);
+    if (!(f.max_abs_u > 0)) max_abs_u_ = default_max_abs_u(s_.pid.u_min, s_.pid.u_max, peak_abs_u_);
+    bounds_resolved_ = true;
   }
 
   bool calm(Scalar) const noexcept {
@@ -538,6 +600,8 @@ class SelfTuningPid {
     u_base_ = pid_.last_output();
     analyzer_.begin(s_.amplitude, s_.levels);
     t_ = 0;
+    peak_abs_u_ = 0;
+    y_crossing_.reset(), u_crossing_.reset(), overshoot_crossing_.reset();
     offset_ = s_.amplitude;
     // The window's first sample is the next tick, whose setpoint carries the step.
     status_ = verifying_ ? Status::verifying : Status::exciting;
@@ -548,6 +612,7 @@ class SelfTuningPid {
 
   void close_window() noexcept {
     offset_ = 0;
+    y_crossing_.reset(), u_crossing_.reset(), overshoot_crossing_.reset();
     ++counters_.windows_completed;
     event_ = Event::window_completed;
     status_ = Status::waiting;
@@ -566,7 +631,7 @@ class SelfTuningPid {
     abort_ = why;
     event_ = Event::window_aborted;
     const bool unsafe = why == AbortReason::error_limit || why == AbortReason::rate_limit ||
-                        why == AbortReason::saturation;
+                        why == AbortReason::saturation || learning_bound(why);
     status_ = Status::waiting;
     rest_for_ = waited_ = 0;
     calm_for_ = 0;
@@ -604,8 +669,9 @@ class SelfTuningPid {
       fail(Failure::initial_unsafe);
       return;
     }
-    ++session_aborts_;
-    if (session_aborts_ > s_.safety.max_aborts) {
+    // A bound of learning (y, |u|, overshoot) rejects the candidate, as the tuner's constraints
+    // do, and learning goes on (max_cycles bounds it); the emergency limits count to max_aborts.
+    if (!learning_bound(why) && ++session_aborts_ > s_.safety.max_aborts) {
       fail(Failure::too_many_aborts);
       return;
     }
@@ -663,7 +729,11 @@ class SelfTuningPid {
     // Settled: the tail of the window within the band (NaN, diverged, is not).
     const Scalar band = s_.safety.tail_band * std::abs(s_.amplitude);
     const Scalar decayed = s_.safety.tail_decay * last_.pre_tail_deviation;
-    const bool settled = last_.tail_deviation <= (decayed > band ? decayed : band);
+    const bool tail_ok = last_.tail_deviation <= (decayed > band ? decayed : band);
+    // Over the overshoot bound: unsafe, judged as an unsettled window (never accepted).
+    const bool over = bounds_resolved_ && last_.overshoot / 100 > max_overshoot_;
+    if (over) ++counters_.over_bound;
+    const bool settled = tail_ok && !over;
     if (verifying_) {
       verify_cost_ = last_cost_;
       const Scalar limit = best_cost_ * (1 + s_.safety.verify_tolerance);
@@ -685,8 +755,9 @@ class SelfTuningPid {
       fail(Failure::initial_unsafe);
       return;
     }
+    if (first) resolve_bounds();
     const bool accepted = first || (settled && last_cost_ < best_cost_);
-    if (!settled) ++counters_.unsettled;
+    if (!tail_ok) ++counters_.unsettled;
     if (accepted) {
       best_ = candidate_;
       best_cost_ = last_cost_;
@@ -851,6 +922,10 @@ class SelfTuningPid {
   Scalar y_prev_ = 0, rate_ = 0, ef_ = 0, abort_rate_ = 1, rest_time_ = 1, calm_timeout_ = 1;
   Scalar waited_ = 0;  //!< since the rest began; faults do not restart it (the calm timeout)
   bool y_prev_valid_ = false;
+  // the safety bounds in force (reset_bounds, resolve_bounds) and their persistence counters
+  Scalar max_overshoot_ = 0, max_abs_u_ = 0, peak_abs_u_ = 0;
+  bool bounds_resolved_ = false;
+  PersistentCrossing y_crossing_{}, u_crossing_{}, overshoot_crossing_{};
   // learning state
   Gains<Scalar> committed_{}, best_{}, candidate_{};
   Scalar best_cost_ = 0, last_cost_ = 0, verify_cost_ = 0;

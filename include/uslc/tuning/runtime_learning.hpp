@@ -15,4 +15,10 @@ namespace uslc::runtime {
 template <class Scalar>
 Learning<Scalar> learning(const TunerSettings& tuner);
 
+//! The runtime's safety settings with the tuner's constraints (max_overshoot, y_min, y_max,
+//! max_abs_u, persistence; 0 keeps the shared default, safety/experiment_bounds.hpp); the
+//! runtime's own emergency limits as in base. Throws std::invalid_argument for bad constraints.
+template <class Scalar>
+Safety<Scalar> safety(const SafetyConstraints& constraints, Safety<Scalar> base = {});
+
 }  // namespace uslc::runtime

@@ -9,6 +9,7 @@
 
 #include "uslc/experiment/step_experiment.hpp"
 #include "uslc/metrics/evaluation.hpp"
+#include "uslc/safety/experiment_bounds.hpp"
 
 namespace uslc {
 
@@ -23,18 +24,18 @@ struct SafetyConstraints {
   double max_abs_u = 0.0;
   //! A bound is crossed only when this many samples in a row lie past it (noise alone does not
   //! abort or mark an experiment unsafe).
-  int persistence = 3;
+  int persistence = kDefaultBoundPersistence;
   //! Throws std::invalid_argument naming the bad value.
   void validate() const;
 };
 
 //! The constraints in force: the defaults resolved from the initial experiment.
 struct SafetyLimits {
-  double max_overshoot = 0.3;  //!< fraction
+  double max_overshoot = kDefaultMaxOvershoot;  //!< fraction
   double y_min = -std::numeric_limits<double>::infinity();
   double y_max = std::numeric_limits<double>::infinity();
   double max_abs_u = std::numeric_limits<double>::infinity();
-  int persistence = 3;
+  int persistence = kDefaultBoundPersistence;
   bool resolved = false;  //!< set by resolve_safety
 };
 

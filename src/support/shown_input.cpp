@@ -17,9 +17,11 @@ std::string shown_input(std::string_view input) {
   return shown;
 }
 
-std::string shown_number(double value) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%g", value);
+std::string shown_number(double value) { return shown_number(value, 6); }
+
+std::string shown_number(double value, int significant_digits) {
+  char buffer[40];
+  std::snprintf(buffer, sizeof buffer, "%.*g", std::clamp(significant_digits, 1, 17), value);
   return buffer;
 }
 

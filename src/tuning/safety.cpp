@@ -1,6 +1,7 @@
 #include "uslc/tuning/safety.hpp"
 
 #include "uslc/safety/experiment_bounds.hpp"
+#include "uslc/support/shown_input.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -10,12 +11,7 @@
 namespace uslc {
 namespace {
 
-//! %g with 4 significant digits.
-std::string g4(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.4g", v);
-  return b;
-}
+std::string g4(double v) { return shown_number(v, 4); }
 
 bool outside(double y, double u, const SafetyLimits& l) {
   return outside_bounds(y, u, l.y_min, l.y_max, l.max_abs_u);

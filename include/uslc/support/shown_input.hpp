@@ -17,5 +17,7 @@ std::string shown_input(std::string_view input);
 
 //! A number as messages show it: printf's %g (six significant digits; "inf", "nan").
 std::string shown_number(double value);
+//! With this many significant digits (1 to 17): %.Ng.
+std::string shown_number(double value, int significant_digits);
 
 }  // namespace uslc

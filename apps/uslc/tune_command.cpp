@@ -9,6 +9,7 @@
 
 #include "commands.hpp"
 #include "interrupt.hpp"
+#include "tune_parts.hpp"
 #include "uslc/io/files.hpp"
 #include "uslc/support/shown_input.hpp"
 #include "uslc/report/json.hpp"
@@ -34,6 +35,9 @@ namespace {
 std::string shown_percent(double v) {
   return std::isfinite(v) ? fmt::format("{:.3g}%", v) : std::string("n/a (diverged)");
 }
+std::string percent4(double v) {
+  return std::isfinite(v) ? fmt::format("{:.4g}%", v) : std::string("n/a (diverged)");
+}
 std::string optional_percent(double v) {
   return std::isfinite(v) ? fmt::format("{:.3g}%", v) : std::string("-");
 }
@@ -42,7 +46,10 @@ std::string optional_percent(double v) {
 const std::string kTranscript = "plant-transcript.jsonl";
 
 struct TuneOptions {
-  std::string case_file;
+  std::string case_file;  //!< "-": read from stdin
+  std::optional<std::string> plant;  //!< --plant TF: the case derived from the plant
+  PlantFlags plant_flags;            //!< the other --plant flags (transfer_function unused)
+  bool print_case = false;
   std::string method;
   std::optional<std::uint64_t> seed;
   std::string out;
@@ -124,7 +131,7 @@ ReportOptions report_options(const TuningCase& tc, const CaseRun& run) {
                            (std::filesystem::path(out) / kTranscript).string() + ")");
 }
 
-void print_summary(const std::string& name, const TuningResult& result, const std::string& out) {
+void print_summary(const std::string& name, const TuningResult& result) {
   const auto& b = result.best_gains;
   std::cout << fmt::format("{}: {} after {} cycles ({} experiments), stop: {}\n", name,
                            result.converged ? "converged" : "not converged", result.cycles,
@@ -142,16 +149,114 @@ void print_summary(const std::string& name, const TuningResult& result, const st
   if (v.ran)
     std::cout << fmt::format(
         "  {} on {:.4g} s: overshoot={} rise={:.4g} s settling (2 %)={:.4g} s peak |u|={:.4g}{}{}\n",
-        v.verified ? "verified" : "NOT verified", v.window, shown_percent(s.overshoot),
+        v.verified ? "verified" : "NOT verified", v.window, percent4(s.overshoot),
         s.rise_time, s.settling_time, v.peak_abs_u, v.target_met ? ", target met" : ", target not met",
         v.reason.empty() ? "" : " (" + v.reason + ")");
-  if (!out.empty()) std::cout << "  report: " << out << "/index.html\n";
+}
+
+//! The case to tune, whichever way it was given, and where it came from.
+struct LoadedCase {
+  TuningCase tuning_case;
+  std::filesystem::path path;          //!< the case file; empty for stdin and --plant
+  std::optional<PlantCase> plant_case;  //!< --plant: the probe and the derived TOML
+};
+
+//! A case file is a few hundred bytes; stdin is read up to this and no further.
+constexpr std::size_t kMaxStdinCase = 1 << 20;
+
+TuningCase case_from_stdin() {
+  std::string text;
+  char buffer[1 << 14];
+  while (std::cin.read(buffer, sizeof buffer) || std::cin.gcount() > 0) {
+    text.append(buffer, static_cast<std::size_t>(std::cin.gcount()));
+    if (text.size() > kMaxStdinCase)
+      throw UsageError("<stdin>: the case is longer than 1 MiB (a case file is a few hundred bytes)");
+  }
+  if (std::cin.bad()) throw UsageError("<stdin>: cannot read the case");
+  return parse_case(text, "<stdin>");
+}
+
+//! The --plant flags a case file must not be given with (it states its own), by name.
+std::vector<std::string> plant_flags_given(const TuneOptions& o) {
+  const PlantFlags& f = o.plant_flags;
+  std::vector<std::string> given;
+  const std::vector<std::pair<const char*, bool>> flags = {
+      {"--spec", f.spec.has_value()},           {"--max-overshoot", f.max_overshoot_percent.has_value()},
+      {"--max-sensitivity", f.max_sensitivity.has_value()}, {"--u-min", f.u_min.has_value()},
+      {"--u-max", f.u_max.has_value()},         {"--amplitude", f.amplitude.has_value()},
+      {"--mode", f.mode.has_value()},           {"--ts", f.ts.has_value()},
+      {"--print-case", o.print_case}};
+  for (const auto& [name, set] : flags)
+    if (set) given.push_back(name);
+  return given;
+}
+
+void check_case_source(const TuneOptions& o) {
+  if (o.plant && !o.case_file.empty())
+    throw UsageError("--plant derives the case from the plant: give a case file or --plant, not both");
+  if (o.plant && o.plant_process)
+    throw UsageError("--plant simulates its transfer function and --plant-process runs a program: give one");
+  if (o.plant) return;
+  if (o.case_file.empty())
+    throw UsageError(o.plant_process
+                         ? "--plant-process needs a case file (a process cannot be probed without "
+                           "one yet): give CASE, e.g. cases/g1-paper.toml"
+                         : "give a case file (CASE, or - to read it from stdin) or --plant TF");
+  const std::vector<std::string> given = plant_flags_given(o);
+  if (!given.empty())
+    throw UsageError(given.front() + " needs --plant (a case file states its own targets, limits "
+                                     "and experiment)");
+}
+
+LoadedCase load_tuning_case(const TuneOptions& o) {
+  check_case_source(o);
+  if (o.plant) {
+    PlantFlags f = o.plant_flags;
+    f.transfer_function = *o.plant;
+    PlantCase pc = derive_plant_case(f);
+    TuningCase tc = pc.tuning_case;
+    return {std::move(tc), {}, std::move(pc)};
+  }
+  if (o.case_file == "-") return {case_from_stdin(), {}, std::nullopt};
+  const std::filesystem::path path = find_data_file(o.case_file);
+  return {load_case(path), path, std::nullopt};
+}
+
+void print_result(const LoadedCase& loaded, const CaseRun& run, const TuneOptions& o) {
+  const SummaryMargins margins = summary_margins(run);
+  const std::optional<OpenLoopProbe> probe =
+      loaded.plant_case ? std::optional<OpenLoopProbe>(loaded.plant_case->probe) : std::nullopt;
+  if (o.json) {
+    nlohmann::json j = tuning_json(run.result);
+    j["summary"] = summary_json(run, margins);
+    if (probe) {
+      j["probe"] = probe_json(*probe);
+      j["experiments_with_probe"] = run.result.experiments + probe->experiments;
+    }
+    std::cout << j.dump(2) << "\n";
+    return;
+  }
+  print_summary(loaded.tuning_case.name, run.result);
+  print_engineer_summary(run, margins);
+  if (probe)
+    std::cout << fmt::format(
+        "  first experiment: {} open-loop steps ({} plant, K={:.4g}{}, T={:.4g} s); experiments "
+        "in all {}\n",
+        probe->experiments, probe->integrating ? "integrating" : "self-regulating", probe->gain,
+        probe->integrating ? " 1/s" : "", probe->time_scale,
+        run.result.experiments + probe->experiments);
+  if (!o.out.empty()) std::cout << "  report: " << o.out << "/index.html\n";
 }
 
 int run_tune(const TuneOptions& o) {
   install_interrupt_handlers();
-  const std::filesystem::path case_path = find_data_file(o.case_file);
-  const TuningCase tc = load_case(case_path);
+  const LoadedCase loaded = load_tuning_case(o);
+  if (o.print_case) {
+    std::cout << loaded.plant_case->toml;
+    return 0;
+  }
+  const std::filesystem::path& case_path = loaded.path;
+  const TuningCase& tc = loaded.tuning_case;
   RunCaseOptions ro_case;
   ro_case.seed = o.seed;
   if (!o.method.empty()) {
@@ -182,6 +287,8 @@ int run_tune(const TuneOptions& o) {
     run.emplace(run_case(tc, ro_case));
     if (report) {
       write_tuning_report_files(report->path(), run->result, report_options(tc, *run));
+      // The derived case beside its report, to rerun or edit.
+      if (loaded.plant_case) write_file_atomically(report->path() / "case.toml", loaded.plant_case->toml);
       throw_if_interrupted();
       report->commit();
     }
@@ -190,18 +297,50 @@ int run_tune(const TuneOptions& o) {
       keep_transcript(*report, o.out, e);
     throw;
   }
-  if (o.json) std::cout << tuning_json(run->result).dump(2) << "\n";
-  else print_summary(tc.name, run->result, o.out);
+  print_result(loaded, *run, o);
   // 0: verified and the threshold or target met (a rule: verified); 3: ended without.
   return accomplished(run->result) ? 0 : 3;
 }
 
 }  // namespace
 
+//! The options of a case derived from the plant (docs/CASES.md, "A plant without a case file").
+void add_plant_options(CLI::App& cmd, TuneOptions& o) {
+  PlantFlags& f = o.plant_flags;
+  cmd.add_option("--plant", o.plant,
+                 "Tune this transfer function with no case file, e.g. \"exp(-2*s)/(10*s+1)\": a "
+                 "first open-loop step finds its gain and time scale T, and the case follows "
+                 "(window 15 T, sluggish initial gains, targets relative to T)");
+  cmd.add_option("--spec", f.spec,
+                 "With --plant: robust (Ms <= 1.4, overshoot <= 2 %), balanced (1.6, 5 %; the "
+                 "default) or fast (2.0, 10 %)");
+  cmd.add_option("--max-overshoot", f.max_overshoot_percent,
+                 "With --plant: the overshoot target [%] (default: the spec's); learning's safety "
+                 "bound stays max(initial, 30 %)")
+      ->check(in_range(0.0, 100.0));
+  cmd.add_option("--max-sensitivity", f.max_sensitivity,
+                 "With --plant: the Ms limit, the case key max_sensitivity (default: the spec's)")
+      ->check(above(1.0));
+  cmd.add_option("--u-min", f.u_min, "With --plant: the controller output's lower limit (default: none)");
+  cmd.add_option("--u-max", f.u_max, "With --plant: its upper limit (default: none)");
+  cmd.add_option("--amplitude", f.amplitude,
+                 "With --plant: the setpoint step and the open-loop probe's input step (default 1)")
+      ->check(above(0.0));
+  cmd.add_option("--mode", f.mode, "With --plant: continuous (the default) or discrete PID")
+      ->check(CLI::IsMember({"continuous", "discrete"}));
+  cmd.add_option("--ts", f.ts,
+                 "With --plant --mode discrete: the controller's sample time [s] (default T/100)")
+      ->check(above(0.0));
+  cmd.add_flag("--print-case", o.print_case,
+               "With --plant: print the derived case as TOML (to save and edit) and exit 0 without tuning");
+}
+
 Action add_tune_command(CLI::App& app) {
   auto opt = std::make_shared<TuneOptions>();
   CLI::App* cmd = app.add_subcommand("tune", "Learn the PID of a case online (Algorithm 1)");
-  cmd->add_option("case", opt->case_file, "Case file (TOML), e.g. cases/g1-paper.toml")->required();
+  cmd->add_option("case", opt->case_file,
+                  "Case file (TOML), e.g. cases/g1-paper.toml; - reads it from stdin (at most 1 MiB)");
+  add_plant_options(*cmd, *opt);
   cmd->add_option("--method", opt->method, "uslc | nelder-mead | bobyqa | random | ziegler-nichols | simc | amigo | mrac");
   cmd->add_option("--seed", opt->seed, "Seed of the plant's uncertainty and the noise")
       ->check(whole_at_least(0));

@@ -97,6 +97,11 @@ std::string case_toml(const TuningCase& c) {
     out += "\n[plant]\ntransfer_function = " + toml_string(*c.plant.transfer_function) + "\n";
   out += "\n[controller]\nkp = " + number(g.kp) + "\nki = " + number(g.ki) + "\nkd = " +
          number(g.kd) + "\nn = " + number(g.n) + "\n";
+  // What the --plant flags may set beyond the rule: written only when set, so the rule's case
+  // stays the batch's.
+  if (c.controller.mode == ControllerMode::discrete) out += "mode = \"discrete\"\n";
+  if (std::isfinite(c.controller.u_min)) out += "u_min = " + number(c.controller.u_min) + "\n";
+  if (std::isfinite(c.controller.u_max)) out += "u_max = " + number(c.controller.u_max) + "\n";
   out += "\n[experiment]\namplitude = " + number(c.experiment.amplitude) + "\nduration = " +
          number(c.experiment.duration) + "\nsample_time = " + number(c.experiment.sample_time) +
          "\n";

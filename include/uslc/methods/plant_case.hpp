@@ -38,7 +38,8 @@ TuningCase case_for_plant(const std::string& transfer_function, const OpenLoopPr
                           TuningSpec spec, double amplitude = 1.0);
 
 //! The case as a TOML case file (docs/CASES.md) that parse_case reads back to the same case:
-//! what `--print-case` prints, to be saved and edited.
+//! what `--print-case` prints, to be saved and edited. Of the keys the rule leaves at their
+//! defaults, it writes those `uslc tune --plant`'s flags set: [controller] mode, u_min, u_max.
 std::string case_toml(const TuningCase& tuning_case);
 
 }  // namespace uslc

@@ -1,0 +1,194 @@
+// uslc tune --plant: the case from a first open-loop experiment; the engineer's summary.
+
+#include "tune_parts.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <iostream>
+#include <limits>
+#include <stdexcept>
+
+#include "commands.hpp"
+#include "uslc/control/pid_forms.hpp"
+#include "uslc/methods/plant_case.hpp"
+#include "uslc/report/json.hpp"
+#include "uslc/support/shown_input.hpp"
+
+namespace uslc::cli {
+namespace {
+
+TuningSpec spec_named(const std::optional<std::string>& name) {
+  if (!name) return TuningSpec::balanced;
+  const std::optional<TuningSpec> spec = parse_tuning_spec(*name);
+  if (!spec)
+    throw UsageError("--spec: unknown spec '" + shown_input(*name) +
+                     "' (robust, balanced or fast)");
+  return *spec;
+}
+
+bool discrete(const PlantFlags& f) { return f.mode.value_or("continuous") == "discrete"; }
+
+//! What can be refused before the plant is touched.
+void check_flags(const PlantFlags& f) {
+  for (const auto& [name, v] : {std::pair{"--u-min", f.u_min}, std::pair{"--u-max", f.u_max}})
+    if (v && !std::isfinite(*v)) throw UsageError(std::string(name) + " must be a finite number");
+  if (f.u_min && f.u_max && !(*f.u_min < *f.u_max))
+    throw UsageError("--u-min " + shown_number(*f.u_min) + " must be below --u-max " +
+                     shown_number(*f.u_max));
+  const double a = f.amplitude.value_or(1.0);
+  if ((f.u_min && a < *f.u_min) || (f.u_max && a > *f.u_max))
+    throw UsageError("--amplitude " + shown_number(a) +
+                     ": the open-loop probe steps the plant's input to it, outside [--u-min, "
+                     "--u-max]; lower --amplitude");
+  if (f.ts && !discrete(f))
+    throw UsageError("--ts is the discrete controller's sample time: it needs --mode discrete");
+}
+
+OpenLoopProbe probe_plant(const PlantFlags& f, const TransferFunction& tf) {
+  const Plant plant(tf);
+  OpenLoopProbeOptions o;
+  o.amplitude = f.amplitude.value_or(1.0);
+  try {
+    return probe_open_loop(
+        [&plant](const ExperimentSettings& s) { return run_step_experiment(plant, PidSettings{}, s); },
+        o);
+  } catch (const std::runtime_error& e) {
+    throw UsageError("--plant " + shown_input(f.transfer_function) + ": " + e.what());
+  }
+}
+
+//! A setpoint the output limits cannot hold at rest can never be reached: refused up front.
+void check_reachable(const PlantFlags& f, const OpenLoopProbe& p) {
+  if (p.integrating) return;  // at rest u = 0
+  const double a = f.amplitude.value_or(1.0), u_rest = a / p.gain;
+  if ((f.u_min && u_rest < *f.u_min) || (f.u_max && u_rest > *f.u_max))
+    throw UsageError(fmt::format(
+        "the setpoint {} needs u = {:.4g} at rest (the plant's gain is {:.4g}), outside [--u-min, "
+        "--u-max]: lower --amplitude or widen the limits",
+        shown_number(a), u_rest, p.gain));
+}
+
+void apply_flags(const PlantFlags& f, const OpenLoopProbe& p, TuningCase& c) {
+  if (f.max_overshoot_percent) {
+    c.target.values.overshoot = *f.max_overshoot_percent / 100.0;
+    c.description += fmt::format(", overshoot target {:.4g} %", *f.max_overshoot_percent);
+  }
+  if (f.max_sensitivity) {
+    c.learning.max_sensitivity = *f.max_sensitivity;
+    c.description += fmt::format(", Ms <= {:.4g}", *f.max_sensitivity);
+  }
+  if (f.u_min) c.controller.u_min = *f.u_min;
+  if (f.u_max) c.controller.u_max = *f.u_max;
+  if (!discrete(f)) return;
+  c.controller.mode = ControllerMode::discrete;
+  if (!f.ts) return;  // the rule's sample time, T/100
+  if (*f.ts > p.time_scale / 10.0)
+    throw UsageError(fmt::format(
+        "--ts {}: the plant's time scale is T = {:.4g} s, and the loop needs ts <= T/10 = {:.4g} s",
+        shown_number(*f.ts), p.time_scale, p.time_scale / 10.0));
+  c.experiment.sample_time = *f.ts;
+}
+
+std::string g4(double v) { return std::isnan(v) ? std::string("-") : fmt::format("{:.4g}", v); }
+
+}  // namespace
+
+PlantCase derive_plant_case(const PlantFlags& f) {
+  const TuningSpec spec = spec_named(f.spec);
+  check_flags(f);
+  TransferFunction tf;
+  try {
+    tf = parse_transfer_function(f.transfer_function);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError("--plant: " + std::string(e.what()));
+  }
+  PlantCase out;
+  out.probe = probe_plant(f, tf);
+  TuningCase c;
+  try {
+    c = case_for_plant(f.transfer_function, out.probe, spec, f.amplitude.value_or(1.0));
+  } catch (const std::invalid_argument& e) {
+    throw UsageError("--plant " + shown_input(f.transfer_function) + ": " + e.what());
+  }
+  check_reachable(f, out.probe);
+  apply_flags(f, out.probe, c);
+  // Read back from its own text: what runs is exactly what --print-case prints, checked as a
+  // case file is.
+  out.toml = case_toml(c);
+  try {
+    out.tuning_case = parse_case(out.toml, "--plant");
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  return out;
+}
+
+SummaryMargins summary_margins(const CaseRun& run) {
+  const PidGains& g = run.result.best_gains;
+  try {
+    if (run.simulated) {
+      const Plant& p = run.morphing.empty() ? run.plant : run.morphing.back().second;
+      if (p.transfer_function()) return {loop_margins(*p.transfer_function(), g), "plant model", ""};
+    }
+    for (auto c = run.result.history.rbegin(); c != run.result.history.rend(); ++c)
+      if (!c->identified_model.empty())
+        return {loop_margins(parse_transfer_function(c->identified_model), g), "identified model",
+                ""};
+  } catch (const std::invalid_argument& e) {
+    return {std::nullopt, "none", e.what()};
+  }
+  return {std::nullopt, "none",
+          std::string(run.simulated ? "a nonlinear plant" : "a plant process") +
+              ", and the tuner identified no model"};
+}
+
+void print_engineer_summary(const CaseRun& run, const SummaryMargins& sm) {
+  const PidGains& g = run.result.best_gains;
+  const StandardPidGains s = standard_form(g);
+  std::cout << fmt::format(
+      "  parallel form, C = Kp + Ki/s + Kd s/(s/N + 1):        Kp={} Ki={} Kd={} N={} rad/s\n",
+      g4(g.kp), g4(g.ki), g4(g.kd), g4(g.n));
+  std::cout << fmt::format(
+      "  standard form, C = Kp (1 + 1/(Ti s) + Td s/(Tf s + 1)): Kp={} Ti={} s Td={} s Tf={} s\n",
+      g4(s.kp), g4(s.ti), g4(s.td), g4(s.tf));
+  if (!sm.margins) {
+    std::cout << "  margins: none (" << sm.why << ")\n";
+    return;
+  }
+  const LoopMargins& m = *sm.margins;
+  std::cout << fmt::format("  margins on the {}{}: Ms={} GM={} ({} dB) PM={} deg, closed loop {}\n",
+                           sm.model == "plant model" ? "plant model" : "tuner's identified model",
+                           run.tuning_case.controller.mode == ControllerMode::discrete
+                               ? " (continuous PID: the sampling is left out)"
+                               : "",
+                           g4(m.ms), g4(m.gain_margin), g4(to_decibels(m.gain_margin)),
+                           g4(m.phase_margin), m.stable ? "stable" : "UNSTABLE");
+}
+
+nlohmann::json summary_json(const CaseRun& run, const SummaryMargins& sm) {
+  const PidGains& g = run.result.best_gains;
+  const StandardPidGains s = standard_form(g);
+  const Verification& v = run.result.verification;
+  const StandardStepInfo& i = v.evaluation.standard;
+  constexpr double none = std::numeric_limits<double>::quiet_NaN();  // null in the JSON
+  nlohmann::json j;
+  j["gains"] = {{"parallel", {{"kp", g.kp}, {"ki", g.ki}, {"kd", g.kd}, {"n", g.n}}},
+                {"standard", {{"kp", s.kp}, {"ti", s.ti}, {"td", s.td}, {"tf", s.tf}}}};
+  j["verified"] = v.verified;
+  j["overshoot"] = v.ran ? i.overshoot : none;
+  j["rise_time"] = v.ran ? i.rise_time : none;
+  j["settling_time"] = v.ran ? i.settling_time : none;
+  j["peak_abs_u"] = v.ran ? v.peak_abs_u : none;
+  j["margins"] = sm.margins ? to_json(*sm.margins) : nlohmann::json();
+  j["margins_model"] = sm.model;
+  if (!sm.margins) j["margins_why_none"] = sm.why;
+  return j;
+}
+
+nlohmann::json probe_json(const OpenLoopProbe& p) {
+  return {{"integrating", p.integrating}, {"gain", p.gain}, {"time_scale", p.time_scale},
+          {"experiments", p.experiments}, {"window", p.window}};
+}
+
+}  // namespace uslc::cli

@@ -1,0 +1,64 @@
+#pragma once
+//! The parts of `uslc tune` beyond the run itself: the case derived from `--plant TF` (a first
+//! open-loop experiment and a spec, methods/plant_case.hpp) and the summary an engineer types
+//! into a drive or PLC (the gains in both forms, the verified indicators, the margins).
+
+#include <nlohmann/json.hpp>
+
+#include <optional>
+#include <string>
+
+#include "uslc/analysis/loop_margins.hpp"
+#include "uslc/analysis/open_loop_probe.hpp"
+#include "uslc/methods/case_runner.hpp"
+
+namespace uslc::cli {
+
+//! The flags of `uslc tune --plant`, as given (unset ones keep the spec's or the rule's values).
+struct PlantFlags {
+  std::string transfer_function;
+  std::optional<std::string> spec;
+  std::optional<double> max_overshoot_percent;
+  std::optional<double> max_sensitivity;
+  std::optional<double> u_min, u_max;
+  std::optional<double> amplitude;
+  std::optional<std::string> mode;
+  std::optional<double> ts;
+};
+
+struct PlantCase {
+  TuningCase tuning_case;  //!< read back from its own TOML: what --print-case prints
+  std::string toml;
+  OpenLoopProbe probe;
+};
+
+//! Checks the flags that need no experiment (UsageError naming them), probes the plant open
+//! loop in simulation, derives the case and applies the flags. A plant the probe refuses (open-
+//! loop unstable, never moved, negative gain) or a setpoint the limits cannot hold at rest is a
+//! UsageError saying why and what to do.
+PlantCase derive_plant_case(const PlantFlags& flags);
+
+//! The stability margins of the learned loop on a model, and which: the simulated plant's own
+//! transfer function ("the plant model"), else the tuner's last identified model ("the tuner's
+//! identified model"); none when neither exists (never invented).
+struct SummaryMargins {
+  std::optional<LoopMargins> margins;
+  std::string model;  //!< "plant model", "identified model" or "none"
+  std::string why;    //!< for "none": why there is no model
+};
+
+SummaryMargins summary_margins(const CaseRun& run);
+
+//! The summary lines (4 significant digits): the learned gains in parallel and standard form,
+//! each named, then the margins and the model they are on.
+void print_engineer_summary(const CaseRun& run, const SummaryMargins& margins);
+
+//! {"gains": {"parallel": {"kp", "ki", "kd", "n"}, "standard": {"kp", "ti", "td", "tf"}},
+//!  "verified", "overshoot" [%], "rise_time", "settling_time" [s], "peak_abs_u",
+//!  "margins": {loop_margins' keys} or null, "margins_model"}; undefined numbers are null.
+nlohmann::json summary_json(const CaseRun& run, const SummaryMargins& margins);
+
+//! {"integrating", "gain", "time_scale", "experiments", "window"}
+nlohmann::json probe_json(const OpenLoopProbe& probe);
+
+}  // namespace uslc::cli

@@ -157,13 +157,18 @@ void print_engineer_summary(const CaseRun& run, const SummaryMargins& sm) {
     return;
   }
   const LoopMargins& m = *sm.margins;
-  std::cout << fmt::format("  margins on the {}{}: Ms={} GM={} ({} dB) PM={} deg, closed loop {}\n",
-                           sm.model == "plant model" ? "plant model" : "tuner's identified model",
-                           run.tuning_case.controller.mode == ControllerMode::discrete
-                               ? " (continuous PID: the sampling is left out)"
-                               : "",
-                           g4(m.ms), g4(m.gain_margin), g4(to_decibels(m.gain_margin)),
-                           g4(m.phase_margin), m.stable ? "stable" : "UNSTABLE");
+  const std::string on = fmt::format(
+      "  margins on the {}{}: ", sm.model == "plant model" ? "plant model" : "tuner's identified model",
+      run.tuning_case.controller.mode == ControllerMode::discrete
+          ? " (continuous PID: the sampling is left out)"
+          : "");
+  // An unstable loop has no margins to read: its Ms and crossings mean nothing.
+  if (!m.stable) {
+    std::cout << on << "closed loop UNSTABLE, do not use these gains\n";
+    return;
+  }
+  std::cout << on << fmt::format("Ms={} GM={} ({} dB) PM={} deg, closed loop stable\n", g4(m.ms),
+                                 g4(m.gain_margin), g4(to_decibels(m.gain_margin)), g4(m.phase_margin));
 }
 
 nlohmann::json summary_json(const CaseRun& run, const SummaryMargins& sm) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -87,10 +88,24 @@ OpenLoopProbe probe_open_loop(const OpenLoopRunner& run, const OpenLoopProbeOpti
   o.validate();
   double window = o.first_window;
   Shape last = Shape::still;
+  std::optional<OpenLoopProbe> ramp;  // a ramp seen on the last window, not yet confirmed
   for (int k = 1; k <= o.max_experiments; ++k, window *= 4.0) {
     const StepResponse r = run(window_settings(o, window));
     last = classify(r);
-    if (last != Shape::settled && last != Shape::ramp) continue;
+    if (last == Shape::ramp) {
+      // A slow unstable pole looks like a ramp over a short tail (G2B's, at +0.022 rad/s, on
+      // 1 s and 4 s); an integrator's ramp keeps its slope on the window the tuning runs,
+      // 15 T, and on the window before it.
+      OpenLoopProbe p = read_probe(r, last, o.amplitude);
+      p.experiments = k;
+      if (ramp && std::abs(p.gain - ramp->gain) <= 0.05 * std::abs(ramp->gain) &&
+          window >= 15.0 * p.time_scale)
+        return p;
+      ramp = p;
+      continue;
+    }
+    ramp.reset();
+    if (last != Shape::settled) continue;
     OpenLoopProbe p = read_probe(r, last, o.amplitude);
     p.experiments = k;
     // Fewer than ~10 samples per T: once more on a window that resolves it.
@@ -112,6 +127,9 @@ OpenLoopProbe probe_open_loop(const OpenLoopRunner& run, const OpenLoopProbeOpti
                              ": an open-loop unstable plant needs a closed-loop start (a case "
                              "file with stabilising initial gains)");
   if (last == Shape::still) throw std::runtime_error("the plant's output never moved" + tried);
+  if (last == Shape::ramp)
+    throw std::runtime_error("the plant's open-loop step ramped on the last window only" + tried +
+                             ": its slope was never confirmed on a longer one");
   throw std::runtime_error("the plant's open-loop step neither settled nor ramped" + tried);
 }
 

@@ -42,7 +42,9 @@ struct OpenLoopProbeOptions {
 using OpenLoopRunner = std::function<StepResponse(const ExperimentSettings&)>;
 
 //! Steps the plant open loop, window after window, until the response settles (within 2 % of
-//! its end over the last 30 % of the window) or ramps (a constant slope over that tail), then
+//! its end over the last 30 % of the window) or ramps (a constant slope over that tail, on two
+//! windows in a row with slopes within 5 %, the second at least 15 T long: a slow unstable pole
+//! looks like a ramp on short ones), then
 //! once more on a window of 15 T when the last one was much longer than that (the samples
 //! resolve the response). Throws std::runtime_error saying why when no window up to the last
 //! shows either: the response diverged or grows ever faster (open-loop unstable), or it never

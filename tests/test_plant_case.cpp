@@ -61,6 +61,10 @@ TEST(OpenLoopProbe, RefusesWhatItCannotProbe) {
   };
   EXPECT_NE(message("1/(s-1)").find("open-loop unstable"), std::string::npos);
   EXPECT_NE(message("1/(s^2-0.01)").find("open-loop unstable"), std::string::npos);
+  // G2B's nominal plant: a slow unstable pole (+0.027 rad/s) whose step ramps on a 4 s window.
+  EXPECT_NE(message("(0.8*s^2+9.40*s+1.04)/(s^4+25.01*s^3+159.8*s^2+17.17*s-0.46)")
+                .find("open-loop unstable"),
+            std::string::npos);
   EXPECT_NE(message("exp(-50000*s)/(s+1)").find("never moved"), std::string::npos);
   OpenLoopProbeOptions bad;
   bad.amplitude = 0.0;
@@ -109,6 +113,24 @@ TEST(PlantCase, PrintedCaseReadsBackTheSame) {
   EXPECT_EQ(back.target.values.rise_time, c.target.values.rise_time);
   EXPECT_EQ(back.learning.max_sensitivity, 2.0);
   EXPECT_EQ(back.target.scale, CostScale::relative);
+}
+
+// The keys --plant's flags set read back too; left unset, they are not written at all.
+TEST(PlantCase, PrintedCaseKeepsTheControllerFlags) {
+  OpenLoopProbe probe;
+  probe.gain = 1.0;
+  probe.time_scale = 2.0;
+  TuningCase c = case_for_plant("1/(2*s+1)", probe, TuningSpec::balanced);
+  EXPECT_EQ(case_toml(c).find("u_min"), std::string::npos);
+  EXPECT_EQ(case_toml(c).find("mode"), std::string::npos);
+  c.controller.mode = ControllerMode::discrete;
+  c.controller.u_min = -0.25;
+  c.controller.u_max = 3.5;
+  const TuningCase back = parse_case(case_toml(c), "printed");
+  EXPECT_EQ(back.controller.mode, ControllerMode::discrete);
+  EXPECT_EQ(back.controller.u_min, -0.25);
+  EXPECT_EQ(back.controller.u_max, 3.5);
+  EXPECT_EQ(back.experiment.sample_time, c.experiment.sample_time);
 }
 
 TEST(PlantCase, RefusesANegativeOrUnusableGain) {

@@ -31,6 +31,16 @@ lines = [json.loads(l) for l in open(sys.argv[1])]
 n = json.load(open(sys.argv[2]))["experiments"]
 assert len(lines) >= 2 * n, (len(lines), n)
 PY
+check "summary through a plant process: margins on the identified model or none, never the case's plant" $py - "$work/pp.json" <<'PY'
+import json, sys
+j = json.load(open(sys.argv[1]))
+s = j["summary"]
+identified = [h["identified_model"] for h in j["history"] if h.get("identified_model")]
+if identified:
+    assert s["margins_model"] == "identified model" and s["margins"] is not None, s
+else:
+    assert s["margins_model"] == "none" and s["margins"] is None and s["margins_why_none"], s
+PY
 check "report without a model: no cost surface" test ! -e "$work/pp/surface.svg" -a -e "$work/pp/index.html"
 
 "$uslc" tune cases/g1-paper.toml --quiet --plant-process "$plant --crash-after 3" --out "$work/crash" \

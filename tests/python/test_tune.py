@@ -18,7 +18,11 @@ from conftest import CASE_TOML, CONTROLLER, DELAYED, EXPERIMENT, LEARNING, SOURC
 def cli_result(tmp_path_factory):
     case = tmp_path_factory.mktemp("case") / "delayed.toml"
     case.write_text(CASE_TOML)
-    return run_cli("tune", str(case), "--json", "--quiet")
+    full = run_cli("tune", str(case), "--json", "--quiet")
+    # The CLI's engineer summary (both gain forms, margins on the plant model: tests/cli/plant.sh)
+    # is its own; every other key is the tuner's, which uslc.tune returns bit for bit.
+    assert full.pop("summary")["gains"]["parallel"]["kp"] == full["best"]["gains"]["kp"]
+    return full
 
 
 def test_tune_matches_the_cli_bit_for_bit(cli_result):

@@ -1,5 +1,7 @@
 #include "uslc/analysis/open_loop_probe.hpp"
 
+#include "uslc/support/shown_input.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <optional>
@@ -121,7 +123,7 @@ OpenLoopProbe probe_open_loop(const OpenLoopRunner& run, const OpenLoopProbeOpti
   }
   const std::string tried = " after " + std::to_string(o.max_experiments) +
                             " open-loop steps up to a window of " +
-                            std::to_string(window / 4.0) + " s";
+                            shown_number(window / 4.0) + " s";
   if (last == Shape::accelerating)
     throw std::runtime_error("the plant's open-loop step grows ever faster" + tried +
                              ": an open-loop unstable plant needs a closed-loop start (a case "

@@ -46,13 +46,8 @@ void check_flags(const PlantFlags& f) {
 }
 
 OpenLoopProbe probe_plant(const PlantFlags& f, const TransferFunction& tf) {
-  const Plant plant(tf);
-  OpenLoopProbeOptions o;
-  o.amplitude = f.amplitude.value_or(1.0);
   try {
-    return probe_open_loop(
-        [&plant](const ExperimentSettings& s) { return run_step_experiment(plant, PidSettings{}, s); },
-        o);
+    return probe_transfer_function(tf, f.amplitude.value_or(1.0));
   } catch (const std::runtime_error& e) {
     throw UsageError("--plant " + shown_input(f.transfer_function) + ": " + e.what());
   }

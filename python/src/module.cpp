@@ -9,6 +9,7 @@
 
 #include <array>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <optional>
@@ -26,6 +27,8 @@
 #include "uslc/report/json.hpp"
 #include "uslc/report/tuning_report.hpp"
 #include "uslc/methods/case_runner.hpp"
+#include "uslc/methods/plant_case.hpp"
+#include "uslc/support/shown_input.hpp"
 #include "uslc/tuning/case_table.hpp"
 #include "uslc/tuning/data_files.hpp"
 
@@ -143,6 +146,23 @@ TuningCase case_from_tables(const py::dict& tables, bool require_plant) {
     }
   }
   return parse_case(root, "uslc.tune", require_plant);
+}
+
+//! The case `uslc tune --plant TF --spec SPEC` derives (methods/plant_case.hpp), read back from
+//! its TOML as the CLI does; with its text, what `--print-case` prints.
+std::pair<TuningCase, std::string> case_for_transfer_function(const std::string& text,
+                                                              const std::string& spec_name,
+                                                              double amplitude) {
+  const std::optional<TuningSpec> spec = parse_tuning_spec(spec_name);
+  if (!spec)
+    throw std::invalid_argument("spec " + shown_input(spec_name) +
+                                ": not robust, balanced or fast");
+  if (!(std::isfinite(amplitude) && amplitude != 0.0))
+    throw std::invalid_argument("amplitude must be finite and non-zero, got " + shown_number(amplitude));
+  const TransferFunction tf = parse_transfer_function(text);
+  py::gil_scoped_release release;
+  const std::string toml = case_toml(case_for_plant(text, probe_transfer_function(tf, amplitude), *spec, amplitude));
+  return {parse_case(toml, "uslc.tune"), toml};
 }
 
 TuningCase case_from_toml(const std::string& text_or_path, bool is_text) {
@@ -308,6 +328,8 @@ PYBIND11_MODULE(_core, m) {
            [](const TuningCase& c) { return "<uslc.Case " + c.name + " from " + c.source + ">"; });
   m.def("case_from_toml", &case_from_toml, py::arg("text_or_path"), py::arg("is_text"));
   m.def("case_from_tables", &case_from_tables, py::arg("tables"), py::arg("require_plant"));
+  m.def("case_for_transfer_function", &case_for_transfer_function, py::arg("transfer_function"),
+        py::arg("spec"), py::arg("amplitude"));
 
   py::class_<TuneOptions>(m, "_TuneOptions")
       .def(py::init<>())

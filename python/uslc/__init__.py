@@ -10,7 +10,7 @@ from collections import namedtuple
 from . import _core
 from ._core import Error
 
-__all__ = ["Case", "Error", "Gains", "Policy", "StepResult", "TuneResult", "step", "tune"]
+__all__ = ["Case", "Error", "Gains", "Policy", "StepResult", "TuneResult", "case_for_plant", "step", "tune"]
 
 #: PID gains: C(s) = kp + ki/s + kd*n*s/(s+n).
 Gains = namedtuple("Gains", "kp ki kd n")
@@ -142,15 +142,19 @@ class Case:
         return repr(self._case)
 
 
-def tune(plant, *, experiment=None, controller=None, learning=None, target=None, weights=None,
-         morphing=None, name=None, description=None, method=None, seed=None, policy=None,
-         on_cycle=None):
+def tune(plant, *, spec=None, amplitude=None, experiment=None, controller=None, learning=None,
+         target=None, weights=None, morphing=None, name=None, description=None, method=None,
+         seed=None, policy=None, on_cycle=None):
     """Tunes the PID of a plant online (uslc's Algorithm 1, or a baseline by `method`).
 
     plant: a transfer function string, (num, den), a dict (the case's [plant] table, e.g. with
       uncertainty or a nonlinear plant), or a callable f(gains, experiment) -> (t, y, u) that
       runs one experiment in your own simulator or driver (gains: uslc.Gains; experiment: a dict
       of the settings of docs/PROTOCOL.md) and may return (t, y, u, diverged).
+    spec, amplitude: a transfer function alone needs nothing else: without experiment,
+      controller, target and weights the case is derived from an open-loop probe of the plant
+      as `uslc tune --plant TF --spec SPEC --amplitude R` derives it (spec "robust", "balanced",
+      the default, or "fast"; amplitude 1); see case_for_plant.
     experiment, controller, learning, target, weights, morphing: the case file's tables as dicts
       (docs/CASES.md), with the same keys, defaults, checks and messages.
     method, seed, policy: as `uslc tune --method --seed --policy`.
@@ -162,12 +166,38 @@ def tune(plant, *, experiment=None, controller=None, learning=None, target=None,
     tables = {"name": name, "description": description, "controller": controller,
               "experiment": experiment, "target": target, "weights": weights,
               "learning": learning, "morphing": morphing}
+    derived = plant_function is None and not isinstance(plant, dict) and all(
+        tables[k] is None for k in ("controller", "experiment", "target", "weights"))
+    options = _tune_options(method, seed, policy, plant_function, on_cycle)
+    if derived:
+        if any(v is not None for v in tables.values()):
+            raise ValueError("uslc.tune: a case derived from the plant (no experiment, controller, "
+                             "target or weights given) takes no other table: " +
+                             ", ".join(k for k, v in tables.items() if v is not None))
+        return TuneResult(_core.tune(case_for_plant(plant, spec, amplitude)._case, options))
+    if spec is not None or amplitude is not None:
+        raise ValueError("uslc.tune: spec and amplitude derive the case from a transfer function "
+                         "alone; with experiment, controller, target or weights tables give the "
+                         "amplitude in experiment= and the targets in target=")
     if plant_function is None:
         tables["plant"] = dict(plant) if isinstance(plant, dict) else {
             "transfer_function": _plant_text(plant)}
     core_case = _core.case_from_tables(tables, plant_function is None)
-    options = _tune_options(method, seed, policy, plant_function, on_cycle)
     return TuneResult(_core.tune(core_case, options))
+
+
+def case_for_plant(plant, spec=None, amplitude=None):
+    """The case `uslc tune --plant TF --spec SPEC --amplitude R` derives for a transfer function
+    (a string or (num, den)): an open-loop probe finds its gain and time scale, the batch's rule
+    sets the window, the initial gains and the targets, the spec the overshoot target and the Ms
+    limit (docs/CASES.md, "A plant without a case file"). Its TOML, as `--print-case` prints
+    it, is in .toml. Raises ValueError for a bad plant, spec or amplitude, uslc.Error for a plant
+    the probe refuses (open-loop unstable, never moving)."""
+    core_case, text = _core.case_for_transfer_function(
+        _plant_text(plant), "balanced" if spec is None else spec, 1.0 if amplitude is None else amplitude)
+    case = Case(core_case)
+    case.toml = text
+    return case
 
 
 class Policy:

@@ -1,5 +1,8 @@
 #include "uslc/methods/plant_case.hpp"
 
+#include "uslc/experiment/step_experiment.hpp"
+#include "uslc/plant/plant.hpp"
+
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
@@ -114,6 +117,14 @@ std::string case_toml(const TuningCase& c) {
          "\ncycles = " + std::to_string(c.learning.cycles) +
          "\nmax_sensitivity = " + number(c.learning.max_sensitivity) + "\n";
   return out;
+}
+
+OpenLoopProbe probe_transfer_function(const TransferFunction& tf, double amplitude) {
+  const Plant plant(tf);
+  OpenLoopProbeOptions o;
+  o.amplitude = amplitude;
+  return probe_open_loop(
+      [&plant](const ExperimentSettings& s) { return run_step_experiment(plant, PidSettings{}, s); }, o);
 }
 
 }  // namespace uslc

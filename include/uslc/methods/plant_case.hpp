@@ -42,4 +42,8 @@ TuningCase case_for_plant(const std::string& transfer_function, const OpenLoopPr
 //! defaults, it writes those `uslc tune --plant`'s flags set: [controller] mode, u_min, u_max.
 std::string case_toml(const TuningCase& tuning_case);
 
+//! The open-loop probe of a transfer function, simulated: steps of `amplitude` on its input.
+//! Throws std::runtime_error for what the probe refuses (open-loop unstable, never moved).
+OpenLoopProbe probe_transfer_function(const TransferFunction& plant, double amplitude = 1.0);
+
 }  // namespace uslc

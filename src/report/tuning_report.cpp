@@ -197,6 +197,37 @@ std::string responses_csv(const TuningResult& r) {
   return out;
 }
 
+namespace {
+
+//! y(t) of every experiment (grey), the initial (blue) and learned (red) ones named, the
+//! setpoint and its 2 % band; u(t) of the initial and learned loops beneath.
+std::string responses_figure(const TuningResult& result, std::size_t best_index, const std::string& title) {
+  const auto file = [](std::size_t k) { return gnuplot_string("responses/experiment-" + std::to_string(k) + ".csv"); };
+  const double r = result.responses.front().amplitude;
+  double t_end = 0.0;
+  for (const auto& x : result.responses)
+    if (!x.t.empty() && std::isfinite(x.t.back())) t_end = std::max(t_end, x.t.back());
+  // One time axis for both: the same range and margins.
+  std::string y = "set multiplot layout 2,1\nset lmargin at screen 0.1\nset rmargin at screen 0.76\n" +
+                  (t_end > 0.0 ? "set xrange [0:" + number(t_end) + "]\n" : std::string()) +
+                  title_line(title, "step responses while learning") +
+                  "set ylabel 'y'\nset format x ''\nset key outside right\n"
+                  "set object 1 rect from graph 0, first " + number(r * 0.98) + " to graph 1, first " +
+                  number(r * 1.02) + " fc rgb '#e8f3e8' fs solid 1.0 noborder behind\nplot ";
+  for (std::size_t k = 0; k < result.responses.size(); ++k)
+    y += file(k) + " using 1:3 with lines lw 1 lc rgb '#c7d3df' " + (k == 0 ? "title 'experiments'" : "notitle") + ", ";
+  y += file(0) + " using 1:2 with lines lw 1.5 dt 2 lc rgb 'black' title 'setpoint', " +
+       "1/0 with filledcurves lc rgb '#e8f3e8' title '2 % band', " +
+       file(0) + " using 1:3 with lines lw 3 lc rgb '#1f77b4' title 'initial', " + file(best_index) +
+       " using 1:3 with lines lw 4 lc rgb '#d62728' title 'learned'\n";
+  y += "unset title\nunset object 1\nset format x '%g'\nset xlabel 't [s]'\nset ylabel 'u'\nplot " +
+       file(0) + " using 1:4 with lines lw 2 lc rgb '#1f77b4' title 'initial', " + file(best_index) +
+       " using 1:4 with lines lw 3 lc rgb '#d62728' title 'learned'\nunset multiplot\n";
+  return y;
+}
+
+}  // namespace
+
 void write_tuning_report(const fs::path& dir, const TuningResult& result, const ReportOptions& o) {
   StagedFolder folder(dir, "report", {"report.json"});
   write_tuning_report_files(folder.path(), result, o);
@@ -209,29 +240,21 @@ void write_tuning_report_files(const fs::path& dir, const TuningResult& result, 
   write_file_atomically(dir / "responses.csv", responses_csv(result));
   write_file_atomically(dir / "report.json", tuning_json(result).dump(2) + "\n");
 
-  // Per-experiment response files keep the gnuplot scripts simple.
-  std::string learned;
+  // Per-experiment response files (t, r, y, u) keep the gnuplot scripts simple.
   std::size_t best_index = 0;
   for (std::size_t k = 0; k < result.history.size(); ++k)
     if (result.history[k].accepted && result.history[k].phase != Phase::monitor) best_index = k;
-  std::ostringstream responses;
-  responses << title_line(o.title, "step responses while learning (learned: thick red)")
-            << "set xlabel 't [s]'\nset ylabel 'y'\nunset key\nplot ";
   const fs::path resp_dir = dir / "responses";
   fs::create_directories(resp_dir, ec);
   if (ec) throw std::runtime_error("report: cannot create " + resp_dir.string() + ": " + ec.message());
   for (std::size_t k = 0; k < result.responses.size(); ++k) {
     const auto& x = result.responses[k];
     std::string csv;
-    for (std::size_t i = 0; i < x.t.size(); ++i) csv += number(x.t[i]) + "," + number(x.y[i]) + "\n";
-    const std::string f = "responses/experiment-" + std::to_string(k) + ".csv";
-    write_file_atomically(dir / f, csv);
-    responses << gnuplot_string(f) << " using 1:2 with lines lw 1 lc rgb '#9fb6cd', ";
+    for (std::size_t i = 0; i < x.t.size(); ++i)
+      csv += number(x.t[i]) + "," + number(x.r[i]) + "," + number(x.y[i]) + "," + number(x.u[i]) + "\n";
+    write_file_atomically(dir / ("responses/experiment-" + std::to_string(k) + ".csv"), csv);
   }
-  if (!result.responses.empty())
-    responses << gnuplot_string("responses/experiment-" + std::to_string(best_index) + ".csv")
-              << " using 1:2 with lines lw 4 lc rgb '#d62728'\n";
-  plot(dir, "responses", responses.str());
+  if (!result.responses.empty()) plot(dir, "responses", responses_figure(result, best_index, o.title));
 
   const std::string cycles = gnuplot_string("cycles.csv");
   plot(dir, "cost",
@@ -260,7 +283,7 @@ void write_tuning_report_files(const fs::path& dir, const TuningResult& result, 
     plot(dir, "surface",
          title_line(o.title, "log10 J over (Kp, Kd) at the learned Ki, with the learning path") +
          "set xlabel 'Kp'\nset ylabel 'Kd'\nset logscale xy\nset view map\nset pm3d map interpolate 0,0\n"
-         "set palette rgbformulae 33,13,10\nset cblabel 'log10 J'\n"
+         "set palette rgbformulae 33,13,10\nset cblabel 'log10 J'\nset key below\n"
          "splot 'surface.csv' using 1:2:3 with pm3d notitle, "
          "'path.csv' using 1:2:(0) with linespoints lw 2 pt 7 lc rgb 'black' title 'learning path'\n");
   }

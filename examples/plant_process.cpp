@@ -3,18 +3,24 @@
 // JSON lines. Flags make it misbehave, for tests of the error handling.
 //
 //   uslc_plant_process [--plant TF] [--name NAME] [--crash-after K] [--hang-after K]
-//                      [--garbage-after K] [--error-after K] [--protocol P]
+//                      [--garbage-after K] [--error-after K] [--lie-after K] [--protocol P]
 //                      [--slow-after K --delay S] [--bye-log FILE]
 //
+// It speaks protocol 2 (--protocol 1: version 1, as a peer written before version 2; another P
+// is answered as is, for tests of the refusal): told the safety bounds, it stops an experiment
+// where the loop crosses one, as uslc's simulation does (abort_at_bound), and says "aborted".
 // TF defaults to G1 = 8/(s^2+0.878*s+21.5). After answering K experiments, the next request
 // makes it exit with status 3 (--crash-after), stop answering (--hang-after), answer a line
 // that is not JSON (--garbage-after), or answer that one request with an error message and carry on (--error-after).
+// --lie-after K answers every later request with the first half of its response, marked
+// "aborted" though no bound was crossed (a peer that lies).
 // --slow-after K waits S seconds (--delay, default 2) before each answer after the first K, as
 // a slow rig does. On bye it says on stderr which gains uslc leaves the plant on; --bye-log
 // FILE also appends the bye line there (for tests of uslc's last word).
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -22,11 +28,13 @@
 #include <iostream>
 #include <thread>
 #include <limits>
+#include <stdexcept>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "uslc/experiment/step_experiment.hpp"
 #include "uslc/plant/transfer_function.hpp"
+#include "uslc/tuning/environment.hpp"
 
 namespace {
 
@@ -38,16 +46,16 @@ struct Options {
   std::string plant = "8/(s^2+0.878*s+21.5)";
   std::string name = "uslc example plant";
   int crash_after = kNever, hang_after = kNever, garbage_after = kNever, error_after = kNever;
-  int slow_after = kNever;
+  int slow_after = kNever, lie_after = kNever;
   double delay = 2.0;
   std::string bye_log;
-  int protocol = 1;
+  int protocol = 2;
 };
 
 [[noreturn]] void usage(const std::string& problem) {
   std::cerr << "uslc_plant_process: " << problem
             << "\nusage: uslc_plant_process [--plant TF] [--name NAME] [--crash-after K]"
-               " [--hang-after K] [--garbage-after K] [--error-after K] [--protocol P]"
+               " [--hang-after K] [--garbage-after K] [--error-after K] [--lie-after K] [--protocol P]"
                " [--slow-after K --delay S] [--bye-log FILE]\n";
   std::exit(2);
 }
@@ -73,6 +81,7 @@ Options parse(int argc, char** argv) {
     else if (flag == "--garbage-after") o.garbage_after = count(flag, value);
     else if (flag == "--error-after") o.error_after = count(flag, value);
     else if (flag == "--protocol") o.protocol = count(flag, value);
+    else if (flag == "--lie-after") o.lie_after = count(flag, value);
     else if (flag == "--slow-after") o.slow_after = count(flag, value);
     else if (flag == "--delay") o.delay = std::atof(value);
     else if (flag == "--bye-log") o.bye_log = value;
@@ -90,7 +99,21 @@ double number(const json& object, const char* key, double if_null) {
 
 void send(const json& message) { std::cout << message.dump() << '\n' << std::flush; }
 
-json answer(const uslc::Plant& plant, const json& request) {
+//! The bounds of a protocol 2 request's "safety" (null: unbounded).
+uslc::SafetyLimits bounds_of(const json& safety) {
+  const double inf = std::numeric_limits<double>::infinity();
+  uslc::SafetyLimits l;
+  l.y_min = number(safety, "y_min", -inf);
+  l.y_max = number(safety, "y_max", inf);
+  l.max_abs_u = number(safety, "max_abs_u", inf);
+  l.persistence = safety.value("persistence", 3);
+  if (l.persistence < 1) throw std::invalid_argument("safety: persistence must be >= 1");
+  return l;
+}
+
+//! The response to an experiment request; with protocol 2 bounds it stops where the loop
+//! crosses one; `lie` cuts it at half and calls that an abort.
+json answer(const uslc::Plant& plant, const json& request, int protocol, bool lie) {
   const double inf = std::numeric_limits<double>::infinity();
   const json& g = request.at("gains");
   const json& s = request.at("settings");
@@ -127,10 +150,23 @@ json answer(const uslc::Plant& plant, const json& request) {
     e.tolerance.absolute = number(*tol, "absolute", e.tolerance.absolute);
     e.tolerance.relative = number(*tol, "relative", e.tolerance.relative);
   }
-  const uslc::StepResponse r = uslc::run_step_experiment(plant, pid, e);
+  uslc::StepResponse r = uslc::run_step_experiment(plant, pid, e);
+  const auto safety = request.find("safety");
+  if (protocol >= 2 && safety != request.end() && safety->is_object()) {
+    uslc::abort_at_bound(r, bounds_of(*safety), plant, pid, e);
+    if (r.aborted)
+      std::cerr << "uslc_plant_process: experiment " << request.at("id").dump()
+                << " stopped at a safety bound at t = " << r.t.back() << '\n';
+  }
+  if (lie) {
+    for (auto* v : {&r.t, &r.y, &r.u}) v->resize(std::max<std::size_t>(2, v->size() / 2));
+    r.aborted = true;
+  }
   // NaN and inf samples go out as null (nlohmann's dump does that for non-finite numbers).
-  return {{"type", "response"}, {"id", request.at("id")}, {"t", r.t},
-          {"y", r.y},           {"u", r.u},               {"diverged", r.diverged}};
+  json reply = {{"type", "response"}, {"id", request.at("id")}, {"t", r.t},
+                {"y", r.y},           {"u", r.u},               {"diverged", r.diverged}};
+  if (protocol >= 2) reply["aborted"] = r.aborted;
+  return reply;
 }
 
 }  // namespace
@@ -141,6 +177,7 @@ int main(int argc, char** argv) {
   const uslc::Plant plant(uslc::parse_transfer_function(o.plant));
   std::cerr << "uslc_plant_process: simulating " << plant.describe() << '\n';
   int answered = 0;
+  int spoken = 1;  // the version of this session: the hello's
   std::string line;
   while (std::getline(std::cin, line)) {
     if (line.empty()) continue;
@@ -151,7 +188,10 @@ int main(int argc, char** argv) {
     }
     const std::string type = request.value("type", std::string());
     if (type == "hello") {
-      send({{"type", "hello"}, {"protocol", o.protocol}, {"name", o.name}});
+      // Version 2 when uslc offers it ("max_protocol"); a version 1 uslc gets version 1.
+      const int offered = request.value("max_protocol", request.value("protocol", 1));
+      spoken = o.protocol == 2 && offered < 2 ? 1 : o.protocol;
+      send({{"type", "hello"}, {"protocol", spoken}, {"name", o.name}});
     } else if (type == "bye") {
       if (const auto g = request.find("gains"); g != request.end()) {
         std::cerr << "uslc_plant_process: bye: leaving the plant on " << g->dump() << '\n';
@@ -175,7 +215,7 @@ int main(int argc, char** argv) {
         continue;
       }
       try {
-        send(answer(plant, request));
+        send(answer(plant, request, spoken, answered >= o.lie_after));
       } catch (const std::exception& ex) {
         send({{"type", "error"}, {"id", request.value("id", 0)}, {"message", ex.what()}});
       }

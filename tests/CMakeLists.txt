@@ -40,6 +40,9 @@ if(USLC_BUILD_APPS)
     add_test(NAME cli_plant_process COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/plant_process.sh
              $<TARGET_FILE:uslc_cli> $<TARGET_FILE:uslc_plant_process> ${PROJECT_SOURCE_DIR})
     set_tests_properties(cli_plant_process PROPERTIES TIMEOUT 300)
+    add_test(NAME cli_resume COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/resume.sh
+             $<TARGET_FILE:uslc_cli> $<TARGET_FILE:uslc_plant_process> ${PROJECT_SOURCE_DIR})
+    set_tests_properties(cli_resume PROPERTIES TIMEOUT 300)
     add_test(NAME cli_harden_io COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/harden_io.sh
              $<TARGET_FILE:uslc_cli> $<TARGET_FILE:uslc_plant_process> ${PROJECT_SOURCE_DIR})
     set_tests_properties(cli_harden_io PROPERTIES TIMEOUT 300)

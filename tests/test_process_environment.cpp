@@ -300,10 +300,108 @@ TEST(ProcessEnvironment, PeerThatExitsAtOnceFailsTheHandshake) {
 
 TEST(ProcessEnvironment, WrongProtocolVersion) {
   REQUIRE_PEER();
-  const std::string message = runtime_error_of(
-      [&] { ProcessEnvironment env(peer_options({"--protocol", "2"}), PidSettings{}, g1_settings()); });
-  EXPECT_NE(message.find("speaks protocol 2, uslc speaks protocol 1"), std::string::npos)
+  for (const char* version : {"0", "3"}) {
+    const std::string message = runtime_error_of(
+        [&] { ProcessEnvironment env(peer_options({"--protocol", version}), PidSettings{}, g1_settings()); });
+    EXPECT_NE(message.find(std::string("speaks protocol ") + version + ", uslc speaks protocols 1 to 2"),
+              std::string::npos)
+        << message;
+  }
+}
+
+// --- protocol 2: the request carries the bounds, the peer stops itself ---------------------------
+
+//! |u| at most 60 (G1's PID kicks to 190 at the step): every experiment crosses at once.
+uslc::SafetyLimits tight_effort() {
+  uslc::SafetyLimits l;
+  l.max_abs_u = 60.0;
+  l.persistence = 3;
+  return l;
+}
+
+//! The last experiment request of the transcript.
+json last_request(const ProcessEnvironment& process) {
+  const std::vector<std::string>& log = process.transcript();
+  for (auto line = log.rbegin(); line != log.rend(); ++line) {
+    const json entry = json::parse(*line);
+    if (entry.contains("sent") && entry["sent"].value("type", "") == "experiment") return entry["sent"];
+  }
+  ADD_FAILURE() << "no experiment request";
+  return {};
+}
+
+TEST(ProcessEnvironment, Protocol2PeerStopsAtABoundAsTheSimulationDoes) {
+  REQUIRE_PEER();
+  const PidSettings pid;
+  const ExperimentSettings s = g1_settings();
+  uslc::SimulatedEnvironment simulated(uslc::Plant(uslc::parse_transfer_function(kG1)), pid, s);
+  std::vector<std::string> warnings;
+  ProcessOptions o = peer_options();
+  o.warn = [&](const std::string& w) { warnings.push_back(w); };
+  ProcessEnvironment process(o, pid, s);
+  EXPECT_EQ(process.protocol(), 2);
+  EXPECT_TRUE(warnings.empty());
+  process.set_abort_limits(tight_effort());
+  simulated.set_abort_limits(tight_effort());
+  const StepResponse a = process.run({90, 3, 1, 100}), b = simulated.run({90, 3, 1, 100});
+  EXPECT_TRUE(a.aborted);
+  EXPECT_EQ(a.t.size(), 3u);  // the 3 samples that confirmed the crossing, from the step on
+  EXPECT_EQ(a.aborted, b.aborted);
+  expect_same_response(a, b);
+  // The request carried the bounds and the peer's fallback gains.
+  const json request = last_request(process);
+  EXPECT_EQ(request["safety"]["max_abs_u"], 60.0);
+  EXPECT_TRUE(request["safety"]["y_max"].is_null());
+  EXPECT_EQ(request["safety"]["persistence"], 3);
+  EXPECT_EQ(request["safety"]["safe_gains"]["kp"], pid.gains.kp);
+}
+
+TEST(ProcessEnvironment, Protocol1PeerRunsWholeAndIsWarnedAboutOnce) {
+  REQUIRE_PEER();
+  std::vector<std::string> warnings;
+  ProcessOptions o = peer_options({"--protocol", "1"});
+  o.warn = [&](const std::string& w) { warnings.push_back(w); };
+  ProcessEnvironment process(o, PidSettings{}, g1_settings());
+  EXPECT_EQ(process.protocol(), 1);
+  process.set_abort_limits(tight_effort());
+  const StepResponse a = process.run({90, 3, 1, 100});
+  process.run({90, 3, 1, 100});
+  EXPECT_FALSE(a.aborted);
+  EXPECT_EQ(a.t.size(), uslc::requested_samples(g1_settings()));
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_NE(warnings[0].find("speaks protocol 1: it cannot stop an experiment at a safety bound"),
+            std::string::npos)
+      << warnings[0];
+  // A version 1 request carries no bounds.
+  EXPECT_FALSE(last_request(process).contains("safety"));
+}
+
+TEST(ProcessEnvironment, AnAbortThatCrossedNoBoundIsALie) {
+  REQUIRE_PEER();
+  ProcessEnvironment process(peer_options({"--lie-after", "1"}), PidSettings{}, g1_settings());
+  uslc::SafetyLimits loose;
+  loose.max_abs_u = 1e4;
+  process.set_abort_limits(loose);
+  EXPECT_FALSE(process.run({90, 3, 1, 100}).aborted);
+  const std::string message = runtime_error_of([&] { process.run({90, 3, 1, 100}); });
+  EXPECT_NE(message.find("sent an invalid reply to experiment 2: it says \"aborted\", but its last 3 "
+                         "samples do not lie past a bound"),
+            std::string::npos)
       << message;
+  EXPECT_NE(message.find("the peer lied"), std::string::npos) << message;
+  EXPECT_FALSE(process.running());
+}
+
+TEST(ProcessEnvironment, FirstIdContinuesARecord) {
+  REQUIRE_PEER();
+  ProcessOptions o = peer_options();
+  o.first_id = 5;
+  ProcessEnvironment process(o, PidSettings{}, g1_settings());
+  process.run({90, 3, 1, 100});
+  EXPECT_EQ(process.experiments(), 1);
+  EXPECT_NE(process.transcript().back().find("\"id\":5"), std::string::npos) << process.transcript().back();
+  o.first_id = 0;
+  EXPECT_THROW(o.validate(), std::invalid_argument);
 }
 
 TEST(ProcessEnvironment, EchoIsNotAPlant) {
@@ -486,6 +584,33 @@ TEST(ExperimentReply, ParsesOneLine) {
     EXPECT_EQ(r.kind, Kind::invalid) << line;
     EXPECT_EQ(r.problem, problem) << line;
   }
+}
+
+TEST(ExperimentReply, AnAbortedReplyMustEndPastABound) {
+  using Kind = uslc::ExperimentReply::Kind;
+  ExperimentSettings s;
+  s.sample_time = 0.1;
+  uslc::SafetyLimits l;
+  l.y_max = 1.0;
+  l.persistence = 2;
+  const std::string crossed = R"({"type":"response","id":1,"t":[0,0.1,0.2,0.3],"y":[0,0.5,1.5,1.6],"u":[1,1,1,1],"aborted":true})";
+  const uslc::ExperimentReply ok = uslc::parse_experiment_reply(crossed, 1, s, &l);
+  ASSERT_EQ(ok.kind, Kind::response) << ok.problem;
+  EXPECT_TRUE(ok.response.aborted);
+  // Protocol 1: the key is not part of it, and ignored.
+  EXPECT_FALSE(uslc::parse_experiment_reply(crossed, 1, s).response.aborted);
+  // The last 2 samples must both lie past: 1.6 alone is not a crossing.
+  const uslc::ExperimentReply lie = uslc::parse_experiment_reply(
+      R"({"type":"response","id":1,"t":[0,0.1,0.2],"y":[0,0.5,1.6],"u":[1,1,1],"aborted":true})", 1, s, &l);
+  EXPECT_EQ(lie.kind, Kind::invalid);
+  EXPECT_NE(lie.problem.find("the peer lied"), std::string::npos) << lie.problem;
+  const uslc::ExperimentReply not_bool = uslc::parse_experiment_reply(
+      R"({"type":"response","id":1,"t":[0,0.1],"y":[0,0.5],"u":[1,1],"aborted":"yes"})", 1, s, &l);
+  EXPECT_EQ(not_bool.problem, "\"aborted\" is not a boolean");
+  const uslc::ExperimentReply not_aborted = uslc::parse_experiment_reply(
+      R"({"type":"response","id":1,"t":[0,0.1],"y":[0,0.5],"u":[1,1],"aborted":false})", 1, s, &l);
+  ASSERT_EQ(not_aborted.kind, Kind::response);
+  EXPECT_FALSE(not_aborted.response.aborted);
 }
 
 }  // namespace

@@ -49,6 +49,7 @@ struct TuneOptions {
   std::string policy;
   std::optional<std::string> plant_process;  //!< program and arguments, split at whitespace
   double plant_timeout = 60.0;
+  std::string resume;  //!< the folder of an interrupted run through a plant process
   bool json = false;
   bool quiet = false;
 };
@@ -97,6 +98,7 @@ ProcessOptions plant_process_options(const TuneOptions& o, const StagedFolder* r
     refuse_inputs_inside(o.out, {{"the plant program", po.argv[0]}});
   po.timeout = o.plant_timeout;
   po.stop_requested = [] { return interrupt_signal() != 0; };
+  po.warn = [](const std::string& warning) { std::cerr << "warning: " << warning << "\n"; };
   if (report) po.log = report->path() / kTranscript;
   return po;
 }
@@ -177,6 +179,11 @@ int run_tune(const TuneOptions& o) {
   if (!o.quiet)
     ro_case.on_plant_change = [](const Plant& p) { std::cerr << "plant changed: " << p.describe() << "\n"; };
   if (o.plant_process) ro_case.plant_process = plant_process_options(o, report ? &*report : nullptr);
+  // The old transcript is read whole before the run, so --out may be the folder it is in.
+  if (!o.resume.empty()) {
+    if (!o.plant_process) throw UsageError("--resume needs --plant-process (a simulated run repeats exactly: run it again)");
+    ro_case.resume = std::filesystem::path(o.resume) / kTranscript;
+  }
   std::optional<CaseRun> run;
   try {
     run.emplace(run_case(tc, ro_case));
@@ -213,6 +220,9 @@ Action add_tune_command(CLI::App& app) {
   cmd->add_option("--plant-timeout", opt->plant_timeout,
                   "Longest wait for the plant process to answer one experiment [s]")
       ->check(above(0.0));
+  cmd->add_option("--resume", opt->resume,
+                  "With --plant-process: continue the run whose folder (its --out) holds this "
+                  "case's plant-transcript.jsonl; no recorded experiment runs again");
   cmd->add_flag("--json", opt->json, "Print the result as one JSON object");
   cmd->add_flag("--quiet", opt->quiet, "No line per cycle on stderr");
   return [opt] { return run_tune(*opt); };

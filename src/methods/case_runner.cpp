@@ -1,6 +1,8 @@
 #include "uslc/methods/case_runner.hpp"
 
 #include <cstdio>
+#include <filesystem>
+#include <memory>
 #include <stdexcept>
 #include <string>
 
@@ -8,6 +10,7 @@
 #include "uslc/baselines/mrac.hpp"
 #include "uslc/baselines/tuning_rules.hpp"
 #include "uslc/tuning/data_files.hpp"
+#include "uslc/tuning/resumed_environment.hpp"
 
 namespace uslc {
 
@@ -124,6 +127,38 @@ TuningCase with_overrides(const TuningCase& tuning_case, const RunCaseOptions& o
   return tc;
 }
 
+//! A run through a plant process resumed from options.resume: the record first, then the peer,
+//! started once the record is used up with the ids after it and the best safe gains so far.
+template <typename RunMethod>
+void run_resumed(CaseRun& run, const RunCaseOptions& options, const RunMethod& run_method_in) {
+  ProcessOptions po = *options.plant_process;
+  std::vector<RecordedExperiment> record = read_transcript(options.resume);
+  if (!po.log.empty()) {  // the new log holds the old one, then this run's lines
+    std::error_code ec;
+    std::filesystem::copy_file(options.resume, po.log, std::filesystem::copy_options::overwrite_existing, ec);
+    if (ec) throw std::runtime_error("cannot copy " + options.resume.string() + " to " + po.log.string() + ": " + ec.message());
+    po.append_log = true;
+  }
+  PidGains safe = run.controller.gains;
+  ProcessEnvironment* peer = nullptr;
+  ResumedEnvironment env(std::move(record), run.controller, run.experiment, [&](int done) {
+    po.first_id = done + 1;
+    auto live = std::make_unique<ProcessEnvironment>(po, run.controller, run.experiment);
+    live->set_safe_gains(safe);
+    peer = live.get();
+    return live;
+  });
+  const CycleCallback on_cycle = [&](const CycleRecord& cycle) {
+    if (cycle.accepted && !cycle.diverged) {
+      safe = cycle.gains;
+      if (peer) peer->set_safe_gains(safe);
+    }
+    if (options.on_cycle) options.on_cycle(cycle);
+  };
+  run_method_in(env, on_cycle);
+  if (peer) peer->set_safe_gains(run.result.best_gains);
+}
+
 }  // namespace
 
 TuningResult run_case_in(Environment& environment, const TuningCase& tuning_case,
@@ -141,6 +176,10 @@ TuningResult run_case_in(Environment& environment, const TuningCase& tuning_case
 }
 
 CaseRun run_case(const TuningCase& tuning_case, const RunCaseOptions& options) {
+  if (!options.resume.empty() && !options.plant_process)
+    throw std::invalid_argument(
+        "--resume needs --plant-process: a simulated run has no record to resume and repeats "
+        "exactly when run again");
   TuningCase tc = with_overrides(tuning_case, options);
   Plant plant = make_plant(tc);  // Plant has no empty state: build it before the run record
   CaseRun run{tc, tc.learning.method, std::move(plant), make_controller(tc), make_experiment(tc),
@@ -154,8 +193,12 @@ CaseRun run_case(const TuningCase& tuning_case, const RunCaseOptions& options) {
   if (options.plant_process) {
     if (!run.morphing.empty())
       throw std::invalid_argument(c.source + ": [morphing] needs a simulated plant; a plant process changes its plant itself");
-    ProcessEnvironment env(*options.plant_process, run.controller, run.experiment);
     run.simulated = false;
+    if (!options.resume.empty()) {
+      run_resumed(run, options, run_method_in);
+      return run;
+    }
+    ProcessEnvironment env(*options.plant_process, run.controller, run.experiment);
     // The peer's last word (bye) leaves the rig on the best gains so far, whatever ends the run.
     const CycleCallback on_cycle = [&](const CycleRecord& cycle) {
       if (cycle.accepted && !cycle.diverged) env.set_safe_gains(cycle.gains);

@@ -8,25 +8,13 @@
 #include "uslc/support/shown_input.hpp"
 
 namespace uslc {
-namespace {
 
-//! Stops a simulated response where it crossed a bound for `persistence` samples (its arrays
-//! end at the sample that confirmed it), as a rig told the bounds would stop itself. It counts
-//! as diverged when the loop was unstable: the whole window diverged, or the LTI loop's poles.
 void abort_at_bound(StepResponse& r, const SafetyLimits& limits, const Plant& plant,
                     const PidSettings& pid, const ExperimentSettings& s) {
-  const std::size_t k = first_crossing(r, limits);
-  if (k >= r.t.size()) return;
-  const std::size_t end = k + static_cast<std::size_t>(limits.persistence);
-  if (!r.diverged) {
-    const std::optional<double> final_value = known_steady_state(plant, pid, s);
-    r.diverged = final_value && std::isnan(*final_value);
-  }
-  for (auto* v : {&r.t, &r.r, &r.y, &r.u, &r.e}) v->resize(std::min(end, v->size()));
-  r.aborted = true;
+  if (!abort_at_crossing(r, limits) || r.diverged) return;
+  const std::optional<double> final_value = known_steady_state(plant, pid, s);
+  r.diverged = final_value && std::isnan(*final_value);
 }
-
-}  // namespace
 
 std::size_t requested_samples(const ExperimentSettings& s) {
   return static_cast<std::size_t>(std::llround(s.duration / s.sample_time)) + 1;

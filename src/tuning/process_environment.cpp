@@ -108,6 +108,20 @@ std::vector<double> numbers(const json& reply, const char* key, bool allow_null)
   return v;
 }
 
+//! Whether a protocol 2 reply says it stopped at a bound; one that says so must end past one.
+bool claims_abort(const json& reply, const StepResponse& r, const SafetyLimits& limits) {
+  const auto a = reply.find("aborted");
+  if (a == reply.end()) return false;
+  if (!a->is_boolean()) throw BadReply{"\"aborted\" is not a boolean"};
+  if (!a->get<bool>()) return false;
+  if (!ends_past_a_bound(r, limits))
+    throw BadReply{"it says \"aborted\", but its last " + std::to_string(limits.persistence) +
+                   " samples do not lie past a bound (y in [" + shown_number(limits.y_min) + ", " +
+                   shown_number(limits.y_max) + "], |u| <= " + shown_number(limits.max_abs_u) +
+                   "): the peer lied"};
+  return true;
+}
+
 //! The longest hello reply line [bytes]: a name and a version.
 constexpr std::size_t kHelloBytes = 65536;
 
@@ -134,6 +148,9 @@ void ProcessOptions::validate() const {
   positive(timeout, "timeout");
   positive(startup_timeout, "startup timeout");
   positive(exit_timeout, "exit timeout");
+  if (first_id < 1)
+    throw std::invalid_argument("plant process: the first experiment id must be >= 1, got " +
+                                std::to_string(first_id));
   if (max_line_bytes < 1024)
     throw std::invalid_argument("plant process: max line bytes must be at least 1024, got " +
                                 std::to_string(max_line_bytes));
@@ -154,6 +171,7 @@ struct ProcessEnvironment::Peer {
   std::vector<std::string> lines;
   Clock::time_point start = Clock::now();
   std::string name;
+  int protocol = kPlantProtocolMinVersion;  // what the peer's hello chose
   std::string failure;  // set once the peer is gone for good
   PidGains safe_gains;  // what the last word (bye) leaves the plant on
 
@@ -236,7 +254,7 @@ struct ProcessEnvironment::Peer {
 
   void spawn() {
     if (!options.log.empty()) {
-      log.open(options.log, std::ios::out | std::ios::trunc);
+      log.open(options.log, std::ios::out | (options.append_log ? std::ios::app : std::ios::trunc));
       if (!log) {
         throw std::runtime_error("cannot open the transcript log '" + options.log.string() +
                                  "': " + std::strerror(errno));
@@ -514,7 +532,10 @@ struct ProcessEnvironment::Peer {
   void handshake() {
     const std::string what = "hello";
     const Clock::time_point deadline = deadline_after(options.startup_timeout);
-    send(json{{"type", "hello"}, {"protocol", kPlantProtocolVersion}}.dump(), deadline, what);
+    // "protocol" stays the version a protocol 1 peer checks; "max_protocol" offers more.
+    send(json{{"type", "hello"}, {"protocol", kPlantProtocolMinVersion}, {"max_protocol", kPlantProtocolVersion}}
+             .dump(),
+         deadline, what);
     const json reply = read_reply(deadline, options.startup_timeout, what, kHelloBytes);
     const std::string type = reply["type"].get<std::string>();
     if (type == "error") {
@@ -528,15 +549,20 @@ struct ProcessEnvironment::Peer {
     const auto version = reply.find("protocol");
     if (version == reply.end() || !version->is_number_integer())
       bad_reply(what, "no integer \"protocol\"", reply);
-    if (version->get<long long>() != kPlantProtocolVersion) {
-      fail(prefix() + " speaks protocol " + std::to_string(version->get<long long>()) +
-           ", uslc speaks protocol " + std::to_string(kPlantProtocolVersion));
+    const long long v = version->get<long long>();
+    if (v < kPlantProtocolMinVersion || v > kPlantProtocolVersion) {
+      fail(prefix() + " speaks protocol " + std::to_string(v) + ", uslc speaks protocols " +
+           std::to_string(kPlantProtocolMinVersion) + " to " + std::to_string(kPlantProtocolVersion));
     }
+    protocol = static_cast<int>(v);
     const auto n = reply.find("name");
     if (n != reply.end()) {
       if (!n->is_string()) bad_reply(what, "\"name\" is not a string", reply);
       name = n->get<std::string>();
     }
+    if (protocol < 2 && options.warn)
+      options.warn(prefix() + " speaks protocol 1: it cannot stop an experiment at a safety bound; "
+                   "one that runs past a bound is marked unsafe afterwards");
   }
 };
 
@@ -570,6 +596,7 @@ void ProcessEnvironment::set_safe_gains(const PidGains& gains) {
 const PidGains& ProcessEnvironment::safe_gains() const { return peer_->safe_gains; }
 
 const std::string& ProcessEnvironment::peer_name() const { return peer_->name; }
+int ProcessEnvironment::protocol() const { return peer_->protocol; }
 int ProcessEnvironment::pid() const { return peer_->pid; }
 bool ProcessEnvironment::running() const { return peer_->failure.empty() && peer_->pid >= 0; }
 const std::vector<std::string>& ProcessEnvironment::transcript() const { return peer_->lines; }
@@ -578,6 +605,11 @@ std::string ProcessEnvironment::describe() const {
   std::string text = "process '" + peer_->command + "'";
   if (!peer_->name.empty()) text += " (" + peer_->name + ")";
   return text;
+}
+
+json abort_bounds(const SafetyLimits& l) {
+  // inf goes out as null: unbounded
+  return {{"y_min", l.y_min}, {"y_max", l.y_max}, {"max_abs_u", l.max_abs_u}, {"persistence", l.persistence}};
 }
 
 json experiment_request(int id, const PidGains& gains, const ExperimentSettings& s,
@@ -612,7 +644,7 @@ json experiment_request(int id, const PidGains& gains, const ExperimentSettings&
 
 StepResponse ProcessEnvironment::run(const PidGains& gains) {
   Peer& peer = *peer_;
-  const int id = ++experiments_;
+  const int id = options_.first_id + experiments_++;
   const std::string what = "experiment " + std::to_string(id);
   if (!peer.failure.empty())
     throw std::runtime_error(peer.prefix() + " cannot run " + what + ": " + peer.failure);
@@ -622,13 +654,20 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
                                   shown_number(g));
   }
   const ExperimentSettings& s = settings_;
-  const json request = experiment_request(id, gains, settings_, controller_);
+  json request = experiment_request(id, gains, settings_, controller_);
+  // Protocol 2: the bounds at which the peer stops, and the gains it falls back on there.
+  const SafetyLimits* bounds = peer.protocol >= 2 && abort_limits_ ? &*abort_limits_ : nullptr;
+  if (bounds) {
+    const PidGains& g = peer.safe_gains;
+    request["safety"] = abort_bounds(*bounds);
+    request["safety"]["safe_gains"] = {{"kp", g.kp}, {"ki", g.ki}, {"kd", g.kd}, {"n", g.n}};
+  }
   const Clock::time_point deadline = deadline_after(options_.timeout);
   peer.send(request.dump(), deadline, what);
   // At most one sample per requested sample time: a longer line is refused while it is read.
   const std::string line =
       peer.read_line(deadline, options_.timeout, what, reply_bytes_for(requested_samples(s), options_));
-  ExperimentReply reply = parse_experiment_reply(line, id, s);
+  ExperimentReply reply = parse_experiment_reply(line, id, s, bounds);
   if (reply.kind == ExperimentReply::Kind::not_json) {
     peer.record_invalid(line);
     peer.fail(peer.prefix() + " answered " + what + " with a line that is not JSON: " + quote(line));
@@ -662,7 +701,8 @@ StepResponse ProcessEnvironment::run_window(const PidGains& gains, double durati
   }
 }
 
-ExperimentReply parse_experiment_reply(std::string_view line, int id, const ExperimentSettings& s) {
+ExperimentReply parse_experiment_reply(std::string_view line, int id, const ExperimentSettings& s,
+                                       const SafetyLimits* abort_limits) {
   using Kind = ExperimentReply::Kind;
   ExperimentReply result;
   json reply;
@@ -697,6 +737,7 @@ ExperimentReply parse_experiment_reply(std::string_view line, int id, const Expe
       out.diverged = d->get<bool>();
     }
     complete_external_response(out, s);
+    if (abort_limits) out.aborted = claims_abort(reply, out, *abort_limits);
   } catch (const BadReply& bad) {
     return {Kind::invalid, bad.what, {}};
   } catch (const std::invalid_argument& bad) {

@@ -15,6 +15,8 @@ namespace {
 using nlohmann::json;
 
 constexpr std::uintmax_t kMaxTranscriptBytes = std::uintmax_t{2} << 30;
+//! No reply line is longer (ProcessOptions::max_line_bytes' default): a longer one was not a reply.
+constexpr std::size_t kMaxLineBytes = std::size_t{256} << 20;
 
 [[noreturn]] void bad_transcript(const std::filesystem::path& file, std::size_t line,
                                  const std::string& problem) {
@@ -35,11 +37,31 @@ const json* received(const json& entry) {
   return r != entry.end() && r->is_object() ? &*r : nullptr;
 }
 
-//! The request as this run sends it, through JSON text as the transcript holds it (infinite
-//! limits become null).
+//! The request as this run sends it (with the bounds of protocol 2, if any), through JSON text
+//! as the transcript holds it (infinite limits become null).
 json request_as_recorded(int id, const PidGains& gains, const ExperimentSettings& s,
-                         const PidSettings& c) {
-  return json::parse(experiment_request(id, gains, s, c).dump());
+                         const PidSettings& c, const SafetyLimits* bounds) {
+  json request = experiment_request(id, gains, s, c);
+  if (bounds) request["safety"] = abort_bounds(*bounds);
+  return json::parse(request.dump());
+}
+
+//! The recorded request without what follows from the replies (the peer's fallback gains).
+json comparable(json request) {
+  if (const auto safety = request.find("safety"); safety != request.end() && safety->is_object())
+    safety->erase("safe_gains");
+  return request;
+}
+
+//! Where a recorded request and this run's part: "its gains are {...} where the record has {...}".
+std::string difference(const json& recorded, const json& expected) {
+  for (const char* key : {"id", "gains", "settings", "controller", "safety"}) {
+    const json a = recorded.contains(key) ? recorded[key] : json(), b = expected.contains(key) ? expected[key] : json();
+    if (a != b)
+      return std::string("its ") + key + " " + shown_input(b.dump()) + " where the record has " +
+             shown_input(a.dump());
+  }
+  return "the record has " + shown_input(recorded.dump());
 }
 
 }  // namespace
@@ -54,8 +76,10 @@ std::vector<RecordedExperiment> read_transcript(const std::filesystem::path& fil
   if (!in) throw std::invalid_argument(file.string() + ": cannot read the transcript");
   std::vector<RecordedExperiment> record;
   std::optional<json> pending;  // the request waiting for its reply
+  bool ended = false;           // the session ended: what follows, until a new start, is not the record
   std::string text;
   for (std::size_t line = 1; std::getline(in, text); ++line) {
+    if (text.size() > kMaxLineBytes) bad_transcript(file, line, "a line over 256 MiB, which no reply is");
     json entry;
     try {
       entry = parse_json_bounded(text);
@@ -64,17 +88,23 @@ std::vector<RecordedExperiment> read_transcript(const std::filesystem::path& fil
     }
     if (!entry.is_object() || !entry.contains("t"))
       bad_transcript(file, line, "not a transcript entry (no \"t\")");
-    if (entry.contains("error") || entry.contains("received_invalid")) break;
-    if (const json* sent = experiment_sent(entry)) {
-      if (pending) break;  // a request without its reply: the run ended there
+    if (entry.contains("started")) ended = false;  // a resumed run's session continues the record
+    if (ended) continue;
+    const json* sent = experiment_sent(entry);
+    const json* reply = received(entry);
+    // An error, a request without its reply, or an error reply ends the session's record.
+    if (entry.contains("started") || entry.contains("error") || entry.contains("received_invalid") ||
+        (sent && pending) || (reply && pending && reply->value("type", "") != "response")) {
+      ended = !entry.contains("started");
+      pending.reset();
+    } else if (sent) {
       const auto id = sent->find("id");
       if (id == sent->end() || !id->is_number_integer() ||
           id->get<long long>() != static_cast<long long>(record.size()) + 1)
         bad_transcript(file, line, "experiment ids must be 1, 2, 3, ...; this is " +
                                        shown_input(id == sent->end() ? "none" : id->dump()));
       pending = *sent;
-    } else if (const json* reply = received(entry); reply && pending) {
-      if (reply->value("type", "") != "response") break;  // the peer's error ended the run
+    } else if (reply && pending) {
       record.push_back({std::move(*pending), reply->dump()});
       pending.reset();
     }
@@ -103,21 +133,43 @@ ResumedEnvironment::ResumedEnvironment(std::vector<RecordedExperiment> record,
   if (!make_live_) throw std::invalid_argument("resumed environment: no live environment");
 }
 
-StepResponse ResumedEnvironment::run(const PidGains& gains) {
+StepResponse ResumedEnvironment::run(const PidGains& gains) { return next(gains, std::nullopt); }
+
+StepResponse ResumedEnvironment::run_window(const PidGains& gains, double duration) {
+  return next(gains, duration);
+}
+
+void ResumedEnvironment::set_abort_limits(const SafetyLimits& limits) {
+  abort_ = limits;
+  if (live_) live_->set_abort_limits(limits);
+}
+
+StepResponse ResumedEnvironment::next(const PidGains& gains, std::optional<double> duration) {
   const int id = ++experiments_;
   if (id > recorded()) {
-    if (!live_) live_ = make_live_(recorded());
-    return live_->run(gains);
+    if (!live_) {
+      live_ = make_live_(recorded());
+      if (abort_) live_->set_abort_limits(*abort_);
+    }
+    return duration ? live_->run_window(gains, *duration) : live_->run(gains);
   }
   const RecordedExperiment& r = record_[static_cast<std::size_t>(id) - 1];
-  if (r.request != request_as_recorded(id, gains, settings_, controller_))
-    throw std::invalid_argument(
-        "--resume: experiment " + std::to_string(id) + " of this run differs from the record (" +
-        shown_input(r.request.dump()) + " was recorded): the case, the seed or uslc changed since");
-  ExperimentReply reply = parse_experiment_reply(r.reply, id, settings_);
+  ExperimentSettings s = settings_;
+  if (duration) s.duration = *duration;
+  // A protocol 2 peer was sent the bounds in force (and may have stopped at them).
+  const SafetyLimits* bounds = r.request.contains("safety") && abort_ ? &*abort_ : nullptr;
+  const json recorded_request = comparable(r.request);
+  const json expected = request_as_recorded(id, gains, s, controller_, bounds);
+  if (recorded_request != expected)
+    throw std::invalid_argument("--resume: experiment " + std::to_string(id) +
+                                " of this run differs from the record: " +
+                                difference(recorded_request, expected) +
+                                "; the case or its gains, the seed or uslc changed since the recorded run");
+  ExperimentReply reply = parse_experiment_reply(r.reply, id, s, bounds);
   if (reply.kind != ExperimentReply::Kind::response)
     throw std::invalid_argument("--resume: the recorded reply to experiment " + std::to_string(id) +
-                                " is not a valid response: " + reply.problem);
+                                " is not a valid response: " +
+                                (reply.problem.empty() ? "not a response" : reply.problem));
   return std::move(reply.response);
 }
 

@@ -78,6 +78,23 @@ std::size_t first_crossing(const StepResponse& r, const SafetyLimits& l) {
   return n;
 }
 
+bool abort_at_crossing(StepResponse& r, const SafetyLimits& l) {
+  const std::size_t k = first_crossing(r, l);
+  if (k >= std::min(r.y.size(), r.u.size())) return false;
+  const std::size_t end = k + static_cast<std::size_t>(l.persistence);
+  for (auto* v : {&r.t, &r.r, &r.y, &r.u, &r.e}) v->resize(std::min(end, v->size()));
+  r.aborted = true;
+  return true;
+}
+
+bool ends_past_a_bound(const StepResponse& r, const SafetyLimits& l) {
+  const std::size_t n = std::min(r.y.size(), r.u.size()), p = static_cast<std::size_t>(l.persistence);
+  if (n < p) return false;
+  for (std::size_t k = n - p; k < n; ++k)
+    if (!outside(r.y[k], r.u[k], l)) return false;
+  return true;
+}
+
 std::string safety_violation(const StepResponse& r, const StepEvaluation& e,
                              const SafetyLimits& l) {
   if (r.diverged) return "diverged";

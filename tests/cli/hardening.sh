@@ -108,13 +108,14 @@ sed 's|f = "-9.81\*sin(x1) - 0.5\*x2"|f = "x1=5"|' cases/pendulum.toml > "$work/
 expect_refused "nonlinear assignment" "assignment '=' at position 2" tune "$work/assign.toml"
 
 # --- the plant process ------------------------------------------------------------------------------
+# (peers of protocol 2: a version 1 peer adds the warning that it cannot abort)
 expect_refused "plant-process empty" "--plant-process: no program given" tune cases/g1-paper.toml --plant-process ""
 cat > "$work/many.py" <<'PY'
 import json, sys
 for line in sys.stdin:
     m = json.loads(line)
     if m["type"] == "hello":
-        print(json.dumps({"type": "hello", "protocol": 1, "name": "many"}), flush=True)
+        print(json.dumps({"type": "hello", "protocol": 2, "name": "many"}), flush=True)
     elif m["type"] == "experiment":
         n = 3_000_000
         sys.stdout.write('{"type":"response","id":%d,"t":[' % m["id"])
@@ -133,7 +134,7 @@ import json, sys
 for line in sys.stdin:
     m = json.loads(line)
     if m["type"] == "hello":
-        print(json.dumps({"type": "hello", "protocol": 1, "name": "one"}), flush=True)
+        print(json.dumps({"type": "hello", "protocol": 2, "name": "one"}), flush=True)
     elif m["type"] == "experiment":
         print(json.dumps({"type": "response", "id": m["id"], "t": [0.0], "y": [0.0], "u": [1.0]}), flush=True)
     else:

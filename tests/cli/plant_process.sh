@@ -12,19 +12,32 @@ cd "$src"
 "$uslc" tune cases/g1-paper.toml --json --quiet --plant-process "$plant --plant 8/(s^2+0.878*s+21.5)" \
   --out "$work/pp" > "$work/pp.json" 2> "$work/pp.err"
 check "tune through a plant process exits 3, as the simulation (G1 ends without its target)" test $? -eq 3
-# The same as the simulation up to the first experiment the simulation aborts at a bound: a
-# version 1 peer cannot be stopped, so its whole reply comes back, marked unsafe, not aborted.
-check "same result as the simulation up to the first abort" $py - "$work/sim.json" "$work/pp.json" <<'PY'
+# A protocol 2 peer is told the bounds and stops where the loop crosses one, as the simulation
+# does: the same run, aborted experiments and the gains the tuner goes on from included.
+check "same result as the simulation, aborts included" $py - "$work/sim.json" "$work/pp.json" <<'PY'
 import json, sys
 a, b = (json.load(open(p)) for p in sys.argv[1:3])
-first = next((i for i, h in enumerate(a["history"]) if h["aborted"]), len(a["history"]))
+assert a["aborted"] > 0, "no experiment aborted: the check would prove nothing"
+assert a == b
+PY
+check "protocol 2: no warning" bash -c "! grep -q 'cannot stop an experiment' '$work/pp.err'"
+# A version 1 peer cannot be stopped: the same run up to the first abort, where its whole reply
+# comes back, marked unsafe, not aborted; uslc says so once.
+"$uslc" tune cases/g1-paper.toml --json --quiet --plant-process "$plant --protocol 1" \
+  > "$work/v1.json" 2> "$work/v1.err"
+check "protocol 1 peer: the tune ends" ended $?
+check "protocol 1 peer: one warning" test "$(grep -c 'speaks protocol 1: it cannot stop an experiment at a safety bound' "$work/v1.err")" -eq 1
+check "protocol 1 peer: same as the simulation up to the first abort" $py - "$work/sim.json" "$work/v1.json" <<'PY'
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:3])
+first = next(i for i, h in enumerate(a["history"]) if h["aborted"])
 assert [h["cost"] for h in a["history"][:first]] == [h["cost"] for h in b["history"][:first]]
 assert not any(h["aborted"] for h in b["history"])
-if first < len(a["history"]):
-    assert b["history"][first]["unsafe"] and b["history"][first]["gains"] == a["history"][first]["gains"]
-else:
-    assert a["best"]["gains"] == b["best"]["gains"]
+assert b["history"][first]["unsafe"] and b["history"][first]["gains"] == a["history"][first]["gains"]
 PY
+"$uslc" tune cases/g1-paper.toml --quiet --plant-process "$plant --lie-after 2" > /dev/null 2> "$work/lie.err"
+check "a peer whose abort crossed no bound: exit 2" test $? -eq 2
+check "a peer whose abort crossed no bound: the peer lied" grep -q 'experiment 3: it says "aborted".*the peer lied' "$work/lie.err"
 check "transcript: one request and one reply per experiment" $py - "$work/pp/plant-transcript.jsonl" "$work/pp.json" <<'PY'
 import json, sys
 lines = [json.loads(l) for l in open(sys.argv[1])]

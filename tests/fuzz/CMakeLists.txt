@@ -40,7 +40,7 @@ set(USLC_FUZZ_SOURCES
   plant/transfer_function_parser.cpp plant/uncertainty.cpp
   policy/features.cpp policy/mlp.cpp policy/model_file.cpp policy/policy.cpp io/files.cpp
   support/shown_input.cpp training/dataset_reader.cpp tuning/case_file.cpp tuning/environment.cpp tuning/data_files.cpp
-  tuning/process_environment.cpp)
+  tuning/process_environment.cpp tuning/safety.cpp)
 list(TRANSFORM USLC_FUZZ_SOURCES PREPEND ${USLC_ROOT}/src/)
 add_library(uslc_fuzz_lib STATIC ${USLC_FUZZ_SOURCES})
 target_include_directories(uslc_fuzz_lib PUBLIC ${USLC_ROOT}/include)

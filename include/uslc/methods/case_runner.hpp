@@ -39,6 +39,11 @@ struct RunCaseOptions {
   //! case's [plant]; the case's controller, experiment, target and learning settings still
   //! apply. A case with [morphing] is refused (a real plant changes by itself).
   std::optional<ProcessOptions> plant_process;
+  //! With plant_process: the plant transcript of an interrupted run of the same case
+  //! (docs/PROTOCOL.md, "Resuming"). Its answered experiments are served again to the same
+  //! requests (one that differs is an error) and the rest run in the peer, whose ids continue
+  //! the record's; the peer's log (plant_process->log) starts with the old transcript.
+  std::filesystem::path resume;
 };
 
 struct CaseRun {

@@ -52,6 +52,13 @@ std::size_t requested_samples(const ExperimentSettings& settings);
 //! from t0 on), e = r - y, duration, t0 and amplitude from the settings.
 void complete_external_response(StepResponse& response, const ExperimentSettings& settings);
 
+//! Stops a simulated response where it crossed a bound (abort_at_crossing), as a rig told the
+//! bounds would stop itself; an aborted response counts as diverged when the loop was unstable
+//! (the whole window diverged, or the LTI loop's poles). SimulatedEnvironment and the example
+//! plant peer (protocol 2) abort with it.
+void abort_at_bound(StepResponse& response, const SafetyLimits& limits, const Plant& plant,
+                    const PidSettings& pid, const ExperimentSettings& settings);
+
 //! A simulated plant (with its uncertainty already applied). Measurement noise, if any, gets a
 //! fresh seed per experiment (settings.noise_seed + experiment index): repeatable runs.
 class SimulatedEnvironment : public Environment {

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
@@ -16,8 +17,11 @@
 
 namespace uslc {
 
-//! The protocol version uslc speaks; the peer's hello must name the same.
-inline constexpr int kPlantProtocolVersion = 1;
+//! The protocol versions uslc speaks: 1 (the peer runs every experiment whole) to 2 (the request
+//! carries the safety bounds and the peer stops itself where the loop crosses one). uslc's hello
+//! names both; the peer's hello picks one (docs/PROTOCOL.md).
+inline constexpr int kPlantProtocolMinVersion = 1;
+inline constexpr int kPlantProtocolVersion = 2;
 
 struct ProcessOptions {
   //! The program and its arguments, started without a shell; argv[0] is looked up in PATH
@@ -41,6 +45,13 @@ struct ProcessOptions {
   //! true (the user pressed Ctrl-C), the wait ends as a failure: run() throws, the peer gets its
   //! last word (bye with the safe gains) and is stopped. Empty: never.
   std::function<bool()> stop_requested;
+  //! The id of the first experiment (a resumed run continues the record's ids).
+  int first_id = 1;
+  //! Append to `log` instead of truncating it (a resumed run's log starts with the old record).
+  bool append_log = false;
+  //! Told once, after the handshake, when the peer speaks protocol 1 and so cannot stop an
+  //! experiment at a safety bound. Empty: not told.
+  std::function<void(const std::string&)> warn;
   //! Throws std::invalid_argument naming the bad value (empty argv, non-positive timeouts).
   void validate() const;
 };
@@ -49,6 +60,10 @@ struct ProcessOptions {
 //! "settings", "controller"}; the noise seed is the settings' plus id - 1.
 nlohmann::json experiment_request(int id, const PidGains& gains, const ExperimentSettings& settings,
                                   const PidSettings& controller);
+//! The request's "safety" object of protocol 2: the bounds at which the peer stops the
+//! experiment (null: unbounded) and the samples in a row that make a crossing; the peer's
+//! fallback, "safe_gains", is added by the sender.
+nlohmann::json abort_bounds(const SafetyLimits& limits);
 //! What one reply line to an experiment request says (parse_experiment_reply).
 struct ExperimentReply {
   enum class Kind {
@@ -64,8 +79,12 @@ struct ExperimentReply {
 };
 
 //! Parses and checks one reply line of the peer to experiment `id` run under `settings`
-//! (docs/PROTOCOL.md). Any line gives an answer; only std::bad_alloc is thrown.
-ExperimentReply parse_experiment_reply(std::string_view line, int id, const ExperimentSettings& settings);
+//! (docs/PROTOCOL.md). With `abort_limits` (protocol 2, the bounds the request carried) a reply
+//! may say "aborted": true, and must then end past one of them (else it is invalid: the peer
+//! lied); without (protocol 1) the key is ignored. Any line gives an answer; only
+//! std::bad_alloc is thrown.
+ExperimentReply parse_experiment_reply(std::string_view line, int id, const ExperimentSettings& settings,
+                                       const SafetyLimits* abort_limits = nullptr);
 
 //! Starts the peer, shakes hands and runs every experiment by one request and one reply.
 //! uslc's last word to a peer still alive, on every outcome (the end, an error, a timeout, an
@@ -91,13 +110,18 @@ class ProcessEnvironment : public Environment {
   ProcessEnvironment(const ProcessEnvironment&) = delete;
   ProcessEnvironment& operator=(const ProcessEnvironment&) = delete;
 
-  //! One experiment (id = experiments() after the increment, so the first has id 1). The
+  //! One experiment (id = first_id - 1 + experiments() after the increment). The
   //! response's r is the settings' step (amplitude from t0 on), e = r - y; it is marked diverged
   //! and cut at the first sample where y or u is not finite (null on the wire) or
   //! |y| > divergence_limit * max(1, |amplitude|), or where the peer says "diverged": true.
   StepResponse run(const PidGains& gains) override;
   //! The request carries the window: the peer runs it.
   StepResponse run_window(const PidGains& gains, double duration) override;
+  //! Protocol 2: later requests carry these bounds and the peer stops there (the reply says
+  //! "aborted"). Protocol 1: ignored; the tuner marks an experiment past a bound unsafe.
+  void set_abort_limits(const SafetyLimits& limits) override { abort_limits_ = limits; }
+  //! The version the peer's hello chose (1 or 2).
+  int protocol() const;
   const ExperimentSettings& settings() const override { return settings_; }
   const PidSettings& controller() const override { return controller_; }
   std::string describe() const override;
@@ -122,6 +146,7 @@ class ProcessEnvironment : public Environment {
   ProcessOptions options_;
   PidSettings controller_;
   ExperimentSettings settings_;
+  std::optional<SafetyLimits> abort_limits_;
   std::unique_ptr<Peer> peer_;
 };
 

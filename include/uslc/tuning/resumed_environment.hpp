@@ -9,6 +9,7 @@
 #include <functional>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -22,11 +23,13 @@ struct RecordedExperiment {
   std::string reply;       //!< the peer's reply line, as parse_experiment_reply reads it
 };
 
-//! The answered experiments of a plant transcript (docs/PROTOCOL.md, "Transcript"), in order:
-//! each experiment request followed by the peer's response to its id. Ends at the first
-//! request without one (the experiment the interruption cut short runs again), and at an error.
-//! Throws std::invalid_argument naming the file and line for a file that cannot be read, a line
-//! that is not a transcript entry, ids that are not 1, 2, 3, ... or a file over 2 GiB.
+//! The answered experiments of a plant transcript (docs/PROTOCOL.md, "Resuming"), in order:
+//! each experiment request followed by the peer's response to its id. A session (from its
+//! "started" line) ends at its first request without a reply (the experiment the interruption
+//! cut short runs again), at an error and at an error reply; a later session (a resumed run's)
+//! continues the record. Throws std::invalid_argument naming the file and line for a file that
+//! cannot be read, a line that is not a transcript entry, ids that are not 1, 2, 3, ..., a line
+//! over 256 MiB or a file over 2 GiB.
 std::vector<RecordedExperiment> read_transcript(const std::filesystem::path& file);
 
 //! The transcript lines of `record`, as a run that performed it would have written them (for
@@ -42,9 +45,13 @@ class ResumedEnvironment : public Environment {
   ResumedEnvironment(std::vector<RecordedExperiment> record, PidSettings controller,
                      ExperimentSettings settings, LiveFactory make_live);
   //! A recorded experiment while there is one: its request must equal the one this run would
-  //! send (same id, gains, settings and controller), else std::invalid_argument says where the
-  //! runs part (the case, the seed or uslc changed); then the live environment's.
+  //! send (same id, gains, settings, controller and, from a protocol 2 peer, safety bounds),
+  //! else std::invalid_argument says which experiment and what differs (the case or its gains,
+  //! the seed or uslc changed); then the live environment's.
   StepResponse run(const PidGains& gains) override;
+  StepResponse run_window(const PidGains& gains, double duration) override;
+  //! Checked against the recorded requests' bounds, and passed on to the live environment.
+  void set_abort_limits(const SafetyLimits& limits) override;
   const ExperimentSettings& settings() const override { return settings_; }
   const PidSettings& controller() const override { return controller_; }
   std::string describe() const override;
@@ -58,6 +65,10 @@ class ResumedEnvironment : public Environment {
   ExperimentSettings settings_;
   LiveFactory make_live_;
   std::unique_ptr<Environment> live_;
+  std::optional<SafetyLimits> abort_;
+
+  //! The next experiment, on the settings' window or on `duration`.
+  StepResponse next(const PidGains& gains, std::optional<double> duration);
 };
 
 }  // namespace uslc

@@ -51,6 +51,15 @@ SafetyLimits resolve_safety(const SafetyConstraints& constraints, const StepResp
 //! (the sample where the crossing began), or the response's length when none does.
 std::size_t first_crossing(const StepResponse& response, const SafetyLimits& limits);
 
+//! Stops a response where it crossed a bound for `persistence` samples: its arrays end at the
+//! sample that confirmed the crossing, and it is marked aborted. What a simulated experiment
+//! does and a protocol 2 peer does (docs/PROTOCOL.md). Returns false, leaving it alone, when
+//! no bound is crossed persistently.
+bool abort_at_crossing(StepResponse& response, const SafetyLimits& limits);
+
+//! Whether the last `persistence` samples all lie past a bound: where an aborted response ends.
+bool ends_past_a_bound(const StepResponse& response, const SafetyLimits& limits);
+
 //! Why a response breaks the limits ("diverged", "overshoot 45.2% > 30%", "|u| 2701 > 270 at
 //! t = 0.01"), or "" when it is safe.
 std::string safety_violation(const StepResponse& response, const StepEvaluation& evaluation,

@@ -1,5 +1,6 @@
 // Fuzz target: one reply line of a --plant-process peer to an experiment request
-// (docs/PROTOCOL.md): any line gives one of the reply kinds, never a crash.
+// (docs/PROTOCOL.md): any line gives one of the reply kinds, never a crash; read both as
+// protocol 1 (no bounds) and as protocol 2 (the bounds the request carried, "aborted" checked).
 
 #include <cstddef>
 #include <cstdint>
@@ -13,5 +14,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   settings.duration = 1.0;
   settings.sample_time = 1e-3;
   (void)uslc::parse_experiment_reply(line, 1, settings);
+  uslc::SafetyLimits bounds;  // |u| <= 100 and y in [-1, 2], 3 samples in a row
+  bounds.y_min = -1.0;
+  bounds.y_max = 2.0;
+  bounds.max_abs_u = 100.0;
+  (void)uslc::parse_experiment_reply(line, 1, settings, &bounds);
   return 0;
 }

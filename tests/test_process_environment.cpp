@@ -392,6 +392,40 @@ TEST(ProcessEnvironment, AnAbortThatCrossedNoBoundIsALie) {
   EXPECT_FALSE(process.running());
 }
 
+TEST(ProcessEnvironment, OpenLoopStepEqualsTheSimulationAndStopsAtABound) {
+  REQUIRE_PEER();
+  const PidSettings pid;
+  const ExperimentSettings closed = g1_settings();
+  ExperimentSettings open = closed;
+  open.open_loop = true;
+  open.amplitude = 0.5;
+  open.duration = 20.0;  // G1 is lightly damped (zeta 0.095): 20 s to settle within 1e-4
+  const uslc::Plant plant(uslc::parse_transfer_function(kG1));
+  ProcessEnvironment process(peer_options(), pid, closed);
+  uslc::SimulatedEnvironment simulated(plant, pid, open);
+  const StepResponse a = process.run_open_loop_step(0.5, 20.0);
+  expect_same_response(a, simulated.run(pid.gains));
+  EXPECT_EQ(a.u.back(), 0.5);  // the input step itself
+  EXPECT_NEAR(a.y.back(), 0.5 * 8.0 / 21.5, 1e-3);  // the static gain G(0) = 8/21.5
+  EXPECT_TRUE(last_request(process)["settings"]["open_loop"].get<bool>());
+  // Under protocol 2 the bounds apply: y stops at 0.1, as in the simulation.
+  uslc::SafetyLimits bound;
+  bound.y_max = 0.1;
+  process.set_abort_limits(bound);
+  simulated.set_abort_limits(bound);
+  const StepResponse stopped = process.run_open_loop_step(0.5, 20.0);
+  EXPECT_TRUE(stopped.aborted);
+  expect_same_response(stopped, simulated.run(pid.gains));
+  EXPECT_LT(stopped.t.size(), a.t.size());
+  // The settings are the closed loop's again.
+  process.set_abort_limits({});
+  EXPECT_FALSE(process.settings().open_loop);
+  EXPECT_EQ(process.run({90, 3, 1, 100}).t.size(), uslc::requested_samples(closed));
+  EXPECT_EQ(process.experiments(), 3);
+  EXPECT_THROW(process.run_open_loop_step(0.0, 2.0), std::invalid_argument);
+  EXPECT_THROW(process.run_open_loop_step(1.0, -1.0), std::invalid_argument);
+}
+
 TEST(ProcessEnvironment, FirstIdContinuesARecord) {
   REQUIRE_PEER();
   ProcessOptions o = peer_options();

@@ -153,6 +153,14 @@ TEST(ReadTranscript, StopsAtAnErrorAndRefusesWhatIsNotATranscript) {
   const std::string peer_error = R"({"t":0,"received":{"type":"error","message":"no"}})";
   EXPECT_EQ(read_transcript(write_lines({sent1, peer_error}, 2, "c.jsonl")).size(), 0u);
 
+  // A reply whose type is no string ends the record as an error reply does; a later session
+  // (a resumed run's, from its "started" line) continues it with the next id.
+  const std::string odd = R"({"t":0,"received":{"type":5}})";
+  const std::string started = R"({"t":0,"started":{"argv":["peer"],"pid":1}})";
+  const std::string sent2 = R"({"t":0,"sent":{"type":"experiment","id":2,"gains":{}}})";
+  const std::string reply2 = R"({"t":0,"received":{"type":"response","id":2,"t":[0],"y":[0],"u":[0]}})";
+  EXPECT_EQ(read_transcript(write_lines({sent1, reply1, sent2, odd, sent2, reply2}, 6, "h.jsonl")).size(), 1u);
+  EXPECT_EQ(read_transcript(write_lines({sent1, reply1, sent2, error, started, sent2, reply2}, 7, "i.jsonl")).size(), 2u);
   const auto refused = [](const std::vector<std::string>& lines, const char* name,
                           const std::string& expected) {
     try {

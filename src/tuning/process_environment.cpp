@@ -701,6 +701,27 @@ StepResponse ProcessEnvironment::run_window(const PidGains& gains, double durati
   }
 }
 
+StepResponse ProcessEnvironment::run_open_loop_step(double amplitude, double duration) {
+  if (!std::isfinite(amplitude) || amplitude == 0.0)
+    throw std::invalid_argument("open-loop step: the amplitude must be finite and not 0, got " +
+                                shown_number(amplitude));
+  if (!(duration > settings_.t0) || !std::isfinite(duration))
+    throw std::invalid_argument("open-loop step: the duration must be finite and after t0, got " +
+                                shown_number(duration));
+  const ExperimentSettings kept = settings_;
+  settings_.open_loop = true;
+  settings_.amplitude = amplitude;
+  settings_.duration = duration;
+  try {
+    StepResponse r = run(controller_.gains);  // the gains go along, unused: the request's shape
+    settings_ = kept;
+    return r;
+  } catch (...) {
+    settings_ = kept;
+    throw;
+  }
+}
+
 ExperimentReply parse_experiment_reply(std::string_view line, int id, const ExperimentSettings& s,
                                        const SafetyLimits* abort_limits) {
   using Kind = ExperimentReply::Kind;

@@ -23,12 +23,16 @@ constexpr std::size_t kMaxLineBytes = std::size_t{256} << 20;
   throw std::invalid_argument(file.string() + ":" + std::to_string(line) + ": " + problem);
 }
 
+//! Whether a message's "type" is `type` (a type that is no string is none).
+bool is_type(const json& message, const char* type) {
+  const auto it = message.find("type");
+  return it != message.end() && *it == type;
+}
+
 //! The request of an experiment entry, or nullptr for another entry.
 const json* experiment_sent(const json& entry) {
   const auto sent = entry.find("sent");
-  if (sent == entry.end() || !sent->is_object()) return nullptr;
-  const auto type = sent->find("type");
-  return type != sent->end() && *type == "experiment" ? &*sent : nullptr;
+  return sent != entry.end() && sent->is_object() && is_type(*sent, "experiment") ? &*sent : nullptr;
 }
 
 //! The reply of an entry received, or nullptr.
@@ -94,7 +98,7 @@ std::vector<RecordedExperiment> read_transcript(const std::filesystem::path& fil
     const json* reply = received(entry);
     // An error, a request without its reply, or an error reply ends the session's record.
     if (entry.contains("started") || entry.contains("error") || entry.contains("received_invalid") ||
-        (sent && pending) || (reply && pending && reply->value("type", "") != "response")) {
+        (sent && pending) || (reply && pending && !is_type(*reply, "response"))) {
       ended = !entry.contains("started");
       pending.reset();
     } else if (sent) {

@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "uslc/methods/case_runner.hpp"
 #include "uslc/tuning/case_file.hpp"
 #include "uslc/tuning/safety.hpp"
 #include "uslc/tuning/tuner.hpp"
@@ -193,6 +194,101 @@ TEST(Abort, ASimulatedExperimentStopsAtABoundAndTheBestStays) {
   // The next experiment after an aborted one starts from the best safe gains.
   for (std::size_t i = 1; i + 1 < r.history.size(); ++i)
     if (r.history[i].aborted) EXPECT_LT(r.history[i].next.kp, r.history[i].gains.kp);
+}
+
+// 1/(s+1) under PI with Kp = Ki = 2 cancels the lag: the loop is 2/(s+2), y = 1 - exp(-2t),
+// inside the 2 % band from ln(50)/2 = 1.956 s on.
+SimulatedEnvironment first_order_environment(double duration) {
+  ExperimentSettings x;
+  x.sample_time = 0.01;
+  x.duration = duration;
+  return SimulatedEnvironment(Plant(parse_transfer_function("1/(s+1)")), PidSettings{}, x);
+}
+
+TEST(WindowGrowth, ALoopThatHasNotSettledGrowsTheLearningWindow) {
+  // On 2 s the band holds only past 1.956 s, not over the last third (from 1.333 s): at the
+  // stop the best runs again on 6 s (x 3), where it holds (1.956 <= 4), and learning goes on
+  // there; the verification starts on 6 s and needs one experiment.
+  auto env = first_order_environment(2.0);
+  TunerSettings t = settings(30);
+  t.settle.experiments = 4;
+  const TuningResult r = tune(env, constant(0, 0, 0), LabelSpace::log_gain, {2, 2, 0, 100}, t);
+  EXPECT_EQ(r.window_growths, 1);
+  EXPECT_DOUBLE_EQ(r.window, 6.0);
+  int grown = 0;
+  for (std::size_t i = 1; i < r.history.size(); ++i) {
+    const CycleRecord& c = r.history[i];
+    EXPECT_EQ(c.window_grown, r.history[i - 1].move == Move::grow) << "cycle " << c.cycle;
+    if (!c.window_grown) continue;
+    ++grown;
+    EXPECT_EQ(c.gains.kp, r.history[i - 1].next.kp);  // the best again
+    EXPECT_DOUBLE_EQ(r.history[i - 1].window, 2.0);
+    EXPECT_DOUBLE_EQ(c.window, 6.0);
+    EXPECT_DOUBLE_EQ(r.responses[i].duration, 6.0);
+    EXPECT_NEAR(c.evaluation.standard.settling_time, std::log(50.0) / 2.0, 0.02);
+  }
+  EXPECT_EQ(grown, 1);
+  EXPECT_NE(r.stop_reason, StopReason::cycles);
+  EXPECT_DOUBLE_EQ(r.history.back().window, 6.0);
+  EXPECT_NEAR(r.verification.evaluation.standard.settling_time, std::log(50.0) / 2.0, 0.02);
+  // The best's J is the case's window's: the same as the initial experiment's on 2 s.
+  EXPECT_DOUBLE_EQ(r.best_cost, r.initial_cost);
+  EXPECT_TRUE(r.verification.verified) << r.verification.reason;
+  EXPECT_DOUBLE_EQ(r.verification.window, 6.0);
+  EXPECT_EQ(r.verification.experiments, 1);
+  // Determinism: the same run again is the same run.
+  auto again_env = first_order_environment(2.0);
+  const TuningResult again =
+      tune(again_env, constant(0, 0, 0), LabelSpace::log_gain, {2, 2, 0, 100}, t);
+  ASSERT_EQ(again.history.size(), r.history.size());
+  for (std::size_t i = 0; i < r.history.size(); ++i) {
+    EXPECT_EQ(again.history[i].cost, r.history[i].cost);
+    EXPECT_EQ(again.history[i].window, r.history[i].window);
+  }
+}
+
+TEST(WindowGrowth, ASettledLoopNeverGrowsIt) {
+  auto env = first_order_environment(10.0);  // settled at 1.956 s of 10
+  TunerSettings t = settings(30);
+  t.settle.experiments = 4;
+  const TuningResult r = tune(env, constant(0.3, 0.3, 0), LabelSpace::log_gain, {2, 2, 0, 100}, t);
+  EXPECT_EQ(r.window_growths, 0);
+  EXPECT_DOUBLE_EQ(r.window, 10.0);
+  for (const CycleRecord& c : r.history) {
+    EXPECT_FALSE(c.window_grown);
+    EXPECT_NE(c.move, Move::grow);
+    EXPECT_DOUBLE_EQ(c.window, 10.0);
+  }
+  // Off, or without a verification, the window never grows either.
+  auto short_env = first_order_environment(2.0);
+  t.verification.grow_learning_window = false;
+  EXPECT_EQ(tune(short_env, constant(0, 0, 0), LabelSpace::log_gain, {2, 2, 0, 100}, t)
+                .window_growths,
+            0);
+  t.verification.grow_learning_window = true, t.verification.enabled = false;
+  EXPECT_EQ(tune(short_env, constant(0, 0, 0), LabelSpace::log_gain, {2, 2, 0, 100}, t)
+                .window_growths,
+            0);
+}
+
+TEST(WindowGrowth, G1LearnsTheTailAndItsVerifiedOvershootFalls) {
+  // G1 from (90, 3, 1) with the shipped policy: learned on its 2 s window alone, the loop crawls
+  // to 1.0 at the window's end and overshoots on the long verification window; learning on the
+  // grown window sees that tail.
+  const TuningCase tc =
+      load_case(std::filesystem::path(USLC_SOURCE_DIR) / "cases/g1-paper.toml");
+  RunCaseOptions o;
+  o.policy_path = std::filesystem::path(USLC_SOURCE_DIR) / "models/uslc-policy.json";
+  double overshoot[2] = {};
+  for (const bool grow : {false, true}) {
+    o.adjust_tuner = [grow](TunerSettings& t) { t.verification.grow_learning_window = grow; };
+    const TuningResult r = run_case(tc, o).result;
+    EXPECT_EQ(r.window_growths > 0, grow);
+    ASSERT_TRUE(r.verification.verified) << r.verification.reason;
+    overshoot[grow] = r.verification.evaluation.standard.overshoot;
+  }
+  EXPECT_GT(overshoot[0], 5.0);  // the crawl (13.3 % measured, docs/TUNING.md)
+  EXPECT_LT(overshoot[1], overshoot[0] - 5.0);
 }
 
 TEST(CaseFile, SafetyTableAndTheOldKey) {

@@ -74,6 +74,8 @@ void print_cycle(const CycleRecord& c) {
           : fmt::format("{} ({})", to_string(c.move), to_string(c.refiner)));
   if (c.unsafe && !c.unsafe_reason.empty() && c.unsafe_reason != "diverged")
     std::cerr << fmt::format("          {}: {}\n", c.aborted ? "aborted" : "unsafe", c.unsafe_reason);
+  if (c.window_grown)
+    std::cerr << fmt::format("          window grown to {:.4g} s: the best had not settled\n", c.window);
 }
 
 //! Refuses an --out folder that holds an input of the run: the report replaces it whole.

@@ -114,6 +114,8 @@ nlohmann::json cycle_json(const CycleRecord& c) {
           {"refiner", to_string(c.refiner)},
           {"identified_model", c.identified_model},
           {"next", to_json(c.next)},
+          {"window", c.window},
+          {"window_grown", c.window_grown},
           {"indicators", to_json(c.evaluation)}};
 }
 
@@ -157,6 +159,8 @@ nlohmann::json tuning_json(const TuningResult& r) {
           {"best", side(r.best_gains, r.best_cost, r.best)},
           {"max_overshoot_during_learning", r.max_overshoot_during_learning},
           {"relearn_events", r.relearn_events},
+          {"window", r.window},
+          {"window_growths", r.window_growths},
           {"accomplished", accomplished(r)},
           {"verified", r.verification.verified},
           {"verification", verification_json(r.verification)},

@@ -16,6 +16,8 @@ std::string_view to_string(Move move) {
       return "model";
     case Move::hold:
       return "hold";
+    case Move::grow:
+      return "grow";
     case Move::nelder_mead:
       return "nelder-mead";
     case Move::bobyqa:

@@ -105,23 +105,28 @@ namespace {
 //! One learning episode: from its first trial (the initial gains, or the one that set off a
 //! relearning: the plant changed) until a stop rule fires.
 struct Episode {
-  Episode(const Trial& first, std::size_t first_response, bool counted, const TunerSettings& s,
-          const Environment& env, const PolicySetup& policy, bool later_descents)
+  //! cycles: the learning cycles counted so far (a relearning starts its own count, a grown
+  //! window goes on with the old one).
+  Episode(const Trial& first, std::size_t first_response, int cycles, const TunerSettings& s,
+          const Environment& env, const ExperimentSettings& experiment, const PolicySetup& policy,
+          bool later_descents)
       : incumbent(first),
         samples{first.sample},
         best_merits{first.merit},
-        plan(s, env.controller(), env.settings(), policy, incumbent, later_descents),
+        plan(s, env.controller(), experiment, policy, incumbent, later_descents),
         first_response(first_response),
-        cycles(counted ? 1 : 0) {}
+        best_response(first_response),
+        cycles(cycles) {}
 
   //! Offers a trial to the evaluator and tells the strategy that proposed it; true when it is
   //! the best of all.
-  bool offer(const Trial& trial) {
+  bool offer(const Trial& trial, std::size_t response) {
     ++cycles;
     samples.push_back(trial.sample);
     const Incumbent::Verdict verdict = incumbent.offer(trial, running == Move::restart);
     plan.observe(trial, verdict.improved);
     best_merits.push_back(incumbent.global().merit);
+    if (verdict.best_so_far) best_response = response;
     return verdict.best_so_far;
   }
 
@@ -151,6 +156,7 @@ struct Episode {
   std::vector<double> best_merits;                   // the best of all's, after each trial
   TuningPlan plan;
   std::size_t first_response;  // in TuningResult::responses
+  std::size_t best_response;   // the best of all's
   int cycles;                  // learning cycles, against max_cycles
   Move running = Move::hold;   // what proposed the candidate being run
 };
@@ -176,12 +182,14 @@ void record_proposal(CycleRecord& rec, const Proposal& p) {
   rec.identified_model = p.identified_model;
 }
 
-//! One experiment, evaluated and judged against the safety limits (resolved from the first,
-//! and from then on given to the environment, which may abort at them).
+//! One experiment on the learning window (ending at `duration`), evaluated and judged against
+//! the safety limits (resolved from the first, and from then on given to the environment,
+//! which may abort at them).
 Trial run_and_judge(Environment& env, const Evaluator& evaluator, const TunerSettings& s,
-                    const PidGains& gains, TuningResult& result) {
+                    const PidGains& gains, double duration, TuningResult& result) {
   if (result.responses.empty()) env.set_abort_limits({});  // none before the first: a new run
-  const StepResponse& response = result.responses.emplace_back(env.run(gains));
+  const StepResponse& response = result.responses.emplace_back(
+      duration > env.settings().duration ? env.run_window(gains, duration) : env.run(gains));
   Trial trial = evaluator.evaluate(response, gains);
   if (result.responses.size() == 1) {
     result.safety =
@@ -192,6 +200,16 @@ Trial run_and_judge(Environment& env, const Evaluator& evaluator, const TunerSet
   result.unsafe_experiments += trial.unsafe ? 1 : 0;
   result.aborted_experiments += trial.aborted ? 1 : 0;
   return trial;
+}
+
+//! The learning window the best asks for: longer when it has not settled in this one (the
+//! verification's test) and the verification is on, up to its cap; 0 when it has, or at the cap.
+double grown_window(const TunerSettings& s, const Trial& best, double window, double cap) {
+  const VerificationSettings& v = s.verification;
+  if (!v.enabled || !v.grow_learning_window || best.diverged || window >= cap * (1.0 - 1e-9))
+    return 0.0;
+  if (settled_in_window(best.evaluation, window)) return 0.0;
+  return std::min(cap, window * v.growth);
 }
 
 double overshoot_of(const Trial& t) {
@@ -206,23 +224,36 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   s.validate();
   if (!policy) throw std::invalid_argument("tuner: no policy");
   const ExperimentSettings& es = env.settings();
-  const PolicySetup setup{policy, labels, {s.cost.target, es.duration - es.t0, es.amplitude}};
+  // The learning window: the case's, grown while the best at a stop has not settled in it.
+  ExperimentSettings learning = es;
+  const double max_window = (es.duration - es.t0) * s.verification.max_window;
+  PolicySetup setup{policy, labels, {s.cost.target, es.duration - es.t0, es.amplitude}};
   const Evaluator evaluator(env, s);
   const Guard guard(s.limits, s.omega_theta, s.input_gain);
-  const auto new_episode = [&](const Trial& first, std::size_t at, bool counted) {
-    return std::make_unique<Episode>(first, at, counted, s, env, setup, initial.kd > 0.0);
+  const auto new_episode = [&](const Trial& first, std::size_t at, int cycles) {
+    return std::make_unique<Episode>(first, at, cycles, s, env, learning, setup,
+                                     initial.kd > 0.0);
   };
   TuningResult result;
   result.initial_gains = initial;
   std::unique_ptr<Episode> episode;  // while learning
   Trial committed;                   // the last episode's best, run while monitoring
+  std::size_t committed_response = 0;
   PidGains candidate = initial;
+  double grow_to = 0.0;  // > 0: the next experiment runs the best on a window grown to this
   int monitored = 0;
   for (int cycle = 0; cycle < s.max_cycles + s.monitor_experiments; ++cycle) {
-    const Trial trial = run_and_judge(env, evaluator, s, candidate, result);  // run, evaluate
+    const bool grown = grow_to > 0.0;
+    if (grown) learning.duration = learning.t0 + grow_to, grow_to = 0.0;
+    const Trial trial =
+        run_and_judge(env, evaluator, s, candidate, learning.duration, result);  // run, evaluate
     CycleRecord rec = record_of(cycle, trial);
-    const bool learning = cycle == 0 || episode;
-    if (learning) {
+    const StepResponse& response = result.responses.back();
+    // An environment whose window cannot grow ran its own: learning stays on it.
+    learning.duration = std::min(learning.duration, response.duration);
+    rec.window = learning.duration - learning.t0, rec.window_grown = grown;
+    const bool learning_cycle = cycle == 0 || episode;
+    if (learning_cycle) {
       ++result.cycles;
       result.max_overshoot_during_learning =
           std::max(result.max_overshoot_during_learning, overshoot_of(trial));
@@ -231,13 +262,21 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
     }
     if (cycle == 0) result.initial = trial.evaluation, result.initial_cost = trial.cost;
     if (cycle == 0) {
-      episode = new_episode(trial, 0, true), rec.accepted = true;
+      episode = new_episode(trial, 0, 1), rec.accepted = true;
+    } else if (grown && episode) {
+      // The best on the longer window starts learning again there: every strategy's memory
+      // (the model's fits, the residual samples, the simplex, the merits) holds costs of the
+      // old window, which are not compared with the new.
+      ++result.window_growths;
+      setup.context.window = rec.window;
+      episode = new_episode(trial, result.responses.size() - 1, episode->cycles + 1);
+      rec.accepted = true;
     } else if (episode) {
-      rec.accepted = episode->offer(trial);  // offer, observe
+      rec.accepted = episode->offer(trial, result.responses.size() - 1);  // offer, observe
     } else if (trial.cost > std::max(s.threshold, committed.cost) * (1.0 + s.relearn_tolerance)) {
       // The committed gains have degraded: the plant changed, learn again from them.
       ++result.relearn_events;
-      episode = new_episode(trial, result.responses.size() - 1, false), rec.accepted = true;
+      episode = new_episode(trial, result.responses.size() - 1, 0), rec.accepted = true;
     }
     rec.phase = !episode                    ? Phase::monitor
                 : result.relearn_events > 0 ? Phase::relearn
@@ -254,7 +293,14 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         reason = StopReason::stalled;
       if (reason == StopReason::none && episode->settled(s.settle, *next))
         reason = StopReason::settled;
-      if (reason == StopReason::none) {
+      // Done, but the best has not settled in its window: learning must see the tail too.
+      if (reason != StopReason::none && reason != StopReason::cycles)
+        grow_to = grown_window(s, episode->incumbent.global(), rec.window, max_window);
+      if (grow_to > 0.0) {
+        rec.move = Move::grow;
+        candidate = episode->incumbent.global().gains;
+        episode->running = Move::grow;
+      } else if (reason == StopReason::none) {
         record_proposal(rec, *next);
         rec.predicted = setup.predict(episode->incumbent.best());
         candidate = guard.apply(*next);  // guard
@@ -262,6 +308,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       } else {
         episode->incumbent.return_to_global();
         committed = episode->incumbent.global();
+        committed_response = episode->best_response;
         episode.reset();
         result.stop_reason = reason;
         result.converged = reason == StopReason::threshold || reason == StopReason::target;
@@ -276,10 +323,8 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
     if (!episode && (s.monitor_experiments == 0 || monitored >= s.monitor_experiments)) break;
   }
   result.experiments = static_cast<int>(result.history.size());
-  const Trial& best = episode ? episode->incumbent.global() : committed;
-  result.best_gains = best.gains;
-  result.best = best.evaluation;
-  result.best_cost = best.cost;
+  result.window = learning.duration - learning.t0;
+  take_best(result, episode ? episode->best_response : committed_response, env, s);
   if (s.verification.enabled) verify_result(env, result, s);
   return result;
 }

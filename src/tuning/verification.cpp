@@ -19,18 +19,14 @@ std::string g4(double v) {
   return b;
 }
 
-//! The 2 % band holds over the window's last third: settled, not merely passing through.
-bool band_holds(const StepEvaluation& e, double window) {
-  const double ts = e.standard.settling_time;
-  return std::isfinite(ts) && ts <= window * 2.0 / 3.0;
-}
-
 //! The gains to verify, best first: the best, then the history's other safe robust
-//! experiments by cost, each gains once.
+//! experiments by cost, each gains once; costs of the final learning window only (costs on
+//! different windows are not compared).
 std::vector<PidGains> candidates(const TuningResult& r, int count) {
   std::vector<const CycleRecord*> safe;
   for (const CycleRecord& c : r.history)
-    if (!c.unsafe && !c.diverged && !c.too_sensitive && c.phase != Phase::monitor)
+    if (!c.unsafe && !c.diverged && !c.too_sensitive && c.phase != Phase::monitor &&
+        c.window == r.window)
       safe.push_back(&c);
   std::stable_sort(safe.begin(), safe.end(),
                    [](const CycleRecord* a, const CycleRecord* b) { return a->cost < b->cost; });
@@ -45,11 +41,13 @@ std::vector<PidGains> candidates(const TuningResult& r, int count) {
   return out;
 }
 
-//! One candidate on windows that grow until the band holds (or the cap): verified or why not.
+//! One candidate on windows that grow from the learning window until the band holds (or the
+//! cap): verified or why not.
 Verification verify_gains(Environment& env, const Evaluator& evaluator, const TunerSettings& s,
-                          const SafetyLimits& limits, const PidGains& gains) {
+                          const SafetyLimits& limits, const PidGains& gains, double learned_on) {
   const ExperimentSettings& es = env.settings();
-  const double first = es.duration - es.t0, cap = first * s.verification.max_window;
+  const double cap = (es.duration - es.t0) * s.verification.max_window;
+  const double first = std::min(cap, std::max(es.duration - es.t0, learned_on));
   Verification v;
   v.ran = true;
   v.gains = gains;
@@ -66,7 +64,7 @@ Verification verify_gains(Environment& env, const Evaluator& evaluator, const Tu
       v.reason = t.unsafe_reason;
       return v;
     }
-    if (band_holds(t.evaluation, v.window)) {
+    if (settled_in_window(t.evaluation, v.window)) {
       v.verified = true;
       return v;
     }
@@ -94,7 +92,36 @@ void judge_records(TuningResult& result, const Evaluator& evaluator, const Envir
   }
 }
 
+//! The response cut at `duration`: what a run on that window would have recorded.
+StepResponse head(const StepResponse& r, double duration) {
+  if (r.duration <= duration) return r;
+  StepResponse out = r;
+  std::size_t n = 0;
+  while (n < r.t.size() && r.t[n] <= duration + 1e-9 * std::max(1.0, duration)) ++n;
+  for (std::vector<double>* v : {&out.t, &out.r, &out.y, &out.u, &out.e})
+    if (v->size() > n) v->resize(n);
+  out.duration = duration;
+  return out;
+}
+
 }  // namespace
+
+bool settled_in_window(const StepEvaluation& e, double window) {
+  const double ts = e.standard.settling_time;
+  return std::isfinite(ts) && ts <= window * 2.0 / 3.0;
+}
+
+void take_best(TuningResult& result, std::size_t record, const Environment& env,
+               const TunerSettings& s) {
+  const CycleRecord& c = result.history.at(record);
+  result.best_gains = c.gains;
+  result.best = c.evaluation, result.best_cost = c.cost;
+  if (record >= result.responses.size()) return;
+  const StepResponse& r = result.responses[record];
+  if (r.duration <= env.settings().duration) return;
+  const Trial t = Evaluator(env, s).evaluate(head(r, env.settings().duration), c.gains);
+  result.best = t.evaluation, result.best_cost = t.cost;
+}
 
 void verify_result(Environment& env, TuningResult& result, const TunerSettings& s) {
   if (result.responses.empty()) return;
@@ -103,7 +130,7 @@ void verify_result(Environment& env, TuningResult& result, const TunerSettings& 
   int experiments = 0;
   Verification first;
   for (const PidGains& gains : candidates(result, s.verification.candidates)) {
-    Verification v = verify_gains(env, evaluator, s, result.safety, gains);
+    Verification v = verify_gains(env, evaluator, s, result.safety, gains, result.window);
     experiments += v.experiments;
     if (!first.ran) first = v;
     if (!v.verified) continue;
@@ -111,10 +138,12 @@ void verify_result(Environment& env, TuningResult& result, const TunerSettings& 
     if (v.gains.kp != result.best_gains.kp || v.gains.ki != result.best_gains.ki ||
         v.gains.kd != result.best_gains.kd) {
       v.reason = "the best gains did not verify (" + first.reason + "): the next best did";
-      result.best_gains = v.gains;
-      for (const CycleRecord& c : result.history)
-        if (c.gains.kp == v.gains.kp && c.gains.ki == v.gains.ki && c.gains.kd == v.gains.kd)
-          result.best = c.evaluation, result.best_cost = c.cost;
+      for (std::size_t i = 0; i < result.history.size(); ++i) {
+        const PidGains& g = result.history[i].gains;
+        if (result.history[i].window == result.window && g.kp == v.gains.kp &&
+            g.ki == v.gains.ki && g.kd == v.gains.kd)
+          take_best(result, i, env, s);
+      }
     }
     result.verification = v;
     result.experiments += experiments;

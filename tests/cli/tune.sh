@@ -73,7 +73,7 @@ import csv, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
 assert len(rows) <= 100 and rows[0]["move"] == "model", (len(rows), rows[0]["move"])
 moves = {r["move"] for r in rows}
-assert moves <= {"model", "policy", "explore", "refine", "restart", "hold"}, moves
+assert moves <= {"model", "policy", "explore", "refine", "restart", "grow", "hold"}, moves
 assert rows[-1]["move"] == "hold"  # the stop ends learning: the best gains are kept
 assert sum(r["move"] == "model" for r in rows) <= 8  # model_proposals
 assert sum(r["move"] == "restart" for r in rows) <= 5  # at most descents - 1 = 5 later descents

@@ -20,6 +20,7 @@ enum class Move {
   restart,  //!< a later descent's start (Restart)
   model,    //!< a model proposal (ModelProposals)
   hold,     //!< learning has stopped: the best gains, for monitoring
+  grow,     //!< the best again, on a longer window: it had not settled in this one
   // The baselines' experiments (baselines/*), each named by its method.
   nelder_mead,
   bobyqa,

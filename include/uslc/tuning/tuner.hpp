@@ -32,13 +32,16 @@ struct SettleSettings {
   double tolerance = 0.02;
 };
 
-//! The final experiment on the learned gains (Verification): the case's window first, grown
-//! `growth` times until the 2 % band holds over its last third, up to `max_window` times it.
+//! The final experiment on the learned gains (Verification): the learning window first, grown
+//! `growth` times until the 2 % band holds over its last third, up to `max_window` times the
+//! case's. While it is enabled learning grows its window by the same rule: a stop with a best
+//! that has not settled runs the best again on the grown window and learns on from there.
 struct VerificationSettings {
   bool enabled = true;
   double growth = 3.0;
   double max_window = 9.0;
   int candidates = 3;  //!< gains tried, best first, until one verifies
+  bool grow_learning_window = true;  //!< learning grows its window too (while enabled)
 };
 
 struct TunerSettings {
@@ -135,6 +138,8 @@ struct CycleRecord {
   std::string identified_model;     //!< for Move::model: the model fitted to the responses so far
   PidGains next;                    //!< the next candidate (after the guard)
   Phase phase = Phase::learn;
+  double window = 0.0;              //!< the experiment's window [s] after t0 (0: the case's)
+  bool window_grown = false;        //!< the best again on a grown window (the previous Move::grow)
 };
 
 //! The final experiment(s) on the learned gains (TunerSettings::verification).
@@ -164,6 +169,11 @@ struct TuningResult {
   double best_cost = 0.0;
   double max_overshoot_during_learning = 0.0;  //!< standard overshoot [%], worst experiment
   int relearn_events = 0;
+  //! The learning window at the end [s] after t0 (grown from the case's while the best had not
+  //! settled; 0: the case's), and how often it grew. The history's costs are on the window of
+  //! their own experiment; best and best_cost on the case's (the best's response cut there).
+  double window = 0.0;
+  int window_growths = 0;
   SafetyLimits safety;              //!< the constraints in force (defaults resolved)
   int unsafe_experiments = 0;       //!< of history, the verification's not included
   int aborted_experiments = 0;
@@ -191,6 +201,15 @@ std::array<double, 4> tuning_residuals(const StepEvaluation& e, const TunerSetti
 
 //! True when every indicator of the set meets its target.
 bool target_met(const StepEvaluation& e, const TunerSettings& settings, double amplitude);
+
+//! The 2 % band holds over the window's last third: settled, not merely passing through (the
+//! verification's test, and learning's for growing its window).
+bool settled_in_window(const StepEvaluation& evaluation, double window);
+
+//! Makes history[record] the result's best: its gains, and its response judged on the case's
+//! window (cut there when the learning window had grown).
+void take_best(TuningResult& result, std::size_t record, const Environment& environment,
+               const TunerSettings& settings);
 
 //! The final experiments on result.best_gains, then on the next best safe gains of the history
 //! while one does not verify (TunerSettings::verification); result.best* follow the gains that

@@ -75,8 +75,14 @@ assert len(rows) <= 100 and rows[0]["move"] == "model", (len(rows), rows[0]["mov
 moves = {r["move"] for r in rows}
 assert moves <= {"model", "policy", "explore", "refine", "restart", "grow", "hold"}, moves
 assert rows[-1]["move"] == "hold"  # the stop ends learning: the best gains are kept
-assert sum(r["move"] == "model" for r in rows) <= 8  # model_proposals
-assert sum(r["move"] == "restart" for r in rows) <= 5  # at most descents - 1 = 5 later descents
+episodes = [[]]  # a grown window starts learning again there (docs/TUNING.md)
+for r in rows:
+    episodes[-1].append(r)
+    if r["move"] == "grow":
+        episodes.append([])
+for e in episodes:
+    assert sum(r["move"] == "model" for r in e) <= 8  # model_proposals
+    assert sum(r["move"] == "restart" for r in e) <= 5  # at most descents - 1 = 5 later descents
 for r in rows:
     assert (r["refiner"] != "") == (r["move"] == "refine"), r
     assert r["refiner"] in ("", "least-squares", "nelder-mead", "bobyqa"), r["refiner"]

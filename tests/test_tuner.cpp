@@ -456,7 +456,9 @@ TEST(Tuner, ModelProposalsCountAndTurnOff) {
 
 // On a delay-dominant plant the cost's minimum is a loop that still rings (Ms > 10): without the
 // robustness check the shipped policy's tune ends there; with it (the default, Ms <= 2 estimated
-// from each response) the learned loop's Ms on the model is within the limit.
+// from each response) the learned loop's Ms on the model is within the limit. The window
+// growth is off here: a ringing best does not settle, so learning on the grown window sees the
+// ringing too (Ms 1.94 without the check), and the check is what this test is about.
 TEST(Tuner, RobustnessCheckKeepsTheLearnedLoopsMsWithinTheLimit) {
   const TuningCase tc = load_case(std::filesystem::path(USLC_SOURCE_DIR) / "cases/ah/ah-fopdt-t0.1.toml");
   const TransferFunction model = parse_transfer_function(*tc.plant.transfer_function);
@@ -465,7 +467,10 @@ TEST(Tuner, RobustnessCheckKeepsTheLearnedLoopsMsWithinTheLimit) {
   o.policy_path = std::filesystem::path(USLC_SOURCE_DIR) / "models/uslc-policy.json";
   double ms_by_limit[2] = {};
   for (const double limit : {0.0, 2.0}) {
-    o.adjust_tuner = [limit](TunerSettings& t) { t.max_sensitivity = limit; };
+    o.adjust_tuner = [limit](TunerSettings& t) {
+      t.max_sensitivity = limit;
+      t.verification.grow_learning_window = false;
+    };
     const CaseRun run = run_case(tc, o);
     ms_by_limit[limit > 0.0] = max_sensitivity(model, run.result.best_gains, time_scale, 2000);
     int accepted = 0;  // with the limit: the check below ran

@@ -7,17 +7,14 @@
 #include <string>
 #include <vector>
 
+#include "uslc/support/shown_input.hpp"
 #include "uslc/tuning/evaluator.hpp"
 #include "uslc/tuning/tuner.hpp"
 
 namespace uslc {
 namespace {
 
-std::string g4(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.4g", v);
-  return b;
-}
+std::string g4(double v) { return shown_number(v, 4); }
 
 //! The gains to verify, best first: the best, then the history's other safe robust
 //! experiments by cost, each gains once; costs of the final learning window only (costs on

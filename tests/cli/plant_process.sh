@@ -18,6 +18,9 @@ check "same result as the simulation, aborts included" $py - "$work/sim.json" "$
 import json, sys
 a, b = (json.load(open(p)) for p in sys.argv[1:3])
 assert a["aborted"] > 0, "no experiment aborted: the check would prove nothing"
+# The summary's margins are on the plant model in the simulation, on the identified model or
+# none through a peer (checked below): every other key is the tuner's.
+a.pop("summary"), b.pop("summary")
 assert a == b
 PY
 check "protocol 2: no warning" bash -c "! grep -q 'cannot stop an experiment' '$work/pp.err'"

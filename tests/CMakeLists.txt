@@ -30,7 +30,8 @@ endif()
 # Dependencies point one way: no #include from a lower stage to a higher one.
 add_test(NAME include_stages COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/check-includes ${PROJECT_SOURCE_DIR})
 
-# The CLI is tested end to end by a script driving the built binary.
+# The CLI is tested end to end by a script driving the built binary. Timeouts fit the
+# sanitizer build, about 7 x slower (cli_harden_io: 43 s in Release, over 300 s under ASan).
 if(USLC_BUILD_APPS)
   add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/run.sh $<TARGET_FILE:uslc_cli> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli PROPERTIES TIMEOUT 600)
@@ -39,13 +40,13 @@ if(USLC_BUILD_APPS)
   if(TARGET uslc_plant_process)
     add_test(NAME cli_plant_process COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/plant_process.sh
              $<TARGET_FILE:uslc_cli> $<TARGET_FILE:uslc_plant_process> ${PROJECT_SOURCE_DIR})
-    set_tests_properties(cli_plant_process PROPERTIES TIMEOUT 300)
+    set_tests_properties(cli_plant_process PROPERTIES TIMEOUT 900)
     add_test(NAME cli_resume COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/resume.sh
              $<TARGET_FILE:uslc_cli> $<TARGET_FILE:uslc_plant_process> ${PROJECT_SOURCE_DIR})
-    set_tests_properties(cli_resume PROPERTIES TIMEOUT 300)
+    set_tests_properties(cli_resume PROPERTIES TIMEOUT 900)
     add_test(NAME cli_harden_io COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/harden_io.sh
              $<TARGET_FILE:uslc_cli> $<TARGET_FILE:uslc_plant_process> ${PROJECT_SOURCE_DIR})
-    set_tests_properties(cli_harden_io PROPERTIES TIMEOUT 300)
+    set_tests_properties(cli_harden_io PROPERTIES TIMEOUT 900)
   endif()
   add_test(NAME cli_hardening COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/hardening.sh $<TARGET_FILE:uslc_cli> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli_hardening PROPERTIES TIMEOUT 600)

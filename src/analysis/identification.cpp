@@ -10,6 +10,9 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Eigenvalues>
+#include <boost/math/distributions/chi_squared.hpp>
+
 #include "uslc/plant/state_space.hpp"
 
 namespace uslc {
@@ -44,9 +47,10 @@ struct Fit {
   int evaluations = 0;
   double c0 = 0.0, c1 = 0.0;       // the last evaluation's linear coefficients
 
-  //! Sum of squared output errors of the best (c0, c1) for this shape; +inf when not finite.
-  double sse(const Shape& p) {
-    ++evaluations;
+  //! Simulates the two outputs of 1/D (z, z') over every record with this shape and calls
+  //! f(z, z', y) for each sample in order.
+  template <class F>
+  void for_each_sample(const Shape& p, F&& f) const {
     const std::array<double, 4> d = denominator(p, t0, integrating);
     // 1/D in controllable canonical form: x = (z, z', z''), outputs z and z'.
     StateSpace ss;
@@ -58,8 +62,7 @@ struct Fit {
     ss.c = Eigen::MatrixXd::Zero(2, 3);
     ss.c(0, 0) = 1.0, ss.c(1, 1) = 1.0;
     ss.d = Eigen::MatrixXd::Zero(2, 1);
-    ss.delay = p[0] * t0;
-    double s00 = 0, s01 = 0, s11 = 0, s0y = 0, s1y = 0, syy = 0;
+    ss.delay = std::max(0.0, p[0]) * t0;
     double last_ts = -1.0;
     DiscreteStateSpace dss;
     for (const Record& r : *records) {
@@ -70,12 +73,20 @@ struct Fit {
       Eigen::Vector3d x = Eigen::Vector3d::Zero();
       const long n = static_cast<long>(r.y.size());
       for (long k = 0; k < n; ++k) {
-        const double y0 = x(0), y1 = x(1), y = r.y[static_cast<std::size_t>(k)];
-        s00 += y0 * y0, s01 += y0 * y1, s11 += y1 * y1;
-        s0y += y0 * y, s1y += y1 * y, syy += y * y;
+        f(x(0), x(1), r.y[static_cast<std::size_t>(k)]);
         x = phi * x + g0 * input(k - dss.delay_samples) + g1 * input(k - dss.delay_samples - 1);
       }
     }
+  }
+
+  //! Sum of squared output errors of the best (c0, c1) for this shape; +inf when not finite.
+  double sse(const Shape& p) {
+    ++evaluations;
+    double s00 = 0, s01 = 0, s11 = 0, s0y = 0, s1y = 0, syy = 0;
+    for_each_sample(p, [&](double y0, double y1, double y) {
+      s00 += y0 * y0, s01 += y0 * y1, s11 += y1 * y1;
+      s0y += y0 * y, s1y += y1 * y, syy += y * y;
+    });
     const double det = s00 * s11 - s01 * s01;
     if (det > 1e-12 * s00 * s11 && det > 0.0) {
       c0 = (s11 * s0y - s01 * s1y) / det;
@@ -87,6 +98,13 @@ struct Fit {
     const double e = syy - 2.0 * (c0 * s0y + c1 * s1y) + c0 * c0 * s00 + 2.0 * c0 * c1 * s01 +
                      c1 * c1 * s11;
     return std::isfinite(e) ? std::max(0.0, e) : kInf;
+  }
+
+  //! The output errors y - (c0 z + c1 z') of every sample, in order.
+  std::vector<double> residuals(const Shape& p, double b0, double b1) const {
+    std::vector<double> out;
+    for_each_sample(p, [&](double y0, double y1, double y) { out.push_back(y - b0 * y0 - b1 * y1); });
+    return out;
   }
 };
 
@@ -183,6 +201,26 @@ std::pair<double, Shape> fit_structure(Fit& fit, bool integrating, const Identif
   return {best, best_shape};
 }
 
+//! The longest record [s].
+double window_of(const std::vector<Record>& records) {
+  double window = 0.0;
+  for (const Record& r : records) window = std::max(window, r.ts * static_cast<double>(r.y.size() - 1));
+  return window;
+}
+
+//! The model of a shape and its numerator (c0 + c1 s).
+TransferFunction model_of(const Shape& p, double c0, double c1, double t0, bool integrating,
+                          double window) {
+  const std::array<double, 4> d = denominator(p, t0, integrating);
+  const double delay = std::max(0.0, p[0]) * t0;
+  // The integrating form contains every second-order plant without an integrator: its zero
+  // cancels the pole at the origin. A zero slower than 100 windows is such a cancellation
+  // (its effect over the window is below 1 %): the model is then written without both.
+  if (integrating && std::abs(c0) * 100.0 * window < std::abs(c1))
+    return TransferFunction::from_coefficients({c1}, {d[0], d[1], d[2]}, delay);
+  return TransferFunction::from_coefficients({c1, c0}, {d[0], d[1], d[2], d[3]}, delay);
+}
+
 }  // namespace
 
 void IdentificationOptions::validate() const {
@@ -230,24 +268,118 @@ std::optional<IdentifiedModel> identify_model(std::span<const StepResponse* cons
   fit.sse(best_shape);  // its c0, c1
   if (!std::isfinite(fit.c0) || !std::isfinite(fit.c1) || (fit.c0 == 0.0 && fit.c1 == 0.0))
     return std::nullopt;
-  const std::array<double, 4> d = denominator(best_shape, o.time_scale, fit.integrating);
-  const double delay = best_shape[0] * o.time_scale;
   IdentifiedModel out;
-  // The integrating form contains every second-order plant without an integrator: its zero
-  // cancels the pole at the origin. A zero slower than 100 windows is such a cancellation
-  // (its effect over the window is below 1 %): the model is then written without both.
-  double window = 0.0;
-  for (const Record& r : records) window = std::max(window, r.ts * static_cast<double>(r.y.size() - 1));
-  if (fit.integrating && std::abs(fit.c0) * 100.0 * window < std::abs(fit.c1))
-    out.model = TransferFunction::from_coefficients({fit.c1}, {d[0], d[1], d[2]}, delay);
-  else
-    out.model = TransferFunction::from_coefficients({fit.c1, fit.c0}, {d[0], d[1], d[2], d[3]}, delay);
+  out.model = model_of(best_shape, fit.c0, fit.c1, o.time_scale, fit.integrating, window_of(records));
   out.rms_error = std::sqrt(best / static_cast<double>(samples)) / amplitude;
   out.experiments = static_cast<int>(records.size());
   out.evaluations = fit.evaluations;
   out.integrating = fit.integrating;
   out.shape = best_shape;
   return out;
+}
+
+}  // namespace uslc
+
+namespace uslc {
+namespace {
+
+//! The residuals' integrated autocorrelation time (1 + rho) / (1 - rho) of an AR(1) process
+//! with their lag-1 correlation rho, each record on its own: how many samples count as one.
+//! (The full sum of rho_k costs a pass per lag; the AR(1) form one pass.)
+double autocorrelation_time(const std::vector<double>& e, const std::vector<Record>& records) {
+  double var = 0.0, c = 0.0;
+  std::size_t start = 0;
+  for (const Record& r : records) {
+    for (std::size_t k = start; k < start + r.y.size(); ++k) {
+      var += e[k] * e[k];
+      if (k > start) c += e[k] * e[k - 1];
+    }
+    start += r.y.size();
+  }
+  if (!(var > 0.0)) return 1.0;
+  const double rho = std::clamp(c / var, 0.0, 1.0 - 1e-6);
+  return std::min((1.0 + rho) / (1.0 - rho), static_cast<double>(e.size()));
+}
+
+}  // namespace
+
+std::optional<ModelSet> model_set(std::span<const StepResponse* const> responses,
+                                  const IdentifiedModel& fitted, const IdentificationOptions& o,
+                                  double confidence) {
+  o.validate();
+  if (!(confidence > 0.0 && confidence < 1.0))
+    throw std::invalid_argument("identification: confidence must be in (0, 1)");
+  double amplitude = 0.0;
+  const std::vector<Record> records = records_of(responses, o.held_input, amplitude);
+  if (records.empty()) return std::nullopt;
+  Fit fit;
+  fit.records = &records;
+  fit.t0 = o.time_scale;
+  fit.integrating = fitted.integrating;
+  const Shape p0 = fitted.shape;
+  fit.sse(p0);
+  const double c0 = fit.c0, c1 = fit.c1;
+  const std::vector<double> e0 = fit.residuals(p0, c0, c1);
+  // The parameters: the shape (T3 not when integrating), c0, c1.
+  const int shape_params = fitted.integrating ? kShape - 1 : kShape;
+  const int n_params = shape_params + 2;
+  const auto n = static_cast<Eigen::Index>(e0.size());
+  if (n <= n_params) return std::nullopt;
+  Eigen::MatrixXd jac(n, n_params);
+  constexpr double h = 1e-4;
+  for (int i = 0; i < shape_params; ++i) {
+    Shape hi = p0, lo = p0;
+    hi[static_cast<std::size_t>(i)] += h;
+    lo[static_cast<std::size_t>(i)] -= i == 0 && p0[0] < h ? 0.0 : h;  // no negative delay
+    const std::vector<double> e_hi = fit.residuals(hi, c0, c1), e_lo = fit.residuals(lo, c0, c1);
+    const double dx = hi[static_cast<std::size_t>(i)] - lo[static_cast<std::size_t>(i)];
+    for (Eigen::Index k = 0; k < n; ++k)
+      jac(k, i) = (e_hi[static_cast<std::size_t>(k)] - e_lo[static_cast<std::size_t>(k)]) / dx;
+  }
+  // d e / d c0 = -z, d e / d c1 = -z': the residuals at (c0 + 1, c1) and (c0, c1 + 1).
+  const std::vector<double> e_c0 = fit.residuals(p0, c0 + 1.0, c1), e_c1 = fit.residuals(p0, c0, c1 + 1.0);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    const auto kk = static_cast<std::size_t>(k);
+    jac(k, shape_params) = e_c0[kk] - e0[kk];
+    jac(k, shape_params + 1) = e_c1[kk] - e0[kk];
+  }
+  double sse = 0.0;
+  for (double v : e0) sse += v * v;
+  ModelSet set;
+  set.autocorrelation_time = autocorrelation_time(e0, records);
+  const double sigma2 = sse / static_cast<double>(n - n_params) * set.autocorrelation_time;
+  set.radius = std::sqrt(boost::math::quantile(boost::math::chi_squared(n_params), confidence));
+  const double window = window_of(records);
+  set.models.push_back(model_of(p0, c0, c1, o.time_scale, fitted.integrating, window));
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(jac.transpose() * jac);
+  const Eigen::VectorXd lambda = eig.eigenvalues();
+  // Directions the data do not determine (relative eigenvalue below 1e-12) make the set
+  // unbounded: it is then not determined, and holds the fit alone.
+  set.determined = eig.info() == Eigen::Success && lambda.minCoeff() > 1e-12 * lambda.maxCoeff() &&
+                   std::isfinite(sigma2);
+  if (!set.determined) return set;
+  // Each end is pulled in (halved, at most 4 times) until its own output error lies within
+  // the likelihood-ratio region SSE <= SSE_fit (1 + radius^2 tau / (N - p)), the same boundary
+  // where the model is linear in theta: far out the linearisation overstates what the data
+  // allow (an undamped or unstable model that fits the data no better than chance).
+  const double allowed = sse * (1.0 + set.radius * set.radius * set.autocorrelation_time /
+                                          static_cast<double>(n - n_params));
+  for (int i = 0; i < n_params; ++i) {
+    const Eigen::VectorXd axis = eig.eigenvectors().col(i) * (set.radius * std::sqrt(sigma2 / lambda(i)));
+    for (double sign : {1.0, -1.0}) {
+      Shape p = p0;
+      double b0 = c0, b1 = c1;
+      for (double t = sign, halvings = 0; halvings <= 4; t *= 0.5, ++halvings) {
+        for (int j = 0; j < shape_params; ++j) p[static_cast<std::size_t>(j)] = p0[static_cast<std::size_t>(j)] + t * axis(j);
+        b0 = c0 + t * axis(shape_params), b1 = c1 + t * axis(shape_params + 1);
+        double e = 0.0;
+        for (double v : fit.residuals(p, b0, b1)) e += v * v;
+        if (e <= allowed) break;
+      }
+      set.models.push_back(model_of(p, b0, b1, o.time_scale, fitted.integrating, window));
+    }
+  }
+  return set;
 }
 
 }  // namespace uslc

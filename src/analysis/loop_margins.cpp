@@ -81,15 +81,6 @@ StateSpace delay_free_realisation(const TransferFunction& g) {
   return series;
 }
 
-bool closed_loop_stable(const TransferFunction& g, const PidGains& k) {
-  PidSettings pid;
-  pid.gains = k;
-  const Eigen::VectorXcd poles = closed_loop_state_space(delay_free_realisation(g), pid).a.eigenvalues();
-  for (Eigen::Index i = 0; i < poles.size(); ++i)
-    if (!(poles[i].real() < 0.0)) return false;
-  return true;
-}
-
 //! The w in [lo, hi] where f changes sign, by bisection on a log scale.
 double bisect(const std::function<double(double)>& f, double lo, double hi) {
   const bool lo_negative = f(lo) < 0.0;
@@ -213,6 +204,15 @@ LoopMargins loop_margins(const TransferFunction& model, const PidGains& gains) {
   out.stable = closed_loop_stable(model, gains);
   if (!out.stable) out.delay_margin = 0.0;
   return out;
+}
+
+bool closed_loop_stable(const TransferFunction& g, const PidGains& k) {
+  PidSettings pid;
+  pid.gains = k;
+  const Eigen::VectorXcd poles = closed_loop_state_space(delay_free_realisation(g), pid).a.eigenvalues();
+  for (Eigen::Index i = 0; i < poles.size(); ++i)
+    if (!(poles[i].real() < 0.0)) return false;
+  return true;
 }
 
 double to_decibels(double gain_margin) { return 20.0 * std::log10(gain_margin); }

@@ -95,6 +95,16 @@ std::string verification_html(const Verification& v) {
   return out + ".</p>";
 }
 
+//! The safety filter on a cycle's next candidate: null when it let the proposal run as it was.
+nlohmann::json filtered_json(const CycleRecord& c) {
+  if (c.filtered.passed && c.filter_refusals == 0) return nullptr;
+  const auto finite = [](double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); };
+  return {{"constraint", c.filtered.constraint}, {"predicted", finite(c.filtered.predicted)},
+          {"bound", finite(c.filtered.bound)},   {"model", c.filtered.model},
+          {"reason", c.filtered.text()},         {"refused", c.filter_refusals},
+          {"fraction", c.filter_fraction},      {"adjustment", c.filter_adjustment}};
+}
+
 }  // namespace
 
 nlohmann::json cycle_json(const CycleRecord& c) {
@@ -116,6 +126,7 @@ nlohmann::json cycle_json(const CycleRecord& c) {
           {"next", to_json(c.next)},
           {"window", c.window},
           {"window_grown", c.window_grown},
+          {"filtered", filtered_json(c)},
           {"indicators", to_json(c.evaluation)}};
 }
 
@@ -166,6 +177,9 @@ nlohmann::json tuning_json(const TuningResult& r) {
           {"verification", verification_json(r.verification)},
           {"unsafe", r.unsafe_experiments},
           {"aborted", r.aborted_experiments},
+          {"filtered", r.filtered_candidates},
+          {"refused", r.refused_proposals},
+          {"filter_predictions", r.filter_predictions},
           {"safety", safety_json(r.safety)},
           {"history", history}};
 }

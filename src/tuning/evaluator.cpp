@@ -123,6 +123,18 @@ void Evaluator::judge_safety(Trial& t, const StepResponse& r, const SafetyLimits
   if (t.unsafe && !t.diverged) t.merit += kUnsafe;
 }
 
+Trial Evaluator::refused(const PidGains& gains, std::string reason) {
+  Trial t;
+  t.gains = gains;
+  t.cost = kUnsafe;
+  t.merit = 2.0 * kUnsafe;
+  t.unsafe = true;
+  t.refused = true;
+  t.unsafe_reason = std::move(reason);
+  t.sample = {log_gains(gains), {}, false};
+  return t;
+}
+
 double tuning_cost(const StepEvaluation& e, const TunerSettings& s, double window,
                    double amplitude) {
   return paper_cost(cost_indicators(e, s.indicators), cost_options(s, window, amplitude));

@@ -14,6 +14,7 @@
 #include "uslc/metrics/paper_indicators.hpp"
 #include "uslc/metrics/step_info.hpp"
 #include "uslc/plant/plant.hpp"
+#include "uslc/analysis/loop_margins.hpp"
 #include "uslc/analysis/loop_sensitivity.hpp"
 #include "uslc/search/log_box.hpp"
 #include "uslc/tuning/evaluator.hpp"  // ranked as the evaluator ranks: too sensitive behind every robust point
@@ -85,6 +86,8 @@ struct Search {
     if (!std::isfinite(j)) return kUnusable;
     if (objective == Objective::cost && !(j < best_cost)) return j;
     double ms = std::numeric_limits<double>::quiet_NaN();
+    // A loop the window shows ringing or creeping away is no proposal: unstable on the model.
+    if (!closed_loop_stable(*model, g)) return last_iae = kUnusable;
     if (ms_limit > 0.0) {
       ms = max_sensitivity(*model, g, time_scale, kMsPointsPerDecade);
       const double excess = std::min(ms - ms_limit, 1e6);
@@ -107,6 +110,14 @@ double nlopt_value(unsigned, const double* x, double*, void* data) {
 
 }  // namespace
 
+ExperimentSettings model_experiment(const ExperimentSettings& experiment,
+                                    const TransferFunction& model) {
+  ExperimentSettings e = experiment;
+  e.noise_std = 0.0;
+  if (model.delay > 0.0) e.mode = ControllerMode::discrete;
+  return e;
+}
+
 std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
                                                 const PidSettings& controller,
                                                 const ExperimentSettings& experiment,
@@ -116,10 +127,7 @@ std::optional<ModelProposal> propose_from_model(const TransferFunction& model,
                                                 const std::optional<MeasuredResiduals>& measured,
                                                 const std::optional<PidGains>& warm_start) {
   Search s(model, controller, experiment, settings, centre, ms_limit, time_scale);
-  // The model's experiment: noise-free; a delayed model in the exact sampled (digital) form,
-  // which is much faster than integrating the analog loop with its delay.
-  s.experiment.noise_std = 0.0;
-  if (model.delay > 0.0) s.experiment.mode = ControllerMode::discrete;
+  s.experiment = model_experiment(experiment, model);
   const double c[3] = {centre.kp, centre.ki, centre.kd};
   const GainLimits& l = settings.limits;
   const double lo_abs[3] = {l.min.kp, l.min.ki, l.min.kd}, hi_abs[3] = {l.max.kp, l.max.ki, l.max.kd};

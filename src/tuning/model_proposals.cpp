@@ -90,7 +90,9 @@ void ModelProposals::observe(const Trial& trial, bool improved) {
   // another try; the third rejected target in a row ends the proposals. A clipped one is a
   // step on the way.
   if (!clipped_) ++rejections_;
-  active_ = !trial.diverged && !trial.too_sensitive && rejections_ <= 2;
+  // Refused by the safety filter, it brought no new response: fitted again, the model would
+  // propose the same.
+  active_ = !trial.diverged && !trial.too_sensitive && !trial.refused && rejections_ <= 2;
 }
 
 }  // namespace uslc

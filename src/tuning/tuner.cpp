@@ -1,6 +1,8 @@
 #include "uslc/tuning/tuner.hpp"
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <cmath>
 #include <memory>
 #include <stdexcept>
@@ -50,6 +52,7 @@ void TunerSettings::validate() const {
           "max sensitivity must be 0 (off) or a finite value > 1");
   limits.validate();
   safety.validate();
+  filter.validate();
   require(settle.experiments >= 0 && std::isfinite(settle.tolerance) && settle.tolerance >= 0.0,
           "settle needs experiments >= 0 and a finite tolerance >= 0");
   require(std::isfinite(verification.growth) && verification.growth > 1.0 &&
@@ -212,6 +215,32 @@ double grown_window(const TunerSettings& s, const Trial& best, double window, do
   return std::min(cap, window * v.growth);
 }
 
+//! The guarded gains of the next proposal that the safety filter lets run (moved back where it
+//! must), asking the plan again after each it refuses whole; nullopt when it refused
+//! `refusals` in a row or the plan has no more. `next` ends as the last proposal.
+std::optional<PidGains> filtered_candidate(Episode& episode, const History& history,
+                                           std::optional<Proposal>& next, const Guard& guard,
+                                           SafetyFilter* filter, const Evaluator& evaluator,
+                                           const ExperimentSettings& learning,
+                                           const TunerSettings& s, CycleRecord& rec) {
+  for (;;) {
+    const PidGains gains = guard.apply(*next);
+    if (filter == nullptr) return gains;
+    SafetyFilter::Outcome out = filter->filter(episode.incumbent.best().gains, gains, learning);
+    if (std::getenv("USLC_FILTER_DEBUG")) std::fprintf(stderr, "move %d gains %g %g %g -> %s (%g)\n", (int)next->move, gains.kp, gains.ki, gains.kd, out.verdict.text().c_str(), out.fraction);
+    if (!out.verdict.passed && rec.filtered.passed) rec.filtered = out.verdict;
+    if (out.gains) {
+      rec.filter_fraction = out.fraction;
+      rec.filter_adjustment = out.adjustment;
+      return out.gains;
+    }
+    ++rec.filter_refusals;  // the strategy is told, as if it had run and broken the constraint
+    episode.plan.observe(evaluator.refused(gains, "filtered: " + out.verdict.text()), false);
+    if (rec.filter_refusals >= s.filter.refusals || !(next = episode.plan.propose(history)))
+      return std::nullopt;
+  }
+}
+
 double overshoot_of(const Trial& t) {
   const double os = t.evaluation.standard.overshoot;
   return std::isfinite(os) ? os : 1e6;
@@ -230,6 +259,8 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   PolicySetup setup{policy, labels, {s.cost.target, es.duration - es.t0, es.amplitude}};
   const Evaluator evaluator(env, s);
   const Guard guard(s.limits, s.omega_theta, s.input_gain);
+  std::optional<SafetyFilter> filter;
+  if (s.filter.enabled) filter.emplace(s, env.controller(), es);
   const auto new_episode = [&](const Trial& first, std::size_t at, int cycles) {
     return std::make_unique<Episode>(first, at, cycles, s, env, learning, setup,
                                      initial.kd > 0.0);
@@ -276,8 +307,10 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
     } else if (trial.cost > std::max(s.threshold, committed.cost) * (1.0 + s.relearn_tolerance)) {
       // The committed gains have degraded: the plant changed, learn again from them.
       ++result.relearn_events;
+      if (filter) filter->reset();
       episode = new_episode(trial, result.responses.size() - 1, 0), rec.accepted = true;
     }
+    if (filter && episode) filter->observe(response, trial.gains, !trial.unsafe, result.safety);
     rec.phase = !episode                    ? Phase::monitor
                 : result.relearn_events > 0 ? Phase::relearn
                                             : Phase::learn;
@@ -289,8 +322,18 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
           rec.accepted};
       StopReason reason = episode->stop_reason(s, es.amplitude);  // stop?
       std::optional<Proposal> next;
+      std::optional<PidGains> gains;
       if (reason == StopReason::none && !(next = episode->plan.propose(history)))  // propose
         reason = StopReason::stalled;
+      if (reason == StopReason::none &&  // guard and filter
+          !(gains = filtered_candidate(*episode, history, next, guard, filter ? &*filter : nullptr,
+                                       evaluator, learning, s, rec))) {
+        reason = StopReason::stalled;
+        result.stop_detail = "the safety filter refused " + std::to_string(rec.filter_refusals) +
+                             " proposals in a row, the last: " + rec.filtered.text();
+      }
+      result.refused_proposals += rec.filter_refusals;
+      result.filtered_candidates += rec.filtered.passed ? 0 : 1;
       if (reason == StopReason::none && episode->settled(s.settle, *next))
         reason = StopReason::settled;
       // Done, but the best has not settled in its window: learning must see the tail too.
@@ -303,7 +346,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       } else if (reason == StopReason::none) {
         record_proposal(rec, *next);
         rec.predicted = setup.predict(episode->incumbent.best());
-        candidate = guard.apply(*next);  // guard
+        candidate = *gains;
         episode->running = next->move;
       } else {
         episode->incumbent.return_to_global();
@@ -323,6 +366,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
     if (!episode && (s.monitor_experiments == 0 || monitored >= s.monitor_experiments)) break;
   }
   result.experiments = static_cast<int>(result.history.size());
+  if (filter) result.filter_predictions = filter->predictions();
   result.window = learning.duration - learning.t0;
   take_best(result, episode ? episode->best_response : committed_response, env, s);
   if (s.verification.enabled) verify_result(env, result, s);

@@ -13,6 +13,7 @@
 #include <array>
 #include <optional>
 #include <span>
+#include <vector>
 
 #include "uslc/experiment/step_experiment.hpp"
 #include "uslc/plant/transfer_function.hpp"
@@ -53,5 +54,36 @@ struct IdentifiedModel {
 //! is finite. Deterministic.
 std::optional<IdentifiedModel> identify_model(std::span<const StepResponse* const> responses,
                                               const IdentificationOptions& options);
+
+}  // namespace uslc
+
+namespace uslc {
+
+//! Models consistent with the fitted responses, at a confidence level: what a candidate is
+//! checked on before it runs (tuning/safety_filter.hpp). The parameters theta = (L / T0,
+//! ln(w T0), ln zeta, ln(T3 / T0), c0, c1) (no T3 when integrating) get nonlinear least
+//! squares' covariance sigma^2 tau (J'J)^-1 at the fit: sigma^2 = SSE / (N - p), J the output
+//! errors' Jacobian, and tau the errors' integrated autocorrelation time, of an AR(1) process
+//! with their lag-1 correlation (a fit's errors are mostly the structure's own, far from
+//! white: tau samples count as one). The set is the fit
+//! and the 2p models at the ends of the confidence ellipsoid's axes, radius
+//! sqrt(chi2_p(confidence)): under that covariance they bound the parameters with that
+//! confidence along each axis (not a guarantee against a wrong structure). Each end is pulled
+//! in along its axis until its own output error lies in the likelihood-ratio region
+//! SSE <= SSE_fit (1 + radius^2 tau / (N - p)), where the linearisation would overstate it.
+struct ModelSet {
+  std::vector<TransferFunction> models;  //!< the fit first
+  double radius = 0.0;                   //!< sqrt(chi2_p(confidence))
+  double autocorrelation_time = 1.0;     //!< tau [samples]
+  //! False when the data leave a direction of theta undetermined (J'J singular): the set then
+  //! holds the fit alone and says nothing about the uncertainty.
+  bool determined = false;
+};
+
+//! The set of `fitted` (identify_model's, of the same responses and options). nullopt when no
+//! response is usable. Throws std::invalid_argument for a confidence outside (0, 1).
+std::optional<ModelSet> model_set(std::span<const StepResponse* const> responses,
+                                  const IdentifiedModel& fitted, const IdentificationOptions& options,
+                                  double confidence);
 
 }  // namespace uslc

@@ -40,6 +40,10 @@ inline constexpr int kDelaySections = 40;
 //! controller or non-finite gains.
 LoopMargins loop_margins(const TransferFunction& model, const PidGains& gains);
 
+//! LoopMargins::stable alone (the closed loop's poles, the delay as its all-pass sections): a
+//! fraction of loop_margins' cost.
+bool closed_loop_stable(const TransferFunction& model, const PidGains& gains);
+
 //! Gain margin in decibels, 20 log10(gm); +inf for +inf.
 double to_decibels(double gain_margin);
 

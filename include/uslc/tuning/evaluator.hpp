@@ -38,6 +38,10 @@ class Evaluator {
   //! diverged) ranks behind every safe one, by its own merit.
   static void judge_safety(Trial& trial, const StepResponse& response, const SafetyLimits& limits);
 
+  //! What a strategy is told of gains the safety filter refused (not run): unsafe, behind
+  //! every experiment that ran (merit 2 kUnsafe), and no residual sample to fit.
+  static Trial refused(const PidGains& gains, std::string reason);
+
  private:
   const TunerSettings& settings_;
   PidSettings controller_;  //!< its setpoint weights, for the sensitivity estimate

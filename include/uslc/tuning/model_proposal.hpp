@@ -27,6 +27,11 @@ struct ModelProposal {
   int simulations = 0;
 };
 
+//! How a model's experiment runs: noise-free; a delayed model in the exact sampled (digital)
+//! form, much faster than integrating the analog loop with its delay.
+ExperimentSettings model_experiment(const ExperimentSettings& experiment,
+                                    const TransferFunction& model);
+
 //! Minimises J on the model over ln K: a log grid of 9^3 points over +-2 decades around the
 //! centre (inside the limits' bounds; a gain that is 0 stays 0), BOBYQA on the IAE from the 3
 //! lowest-IAE points and on J from those ends and the 12 lowest-J points, then Nelder–Mead on J

@@ -3,7 +3,7 @@
 //! (analysis/identification.hpp), minimise J on it under a limit on the model's Ms
 //! (tuning/model_proposal.hpp) and run those gains; again, with every response so far, after
 //! each proposal the evaluator accepts. A proposal that would not move the gains, or the third
-//! rejected target in a row, or a rejected one that diverged or was too sensitive, hands over.
+//! rejected target in a row, or a rejected one that diverged or was too sensitive, or one the safety filter refused, hands over.
 
 #include <optional>
 

@@ -46,6 +46,8 @@ struct Trial {
   //! It broke a safety constraint (tuning/safety.hpp), or diverged: never the best.
   bool unsafe = false;
   bool aborted = false;        //!< stopped where it crossed a bound (SimulatedEnvironment)
+  //! Not run: the safety filter refused it (tuning/safety_filter.hpp), what its strategy is told.
+  bool refused = false;
   std::string unsafe_reason;   //!< what it broke ("" when safe)
   //! ln K and the cost's residuals: the residual model's data point.
   LeastSquaresRefiner::Sample sample{};

@@ -21,6 +21,7 @@
 #include "uslc/tuning/residual_trust_region.hpp"
 #include "uslc/tuning/restart.hpp"
 #include "uslc/tuning/safety.hpp"
+#include "uslc/tuning/safety_filter.hpp"
 
 namespace uslc {
 
@@ -62,6 +63,8 @@ struct TunerSettings {
   //! What an experiment may do whatever its cost (tuning/safety.hpp): an unsafe one is recorded
   //! so and never becomes the best.
   SafetyConstraints safety;
+  //! Every candidate predicted on the identified models before it runs (SafetyFilter).
+  SafetyFilterSettings filter;
   SettleSettings settle;
   VerificationSettings verification;
 
@@ -140,6 +143,13 @@ struct CycleRecord {
   Phase phase = Phase::learn;
   double window = 0.0;              //!< the experiment's window [s] after t0 (0: the case's)
   bool window_grown = false;        //!< the best again on a grown window (the previous Move::grow)
+  //! The safety filter on the next candidate (SafetyFilter): the first verdict that failed
+  //! (passed: next is as the guard left it), whole proposals it refused before `next`, and the
+  //! fraction of the way from the best safe gains where next lies (1: not moved).
+  FilterVerdict filtered;
+  int filter_refusals = 0;
+  double filter_fraction = 1.0;
+  std::string filter_adjustment;  //!< SafetyFilter::Outcome::adjustment
 };
 
 //! The final experiment(s) on the learned gains (TunerSettings::verification).
@@ -177,6 +187,11 @@ struct TuningResult {
   SafetyLimits safety;              //!< the constraints in force (defaults resolved)
   int unsafe_experiments = 0;       //!< of history, the verification's not included
   int aborted_experiments = 0;
+  //! The safety filter: candidates it moved back or refused (whole proposals), and the model
+  //! simulations it ran.
+  int filtered_candidates = 0;
+  int refused_proposals = 0;
+  long filter_predictions = 0;
   Verification verification;
   std::vector<CycleRecord> history;
   std::vector<StepResponse> responses;  //!< one per experiment, same order as history

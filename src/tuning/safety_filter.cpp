@@ -72,9 +72,11 @@ void SafetyFilterSettings::validate() const {
   require(confidence > 0.0 && confidence < 1.0, "confidence must be in (0, 1)");
   require(std::isfinite(margin) && margin >= 0.0 && margin < 1.0, "margin must be in [0, 1)");
   require(fit_responses >= 1, "fit_responses must be >= 1");
+  require(min_responses >= 1 && min_responses <= fit_responses,
+          "min_responses must be in [1, fit_responses]");
   require(std::isfinite(max_fit_error) && max_fit_error > 0.0, "max_fit_error must be > 0");
   require(std::isfinite(trust_radius) && trust_radius > 0.0, "trust_radius must be > 0");
-  require(std::isfinite(trust_growth) && trust_growth >= 1.0, "trust_growth must be >= 1");
+  require(std::isfinite(trust_growth) && trust_growth >= 0.0, "trust_growth must be >= 0");
   require(back_off_steps >= 0, "back_off_steps must be >= 0");
   require(refusals >= 1, "refusals must be >= 1");
 }
@@ -137,7 +139,7 @@ void SafetyFilter::refit() {
 
 double SafetyFilter::trust_radius() const {
   const double safe = static_cast<double>(std::max<std::size_t>(safe_.size(), 1) - 1);
-  return s_.trust_radius * std::pow(s_.trust_growth, std::min(safe, 50.0));
+  return s_.trust_radius * (1.0 + s_.trust_growth * safe);
 }
 
 FilterVerdict SafetyFilter::check_trust(const PidGains& gains) const {
@@ -152,14 +154,19 @@ double SafetyFilter::ms_of(const TransferFunction& model, const PidGains& gains)
   return max_sensitivity(model, gains, identification_.time_scale, kMsPointsPerDecade);
 }
 
-ResponseBounds SafetyFilter::predict(const TransferFunction& model, const PidGains& gains,
-                                     const ExperimentSettings& experiment) {
+std::optional<ResponseBounds> SafetyFilter::predict(const TransferFunction& model,
+                                                    const PidGains& gains,
+                                                    const ExperimentSettings& experiment) {
   ++predictions_;
   controller_.gains = gains;
-  run_step_experiment(Plant(model), controller_, model_experiment(experiment, model), buffer_);
+  try {
+    run_step_experiment(Plant(model), controller_, model_experiment(experiment, model), buffer_);
+  } catch (const std::invalid_argument&) {
+    return std::nullopt;  // a model the simulator refuses (poles decades apart): no judge
+  }
   ResponseBounds b = response_bounds(buffer_, limits_.persistence);
   // A loop the window shows diverging slowly, or not at all, is unstable all the same.
-  b.diverged = b.diverged || !closed_loop_stable(model, gains);
+  b.unstable = !closed_loop_stable(model, gains);
   return b;
 }
 
@@ -167,16 +174,23 @@ void SafetyFilter::set_reference(const PidGains& safe, const ExperimentSettings&
   reference_ = safe;
   error_.clear();
   reference_ms_.clear();
+  reference_unstable_.clear();
   const auto seen = std::find_if(safe_.begin(), safe_.end(), [&](const Seen& x) { return !gains_differ(x.gains, safe, 1e-12); });
   for (const TransferFunction& m : set_->models) {
     reference_ms_.push_back(max_sensitivity_ > 0.0 ? ms_of(m, safe) : 0.0);
-    const ResponseBounds p = predict(m, safe, experiment);
-    if (p.diverged || seen == safe_.end()) {
-      error_.emplace_back(seen == safe_.end() && !p.diverged ? std::optional(ResponseBounds{}) : std::nullopt);
+    const std::optional<ResponseBounds> predicted = predict(m, safe, experiment);
+    reference_unstable_.push_back(predicted && predicted->unstable);
+    if (!predicted || predicted->diverged) {
+      error_.emplace_back(std::nullopt);  // refuted, or no judge
       continue;
     }
+    if (seen == safe_.end()) {
+      error_.emplace_back(ResponseBounds{});
+      continue;
+    }
+    const ResponseBounds& p = *predicted;
     const ResponseBounds& r = seen->measured;
-    error_.push_back(ResponseBounds{false, r.overshoot - p.overshoot, r.peak_abs_u - p.peak_abs_u,
+    error_.push_back(ResponseBounds{false, false, r.overshoot - p.overshoot, r.peak_abs_u - p.peak_abs_u,
                                     r.y_max - p.y_max, r.y_min - p.y_min});
   }
 }
@@ -184,6 +198,11 @@ void SafetyFilter::set_reference(const PidGains& safe, const ExperimentSettings&
 FilterVerdict SafetyFilter::judge(const ResponseBounds& p, const ResponseBounds& error, int index,
                                   const TransferFunction& model, const PidGains& gains) const {
   if (p.diverged) return failed("diverged", NAN, NAN, index);
+  // Stable on the fit always (a loop the plant runs within the bounds may still be unstable,
+  // the fit's poles say so: then the candidates must lead out); on another model of the set
+  // unless it calls the safe gains unstable too (its poles are refuted there).
+  if (p.unstable && (index == 0 || !reference_unstable_[static_cast<std::size_t>(index)]))
+    return failed("unstable", NAN, NAN, index);
   const double keep = 1.0 - s_.margin, step = std::abs(buffer_.amplitude);
   if (const double u = p.peak_abs_u + error.peak_abs_u; u > keep * limits_.max_abs_u)
     return failed("|u|", u, keep * limits_.max_abs_u, index);
@@ -211,15 +230,15 @@ FilterVerdict SafetyFilter::check(const PidGains& safe, const PidGains& gains,
     const FilterVerdict near = check_trust(gains);
     // A poor model still tells gross faults, and |u| at the step (y is 0 there on every model).
     if (!near.passed || !set_ || !error_.front()) return near;
-    return judge(predict(set_->models.front(), gains, experiment), *error_.front(), 0,
-                 set_->models.front(), gains);
+    const std::optional<ResponseBounds> p = predict(set_->models.front(), gains, experiment);
+    return p ? judge(*p, *error_.front(), 0, set_->models.front(), gains) : near;
   }
   for (std::size_t i = 0; i < set_->models.size(); ++i) {
     if (!error_[i]) continue;  // refuted at the safe gains
     const TransferFunction& m = set_->models[i];
-    if (FilterVerdict v = judge(predict(m, gains, experiment), *error_[i], static_cast<int>(i), m, gains);
-        !v.passed)
-      return v;
+    const std::optional<ResponseBounds> p = predict(m, gains, experiment);
+    if (!p) continue;
+    if (FilterVerdict v = judge(*p, *error_[i], static_cast<int>(i), m, gains); !v.passed) return v;
   }
   return {};
 }

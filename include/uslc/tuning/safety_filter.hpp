@@ -6,7 +6,8 @@
 //! candidate that fails is moved back along the segment towards the best safe gains until it
 //! passes, or else the nearest of its variants that keep some gains at their safe values
 //! passes; when none does, the strategy is told and proposes another.
-//! While the model cannot be trusted (no fit, a poor one, an undetermined set) a candidate may
+//! While the model cannot be trusted (no fit, fewer than 3 responses, a poor fit, an
+//! undetermined set) the fit alone judges a candidate, which may
 //! only lie within a trust radius of gains already seen to be safe, a radius that grows with
 //! every safe experiment. SafeOpt's rule (Berkenkamp, Krause and Schoellig, 2016) with a
 //! dynamic model in place of a Gaussian process.
@@ -35,9 +36,11 @@ struct SafetyFilterSettings {
   //! within its bounds less margin x |r|.
   double margin = 0.1;
   int fit_responses = 8;        //!< the latest responses the model is fitted to
+  int min_responses = 3;        //!< a trusted fit has at least this many
   double max_fit_error = 0.05;  //!< rms output error (a fraction of |r|) of a trusted fit
   double trust_radius = 0.7;    //!< largest ln step from safe gains while untrusted (ln 2)
-  double trust_growth = 1.5;    //!< the radius grows by this with each safe experiment
+  //! The radius grows as r (1 + growth (n - 1)) with n safe experiments seen (n >= 1).
+  double trust_growth = 0.5;
   int back_off_steps = 4;       //!< halvings along the segment towards the best safe gains
   int refusals = 8;             //!< whole proposals refused in one cycle before learning stops
   //! Throws std::invalid_argument naming the bad value.
@@ -47,7 +50,8 @@ struct SafetyFilterSettings {
 //! What the constraints read of a response: a bound counts as crossed only over `persistence`
 //! samples in a row, so each peak is the largest value held that long.
 struct ResponseBounds {
-  bool diverged = false;
+  bool diverged = false;   //!< within the window
+  bool unstable = false;   //!< a model's closed loop (its poles), whatever the window shows
   double overshoot = 0.0;  //!< standard, a fraction (0 when undefined)
   double peak_abs_u = 0.0, y_max = 0.0, y_min = 0.0;
 };
@@ -56,7 +60,8 @@ ResponseBounds response_bounds(const StepResponse& response, int persistence);
 //! What the filter found of one candidate.
 struct FilterVerdict {
   bool passed = true;
-  std::string constraint;  //!< what failed: "diverged", "overshoot", "|u|", "y", "Ms", "trust radius"
+  //! What failed: "diverged", "unstable", "overshoot", "|u|", "y", "Ms", "trust radius".
+  std::string constraint;
   double predicted = std::numeric_limits<double>::quiet_NaN();  //!< the worst model's value
   double bound = std::numeric_limits<double>::quiet_NaN();      //!< with the margin
   int model = -1;          //!< which model of the set (0: the fit)
@@ -91,7 +96,10 @@ class SafetyFilter {
   //! One candidate's verdict, the models corrected at `safe` (gains seen safe).
   FilterVerdict check(const PidGains& safe, const PidGains& gains, const ExperimentSettings& experiment);
 
-  bool trusted() const { return set_ && set_->determined && fit_ && fit_->rms_error <= s_.max_fit_error; }
+  bool trusted() const {
+    return set_ && set_->determined && fit_ && fit_->rms_error <= s_.max_fit_error &&
+           fit_->experiments >= s_.min_responses;
+  }
   //! The radius in force while untrusted.
   double trust_radius() const;
   //! Model simulations run so far (its cost).
@@ -100,8 +108,9 @@ class SafetyFilter {
  private:
   void refit();
   FilterVerdict check_trust(const PidGains& gains) const;
-  ResponseBounds predict(const TransferFunction& model, const PidGains& gains,
-                         const ExperimentSettings& experiment);
+  //! nullopt for a model the simulator refuses.
+  std::optional<ResponseBounds> predict(const TransferFunction& model, const PidGains& gains,
+                                        const ExperimentSettings& experiment);
   //! Each model's error at the reference (the best safe gains): nullopt for a model refuted
   //! there (it calls them diverged).
   double ms_of(const TransferFunction& model, const PidGains& gains) const;
@@ -123,6 +132,7 @@ class SafetyFilter {
   std::optional<PidGains> reference_;                 // where the errors below were taken
   std::vector<std::optional<ResponseBounds>> error_;  // per model: measured - predicted
   std::vector<double> reference_ms_;                  // per model: Ms at the reference
+  std::vector<bool> reference_unstable_;              // per model: the reference unstable on it
   SafetyLimits limits_;
   std::optional<IdentifiedModel> fit_;
   std::optional<ModelSet> set_;

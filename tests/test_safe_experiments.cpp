@@ -32,6 +32,7 @@ TunerSettings settings(int cycles) {
   t.max_sensitivity = 0.0;
   t.model.proposals = 0;
   t.settle.experiments = 0;
+  t.filter.enabled = false;  // the frame beneath the safety filter (tests/test_safety_filter.cpp)
   return t;
 }
 

@@ -313,6 +313,7 @@ TEST(Tuner, DivergingCandidatesAreFailedCycles) {
   SimulatedEnvironment env(Plant(parse_transfer_function("1/(s+1)^3")), pid, s);
   TunerSettings t = settings(6);
   t.limits.max_change_factor = 1000.0;
+  t.filter.enabled = false;  // what happens beneath the safety filter, which would refuse them
   const TuningResult r = tune(env, constant(5, 0, 0), LabelSpace::log_gain, {2, 0.5, 0, 100}, t);
   int diverged = 0;
   for (const auto& c : r.history) {

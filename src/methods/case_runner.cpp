@@ -21,6 +21,7 @@ TunerSettings make_tuner_settings(const TuningCase& tc) {
   t.stop_when_target_met = tc.learning.stop_at_target;
   t.max_sensitivity = tc.learning.max_sensitivity;
   t.safety = tc.safety;
+  t.filter = tc.filter;
   t.settle.experiments = tc.learning.settle_experiments;
   t.settle.tolerance = tc.learning.settle_tolerance;
   t.verification.enabled = tc.learning.verify;

@@ -411,7 +411,8 @@ CaseLearning read_learning(Section& s) {
 }
 
 //! [safety]: the constraints, and the Ms limit (into the learning's, where it was first).
-void read_safety(Section& s, SafetyConstraints& c, double& max_sensitivity, bool sensitivity_set) {
+void read_safety(Section& s, SafetyConstraints& c, SafetyFilterSettings& f, double& max_sensitivity,
+                 bool sensitivity_set) {
   if (s.has("max_sensitivity") && sensitivity_set)
     s.fail("max_sensitivity", "given in [learning] too: keep one");
   max_sensitivity = s.number("max_sensitivity", max_sensitivity);
@@ -427,6 +428,13 @@ void read_safety(Section& s, SafetyConstraints& c, double& max_sensitivity, bool
     if (*n < 1 || *n > 1000) s.fail("persistence", "must be in [1, 1000], got " + std::to_string(*n));
     c.persistence = static_cast<int>(*n);
   }
+  f.enabled = s.boolean("filter").value_or(f.enabled);
+  f.confidence = s.number("filter_confidence", f.confidence);
+  if (!(f.confidence > 0.0 && f.confidence < 1.0))
+    s.fail("filter_confidence", "must be in (0, 1), got " + shown_number(f.confidence));
+  f.margin = s.number("filter_margin", f.margin);
+  if (!(f.margin >= 0.0 && f.margin < 1.0))
+    s.fail("filter_margin", "must be in [0, 1), got " + shown_number(f.margin));
   s.finish();
 }
 
@@ -523,7 +531,7 @@ TuningCase parse_case(const toml::table& root, std::string_view source_name, boo
   if (const toml::table* t = top.table("safety")) {
     Section s(*t, "[safety]", source);
     const toml::table* l = top.table("learning");
-    read_safety(s, c.safety, c.learning.max_sensitivity, l && l->get("max_sensitivity"));
+    read_safety(s, c.safety, c.filter, c.learning.max_sensitivity, l && l->get("max_sensitivity"));
   }
   if (const toml::table* m = top.table("morphing")) {
     Section s(*m, "[morphing]", source);

@@ -1,13 +1,12 @@
 #include "uslc/tuning/tuner.hpp"
 
 #include <algorithm>
-#include <cstdio>
-#include <cstdlib>
 #include <cmath>
 #include <memory>
 #include <stdexcept>
 #include <string>
 
+#include "uslc/support/shown_input.hpp"
 #include "uslc/tuning/evaluator.hpp"
 #include "uslc/tuning/guard.hpp"
 #include "uslc/tuning/plan.hpp"
@@ -227,7 +226,6 @@ std::optional<PidGains> filtered_candidate(Episode& episode, const History& hist
     const PidGains gains = guard.apply(*next);
     if (filter == nullptr) return gains;
     SafetyFilter::Outcome out = filter->filter(episode.incumbent.best().gains, gains, learning);
-    if (std::getenv("USLC_FILTER_DEBUG")) std::fprintf(stderr, "move %d gains %g %g %g -> %s (%g)\n", (int)next->move, gains.kp, gains.ki, gains.kd, out.verdict.text().c_str(), out.fraction);
     if (!out.verdict.passed && rec.filtered.passed) rec.filtered = out.verdict;
     if (out.gains) {
       rec.filter_fraction = out.fraction;
@@ -272,10 +270,12 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   std::size_t committed_response = 0;
   PidGains candidate = initial;
   double grow_to = 0.0;  // > 0: the next experiment runs the best on a window grown to this
+  StopReason grow_reason = StopReason::none;  // the stop that grew it
+  double window_before = 0.0;                 // and the window it grew from (its duration)
   int monitored = 0;
   for (int cycle = 0; cycle < s.max_cycles + s.monitor_experiments; ++cycle) {
     const bool grown = grow_to > 0.0;
-    if (grown) learning.duration = learning.t0 + grow_to, grow_to = 0.0;
+    if (grown) window_before = learning.duration, learning.duration = learning.t0 + grow_to, grow_to = 0.0;
     const Trial trial =
         run_and_judge(env, evaluator, s, candidate, learning.duration, result);  // run, evaluate
     CycleRecord rec = record_of(cycle, trial);
@@ -294,6 +294,18 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
     if (cycle == 0) result.initial = trial.evaluation, result.initial_cost = trial.cost;
     if (cycle == 0) {
       episode = new_episode(trial, 0, 1), rec.accepted = true;
+    } else if (grown && episode && trial.unsafe) {
+      // The best breaks a constraint on the longer window: learning stops where it stopped,
+      // on its window, with the best it had (the verification will not pass it either).
+      learning.duration = window_before;
+      episode->incumbent.return_to_global();
+      committed = episode->incumbent.global();
+      committed_response = episode->best_response;
+      episode.reset();
+      result.stop_reason = grow_reason;
+      result.converged = false;
+      result.stop_detail = "on the window grown to " + shown_number(rec.window, 4) +
+                           " s the best broke a constraint: " + trial.unsafe_reason;
     } else if (grown && episode) {
       // The best on the longer window starts learning again there: every strategy's memory
       // (the model's fits, the residual samples, the simplex, the merits) holds costs of the
@@ -338,7 +350,8 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
         reason = StopReason::settled;
       // Done, but the best has not settled in its window: learning must see the tail too.
       if (reason != StopReason::none && reason != StopReason::cycles)
-        grow_to = grown_window(s, episode->incumbent.global(), rec.window, max_window);
+        grow_to = grown_window(s, episode->incumbent.global(), rec.window, max_window),
+        grow_reason = reason;
       if (grow_to > 0.0) {
         rec.move = Move::grow;
         candidate = episode->incumbent.global().gains;

@@ -7,9 +7,11 @@ plant=$2
 src=$3
 source "$(dirname "$0")/common.sh"
 cd "$src"
+# G1 without the safety filter (docs/TUNING.md): its aborts are what the protocol checks test.
+{ cat cases/g1-paper.toml; printf '\n[safety]\nfilter = false\n'; } > "$work/g1.toml"
 
-"$uslc" tune cases/g1-paper.toml --json --quiet > "$work/sim.json"
-"$uslc" tune cases/g1-paper.toml --json --quiet --plant-process "$plant --plant 8/(s^2+0.878*s+21.5)" \
+"$uslc" tune "$work/g1.toml" --json --quiet > "$work/sim.json"
+"$uslc" tune "$work/g1.toml" --json --quiet --plant-process "$plant --plant 8/(s^2+0.878*s+21.5)" \
   --out "$work/pp" > "$work/pp.json" 2> "$work/pp.err"
 check "tune through a plant process exits 3, as the simulation (G1 ends without its target)" test $? -eq 3
 # A protocol 2 peer is told the bounds and stops where the loop crosses one, as the simulation
@@ -26,7 +28,7 @@ PY
 check "protocol 2: no warning" bash -c "! grep -q 'cannot stop an experiment' '$work/pp.err'"
 # A version 1 peer cannot be stopped: the same run up to the first abort, where its whole reply
 # comes back, marked unsafe, not aborted; uslc says so once.
-"$uslc" tune cases/g1-paper.toml --json --quiet --plant-process "$plant --protocol 1" \
+"$uslc" tune "$work/g1.toml" --json --quiet --plant-process "$plant --protocol 1" \
   > "$work/v1.json" 2> "$work/v1.err"
 check "protocol 1 peer: the tune ends" ended $?
 check "protocol 1 peer: one warning" test "$(grep -c 'speaks protocol 1: it cannot stop an experiment at a safety bound' "$work/v1.err")" -eq 1
@@ -38,7 +40,7 @@ assert [h["cost"] for h in a["history"][:first]] == [h["cost"] for h in b["histo
 assert not any(h["aborted"] for h in b["history"])
 assert b["history"][first]["unsafe"] and b["history"][first]["gains"] == a["history"][first]["gains"]
 PY
-"$uslc" tune cases/g1-paper.toml --quiet --plant-process "$plant --lie-after 2" > /dev/null 2> "$work/lie.err"
+"$uslc" tune "$work/g1.toml" --quiet --plant-process "$plant --lie-after 2" > /dev/null 2> "$work/lie.err"
 check "a peer whose abort crossed no bound: exit 2" test $? -eq 2
 check "a peer whose abort crossed no bound: the peer lied" grep -q 'experiment 3: it says "aborted".*the peer lied' "$work/lie.err"
 check "transcript: one request and one reply per experiment" $py - "$work/pp/plant-transcript.jsonl" "$work/pp.json" <<'PY'
@@ -59,7 +61,7 @@ else:
 PY
 check "report without a model: no cost surface" test ! -e "$work/pp/surface.svg" -a -e "$work/pp/index.html"
 
-"$uslc" tune cases/g1-paper.toml --quiet --plant-process "$plant --crash-after 3" --out "$work/crash" \
+"$uslc" tune "$work/g1.toml" --quiet --plant-process "$plant --crash-after 3" --out "$work/crash" \
   > /dev/null 2> "$work/crash.err"
 check "crashing peer: exit 2" test $? -eq 2
 check "crashing peer: message names it" grep -q "exited with status 3 before answering experiment 4" "$work/crash.err"
@@ -69,7 +71,7 @@ check "crashing peer: transcript kept" test "$(grep -c . "$work/crash/plant-tran
 check "morphing with a plant process: exit 2" test $? -eq 2
 check "morphing with a plant process: message" grep -q "needs a simulated plant" "$work/morph.err"
 
-"$uslc" tune cases/g1-paper.toml --quiet --plant-process "   " > /dev/null 2> "$work/empty.err"
+"$uslc" tune "$work/g1.toml" --quiet --plant-process "   " > /dev/null 2> "$work/empty.err"
 check "empty plant process: exit 2" test $? -eq 2
 
 finish "plant-process CLI"

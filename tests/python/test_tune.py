@@ -104,7 +104,8 @@ def test_a_callable_plant_may_be_any_simulator():
     result = uslc.tune(lag, experiment={"duration": 10.0, "sample_time": 0.01},
                        controller={"kp": 0.5, "ki": 0.1, "kd": 0.0, "fixed": ["kd"]},
                        learning={"cycles": 8})
-    assert result.experiments <= 8 and result.cost < result.initial_cost
+    # 8 learning experiments at most, and the verification's (at most 3).
+    assert result.experiments <= 8 + 3 and result.cost < result.initial_cost
 
 
 class PlantBroke(Exception):

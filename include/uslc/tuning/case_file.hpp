@@ -18,6 +18,7 @@
 #include "uslc/metrics/cost.hpp"
 #include "uslc/plant/plant.hpp"
 #include "uslc/tuning/safety.hpp"
+#include "uslc/tuning/safety_filter.hpp"
 
 namespace uslc {
 
@@ -172,6 +173,7 @@ struct TuningCase {
   //! max_sensitivity (into learning.max_sensitivity; [learning] max_sensitivity, the old key,
   //! still works, not both).
   SafetyConstraints safety;
+  SafetyFilterSettings filter;  //!< [safety] filter, filter_confidence, filter_margin
   std::vector<MorphingStep> morphing;  //!< [morphing] schedule, at_experiment increasing
 };
 

@@ -369,14 +369,24 @@ std::optional<ModelSet> model_set(std::span<const StepResponse* const> responses
     for (double sign : {1.0, -1.0}) {
       Shape p = p0;
       double b0 = c0, b1 = c1;
-      for (double t = sign, halvings = 0; halvings <= 4; t *= 0.5, ++halvings) {
+      bool inside = false;
+      for (double t = sign, halvings = 0; halvings <= 4 && !inside; t *= 0.5, ++halvings) {
         for (int j = 0; j < shape_params; ++j) p[static_cast<std::size_t>(j)] = p0[static_cast<std::size_t>(j)] + t * axis(j);
         b0 = c0 + t * axis(shape_params), b1 = c1 + t * axis(shape_params + 1);
         double e = 0.0;
-        for (double v : fit.residuals(p, b0, b1)) e += v * v;
-        if (e <= allowed) break;
+        try {
+          for (double v : fit.residuals(p, b0, b1)) e += v * v;
+        } catch (const std::invalid_argument&) {
+          e = kInf;  // a shape too far out to simulate
+        }
+        inside = e <= allowed;
       }
-      set.models.push_back(model_of(p, b0, b1, o.time_scale, fitted.integrating, window));
+      if (!inside) continue;  // not within the region even 1/16 of the way out: left out
+      TransferFunction m = model_of(p, b0, b1, o.time_scale, fitted.integrating, window);
+      const auto finite = [](const std::vector<double>& v) {
+        return std::all_of(v.begin(), v.end(), [](double x) { return std::isfinite(x); });
+      };
+      if (finite(m.num) && finite(m.den) && std::isfinite(m.delay)) set.models.push_back(std::move(m));
     }
   }
   return set;

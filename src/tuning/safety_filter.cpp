@@ -161,13 +161,13 @@ std::optional<ResponseBounds> SafetyFilter::predict(const TransferFunction& mode
   controller_.gains = gains;
   try {
     run_step_experiment(Plant(model), controller_, model_experiment(experiment, model), buffer_);
+    ResponseBounds b = response_bounds(buffer_, limits_.persistence);
+    // A loop the window shows diverging slowly, or not at all, is unstable all the same.
+    b.unstable = !closed_loop_stable(model, gains);
+    return b;
   } catch (const std::invalid_argument&) {
     return std::nullopt;  // a model the simulator refuses (poles decades apart): no judge
   }
-  ResponseBounds b = response_bounds(buffer_, limits_.persistence);
-  // A loop the window shows diverging slowly, or not at all, is unstable all the same.
-  b.unstable = !closed_loop_stable(model, gains);
-  return b;
 }
 
 void SafetyFilter::set_reference(const PidGains& safe, const ExperimentSettings& experiment) {
@@ -241,6 +241,11 @@ FilterVerdict SafetyFilter::check(const PidGains& safe, const PidGains& gains,
     if (FilterVerdict v = judge(*p, *error_[i], static_cast<int>(i), m, gains); !v.passed) return v;
   }
   return {};
+}
+
+bool SafetyFilter::unstable_on_fit(const PidGains& gains) {
+  if (stale_) refit(), reference_.reset();
+  return fit_ && !closed_loop_stable(fit_->model, gains);
 }
 
 SafetyFilter::Outcome SafetyFilter::filter(const PidGains& safe, const PidGains& candidate,

@@ -352,6 +352,12 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
       if (reason != StopReason::none && reason != StopReason::cycles)
         grow_to = grown_window(s, episode->incumbent.global(), rec.window, max_window),
         grow_reason = reason;
+      // Not a best the identified model calls unstable: on a longer window it would diverge.
+      if (grow_to > 0.0 && filter && filter->unstable_on_fit(episode->incumbent.global().gains)) {
+        grow_to = 0.0;
+        result.stop_detail = "the best has not settled and the identified model calls it "
+                             "unstable: not run on a longer window";
+      }
       if (grow_to > 0.0) {
         rec.move = Move::grow;
         candidate = episode->incumbent.global().gains;

@@ -70,7 +70,8 @@ namespace uslc {
 //! sqrt(chi2_p(confidence)): under that covariance they bound the parameters with that
 //! confidence along each axis (not a guarantee against a wrong structure). Each end is pulled
 //! in along its axis until its own output error lies in the likelihood-ratio region
-//! SSE <= SSE_fit (1 + radius^2 tau / (N - p)), where the linearisation would overstate it.
+//! SSE <= SSE_fit (1 + radius^2 tau / (N - p)), where the linearisation would overstate it;
+//! an end not inside it 1/16 of the way out, or not finite, is left out.
 struct ModelSet {
   std::vector<TransferFunction> models;  //!< the fit first
   double radius = 0.0;                   //!< sqrt(chi2_p(confidence))

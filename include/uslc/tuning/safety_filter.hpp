@@ -96,6 +96,9 @@ class SafetyFilter {
   //! One candidate's verdict, the models corrected at `safe` (gains seen safe).
   FilterVerdict check(const PidGains& safe, const PidGains& gains, const ExperimentSettings& experiment);
 
+  //! The fit calls these gains' closed loop unstable (false without a fit).
+  bool unstable_on_fit(const PidGains& gains);
+
   bool trusted() const {
     return set_ && set_->determined && fit_ && fit_->rms_error <= s_.max_fit_error &&
            fit_->experiments >= s_.min_responses;

@@ -4,7 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
+#include "uslc/analysis/loop_margins.hpp"
 #include "uslc/methods/case_runner.hpp"
 #include "uslc/tuning/case_file.hpp"
 #include "uslc/tuning/safety.hpp"
@@ -147,6 +149,66 @@ TEST(Verification, GrowsTheWindowUntilTheLoopSettles) {
   EXPECT_LE(v.evaluation.standard.settling_time, v.window * 2.0 / 3.0);
   EXPECT_EQ(r.experiments, 1 + v.experiments);
   EXPECT_GT(v.peak_abs_u, 0.0);
+}
+
+TEST(Verification, ReportsMsFromTheResponseAndTheMarginsOnAnIdentifiedModel) {
+  // Loops whose margins loop_margins computes on the true model: the verification's Ms,
+  // estimated from its response without a model, within 2 % (the estimator's accuracy is about
+  // 1 %, docs/SENSITIVITY.md), and the margins on the model it identified from that response
+  // within 3 % (Ms, gain margin) and 2 degrees (phase margin). max_sensitivity is 0 here (no
+  // check while learning): the verification estimates Ms all the same.
+  struct Loop {
+    const char* plant;
+    PidGains gains;
+    double duration, sample_time;
+  };
+  for (const Loop& loop : {Loop{"1/(s+1)^3", {1.0, 0.5, 0.0, 100}, 30.0, 0.01},
+                           Loop{"8/(s^2+0.878*s+21.5)", {5.0, 80.0, 2.0, 100}, 2.0, 1e-3}}) {
+    SCOPED_TRACE(loop.plant);
+    const TransferFunction tf = parse_transfer_function(loop.plant);
+    ExperimentSettings x;
+    x.sample_time = loop.sample_time;
+    x.duration = loop.duration;
+    SimulatedEnvironment env(Plant(tf), PidSettings{}, x);
+    TunerSettings t = settings(1);
+    const TuningResult r = tune(env, constant(0, 0, 0), LabelSpace::log_gain, loop.gains, t);
+    const Verification& v = r.verification;
+    ASSERT_TRUE(v.verified) << v.reason;
+    const LoopMargins truth = loop_margins(tf, v.gains);
+    ASSERT_TRUE(truth.stable);
+    ASSERT_TRUE(v.evaluation.sensitivity.has_value());
+    EXPECT_NEAR(v.evaluation.sensitivity->peak, truth.ms, 0.02 * truth.ms);
+    ASSERT_TRUE(v.margins.has_value()) << v.margins_why_none;
+    EXPECT_FALSE(v.identified_model.empty());
+    EXPECT_TRUE(v.margins->stable);
+    EXPECT_NEAR(v.margins->ms, truth.ms, 0.03 * truth.ms);
+    EXPECT_NEAR(v.margins->phase_margin, truth.phase_margin, 2.0);
+    if (std::isfinite(truth.gain_margin))
+      EXPECT_NEAR(v.margins->gain_margin, truth.gain_margin, 0.03 * truth.gain_margin);
+    else
+      EXPECT_GT(v.margins->gain_margin, 10.0);
+    std::printf("%s: Ms %.4f (response %.4f, identified %.4f), GM %.4f (identified %.4f), PM %.3f (identified %.3f)\n",
+                loop.plant, truth.ms, v.evaluation.sensitivity->peak, v.margins->ms,
+                truth.gain_margin, v.margins->gain_margin, truth.phase_margin,
+                v.margins->phase_margin);
+  }
+}
+
+TEST(Verification, ADivergedVerificationHasNoMarginsAndSaysWhy) {
+  // 1/(s+1)^3 under P control is unstable beyond Kp = 8: Kp = 20 diverges, in learning and in
+  // the verification, whose response no model is fitted to.
+  ExperimentSettings x;
+  x.sample_time = 0.01;
+  x.duration = 30.0;
+  SimulatedEnvironment env(Plant(parse_transfer_function("1/(s+1)^3")), PidSettings{}, x);
+  TunerSettings t = settings(1);
+  const TuningResult r = tune(env, constant(0, 0, 0), LabelSpace::log_gain, {20, 0, 0, 100}, t);
+  const Verification& v = r.verification;
+  ASSERT_TRUE(v.ran);
+  EXPECT_FALSE(v.verified);
+  EXPECT_FALSE(v.margins.has_value());
+  EXPECT_TRUE(v.identified_model.empty());
+  EXPECT_FALSE(v.margins_why_none.empty());
 }
 
 TEST(Verification, NotVerifiedSaysWhy) {

@@ -13,6 +13,7 @@
 #include "uslc/io/files.hpp"
 #include "uslc/support/shown_input.hpp"
 #include "uslc/report/json.hpp"
+#include "uslc/report/run_summary.hpp"
 #include "uslc/report/tuning_report.hpp"
 #include "uslc/tuning/case_file.hpp"
 #include "uslc/methods/case_runner.hpp"
@@ -65,11 +66,12 @@ std::string optional_time(const std::optional<double>& t) {
   return t ? fmt::format("{:.4g}", *t) : std::string("-");
 }
 
-void print_cycle(const CycleRecord& c) {
+//! One line per cycle; a resumed run's cycle served from the record says "replayed".
+void print_cycle(const CycleRecord& c, bool replayed = false) {
   const auto& p = c.evaluation.paper;
   std::cerr << fmt::format(
       "cycle {:3d} {:7s} Kp={:<10.5g} Ki={:<10.5g} Kd={:<10.5g} os={:<9s} tr={:<8s} tt={:<8s} "
-      "J={:<10.4g} {:8s} next: {}\n",
+      "J={:<10.4g} {:8s} next: {}{}\n",
       c.cycle, to_string(c.phase), c.gains.kp, c.gains.ki, c.gains.kd,
       optional_percent(c.evaluation.standard.overshoot), optional_time(p.rise_time),
       optional_time(p.settling_time), c.cost,
@@ -79,7 +81,8 @@ void print_cycle(const CycleRecord& c) {
                    : (c.accepted ? "accepted" : "rejected"),
       c.refiner == Refiner::none
           ? std::string(to_string(c.move))
-          : fmt::format("{} ({})", to_string(c.move), to_string(c.refiner)));
+          : fmt::format("{} ({})", to_string(c.move), to_string(c.refiner)),
+      replayed ? "  replayed from the record" : "");
   if (c.unsafe && !c.unsafe_reason.empty() && c.unsafe_reason != "diverged")
     std::cerr << fmt::format("          {}: {}\n", c.aborted ? "aborted" : "unsafe", c.unsafe_reason);
   if (c.window_grown)
@@ -120,6 +123,7 @@ ReportOptions report_options(const TuningCase& tc, const CaseRun& run) {
   ro.experiment = run.experiment;
   ro.tuner = run.tuner;
   ro.cost_surface = run.simulated && run.morphing.empty();
+  ro.replayed_cycles = run.replayed_cycles;
   return ro;
 }
 
@@ -133,6 +137,20 @@ ReportOptions report_options(const TuningCase& tc, const CaseRun& run) {
   }
   throw std::runtime_error(std::string(e.what()) + " (the plant transcript is in " +
                            (std::filesystem::path(out) / kTranscript).string() + ")");
+}
+
+//! Ms from the verified response and the margins on the model identified from it.
+std::string verified_robustness(const Verification& v) {
+  const auto g4 = [](double x) { return std::isnan(x) ? std::string("-") : fmt::format("{:.4g}", x); };
+  const std::optional<SensitivityEstimate>& ms = v.evaluation.sensitivity;
+  std::string out = "Ms from the verified response " +
+                    (ms ? g4(ms->peak) + (ms->reliable ? "" : " (" + std::string(to_string(ms->issue)) + ")")
+                        : std::string("-"));
+  if (!v.margins) return out + "; no identified model (" + v.margins_why_none + ")";
+  const LoopMargins& m = *v.margins;
+  if (!m.stable) return out + "; on the identified model the closed loop is UNSTABLE";
+  return out + fmt::format("; on the identified model GM={} PM={} deg Ms={}", g4(m.gain_margin),
+                           g4(m.phase_margin), g4(m.ms));
 }
 
 void print_summary(const std::string& name, const TuningResult& result) {
@@ -156,6 +174,7 @@ void print_summary(const std::string& name, const TuningResult& result) {
         v.verified ? "verified" : "NOT verified", v.window, percent4(s.overshoot),
         s.rise_time, s.settling_time, v.peak_abs_u, v.target_met ? ", target met" : ", target not met",
         v.reason.empty() ? "" : " (" + v.reason + ")");
+  if (v.ran) std::cout << "  " << verified_robustness(v) << "\n";
 }
 
 //! The case to tune, whichever way it was given, and where it came from.
@@ -231,13 +250,8 @@ void print_result(const LoadedCase& loaded, const CaseRun& run, const TuneOption
   const std::optional<OpenLoopProbe> probe =
       loaded.plant_case ? std::optional<OpenLoopProbe>(loaded.plant_case->probe) : std::nullopt;
   if (o.json) {
-    nlohmann::json j = tuning_json(run.result);
-    j["summary"] = summary_json(run, margins);
-    if (probe) {
-      j["probe"] = probe_json(*probe);
-      j["experiments_with_probe"] = run.result.experiments + probe->experiments;
-    }
-    std::cout << j.dump(2) << "\n";
+    std::cout << run_json(run.result, margins, probe ? &*probe : nullptr, run.replayed_cycles).dump(2)
+              << "\n";
     return;
   }
   print_summary(loaded.tuning_case.name, run.result);
@@ -290,6 +304,10 @@ int run_tune(const TuneOptions& o) {
   if (!o.resume.empty()) {
     if (!o.plant_process) throw UsageError("--resume needs --plant-process (a simulated run repeats exactly: run it again)");
     ro_case.resume = std::filesystem::path(o.resume) / kTranscript;
+    ro_case.on_resumed_cycle = [quiet = o.quiet](const CycleRecord& c, bool replayed) {
+      if (!quiet) print_cycle(c, replayed);
+      throw_if_interrupted();
+    };
   }
   std::optional<CaseRun> run;
   try {

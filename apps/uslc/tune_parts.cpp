@@ -6,13 +6,11 @@
 
 #include <cmath>
 #include <iostream>
-#include <limits>
 #include <stdexcept>
 
 #include "commands.hpp"
 #include "uslc/control/pid_forms.hpp"
 #include "uslc/methods/plant_case.hpp"
-#include "uslc/report/json.hpp"
 #include "uslc/support/shown_input.hpp"
 
 namespace uslc::cli {
@@ -119,25 +117,6 @@ PlantCase derive_plant_case(const PlantFlags& f) {
   return out;
 }
 
-SummaryMargins summary_margins(const CaseRun& run) {
-  const PidGains& g = run.result.best_gains;
-  try {
-    if (run.simulated) {
-      const Plant& p = run.morphing.empty() ? run.plant : run.morphing.back().second;
-      if (p.transfer_function()) return {loop_margins(*p.transfer_function(), g), "plant model", ""};
-    }
-    for (auto c = run.result.history.rbegin(); c != run.result.history.rend(); ++c)
-      if (!c->identified_model.empty())
-        return {loop_margins(parse_transfer_function(c->identified_model), g), "identified model",
-                ""};
-  } catch (const std::invalid_argument& e) {
-    return {std::nullopt, "none", e.what()};
-  }
-  return {std::nullopt, "none",
-          std::string(run.simulated ? "a nonlinear plant" : "a plant process") +
-              ", and the tuner identified no model"};
-}
-
 void print_engineer_summary(const CaseRun& run, const SummaryMargins& sm) {
   const PidGains& g = run.result.best_gains;
   const StandardPidGains s = standard_form(g);
@@ -153,7 +132,8 @@ void print_engineer_summary(const CaseRun& run, const SummaryMargins& sm) {
   }
   const LoopMargins& m = *sm.margins;
   const std::string on = fmt::format(
-      "  margins on the {}{}: ", sm.model == "plant model" ? "plant model" : "tuner's identified model",
+      "  margins on the {}{}: ",
+      sm.model == "plant model" ? "plant model" : "model identified from the verified response",
       run.tuning_case.controller.mode == ControllerMode::discrete
           ? " (continuous PID: the sampling is left out)"
           : "");
@@ -164,31 +144,6 @@ void print_engineer_summary(const CaseRun& run, const SummaryMargins& sm) {
   }
   std::cout << on << fmt::format("Ms={} GM={} ({} dB) PM={} deg, closed loop stable\n", g4(m.ms),
                                  g4(m.gain_margin), g4(to_decibels(m.gain_margin)), g4(m.phase_margin));
-}
-
-nlohmann::json summary_json(const CaseRun& run, const SummaryMargins& sm) {
-  const PidGains& g = run.result.best_gains;
-  const StandardPidGains s = standard_form(g);
-  const Verification& v = run.result.verification;
-  const StandardStepInfo& i = v.evaluation.standard;
-  constexpr double none = std::numeric_limits<double>::quiet_NaN();  // null in the JSON
-  nlohmann::json j;
-  j["gains"] = {{"parallel", {{"kp", g.kp}, {"ki", g.ki}, {"kd", g.kd}, {"n", g.n}}},
-                {"standard", {{"kp", s.kp}, {"ti", s.ti}, {"td", s.td}, {"tf", s.tf}}}};
-  j["verified"] = v.verified;
-  j["overshoot"] = v.ran ? i.overshoot : none;
-  j["rise_time"] = v.ran ? i.rise_time : none;
-  j["settling_time"] = v.ran ? i.settling_time : none;
-  j["peak_abs_u"] = v.ran ? v.peak_abs_u : none;
-  j["margins"] = sm.margins ? to_json(*sm.margins) : nlohmann::json();
-  j["margins_model"] = sm.model;
-  if (!sm.margins) j["margins_why_none"] = sm.why;
-  return j;
-}
-
-nlohmann::json probe_json(const OpenLoopProbe& p) {
-  return {{"integrating", p.integrating}, {"gain", p.gain}, {"time_scale", p.time_scale},
-          {"experiments", p.experiments}, {"window", p.window}};
 }
 
 }  // namespace uslc::cli

@@ -3,14 +3,13 @@
 //! open-loop experiment and a spec, methods/plant_case.hpp) and the summary an engineer types
 //! into a drive or PLC (the gains in both forms, the verified indicators, the margins).
 
-#include <nlohmann/json.hpp>
-
 #include <optional>
 #include <string>
 
 #include "uslc/analysis/loop_margins.hpp"
 #include "uslc/analysis/open_loop_probe.hpp"
 #include "uslc/methods/case_runner.hpp"
+#include "uslc/methods/summary_margins.hpp"
 
 namespace uslc::cli {
 
@@ -38,27 +37,9 @@ struct PlantCase {
 //! UsageError saying why and what to do.
 PlantCase derive_plant_case(const PlantFlags& flags);
 
-//! The stability margins of the learned loop on a model, and which: the simulated plant's own
-//! transfer function ("the plant model"), else the tuner's last identified model ("the tuner's
-//! identified model"); none when neither exists (never invented).
-struct SummaryMargins {
-  std::optional<LoopMargins> margins;
-  std::string model;  //!< "plant model", "identified model" or "none"
-  std::string why;    //!< for "none": why there is no model
-};
-
-SummaryMargins summary_margins(const CaseRun& run);
-
 //! The summary lines (4 significant digits): the learned gains in parallel and standard form,
-//! each named, then the margins and the model they are on.
+//! each named, then the margins and the model they are on (summary_margins,
+//! methods/summary_margins.hpp; `--json`'s summary: report/run_summary.hpp).
 void print_engineer_summary(const CaseRun& run, const SummaryMargins& margins);
-
-//! {"gains": {"parallel": {"kp", "ki", "kd", "n"}, "standard": {"kp", "ti", "td", "tf"}},
-//!  "verified", "overshoot" [%], "rise_time", "settling_time" [s], "peak_abs_u",
-//!  "margins": {loop_margins' keys} or null, "margins_model"}; undefined numbers are null.
-nlohmann::json summary_json(const CaseRun& run, const SummaryMargins& margins);
-
-//! {"integrating", "gain", "time_scale", "experiments", "window"}
-nlohmann::json probe_json(const OpenLoopProbe& probe);
 
 }  // namespace uslc::cli

@@ -16,6 +16,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "convert.hpp"
@@ -25,6 +26,7 @@
 #include "uslc/plant/transfer_function.hpp"
 #include "uslc/policy/policy.hpp"
 #include "uslc/report/json.hpp"
+#include "uslc/report/run_summary.hpp"
 #include "uslc/report/tuning_report.hpp"
 #include "uslc/methods/case_runner.hpp"
 #include "uslc/methods/plant_case.hpp"
@@ -149,10 +151,10 @@ TuningCase case_from_tables(const py::dict& tables, bool require_plant) {
 }
 
 //! The case `uslc tune --plant TF --spec SPEC` derives (methods/plant_case.hpp), read back from
-//! its TOML as the CLI does; with its text, what `--print-case` prints.
-std::pair<TuningCase, std::string> case_for_transfer_function(const std::string& text,
-                                                              const std::string& spec_name,
-                                                              double amplitude) {
+//! its TOML as the CLI does; with its text, what `--print-case` prints, and the probe it came
+//! from (for the result's "probe").
+std::tuple<TuningCase, std::string, OpenLoopProbe> case_for_transfer_function(
+    const std::string& text, const std::string& spec_name, double amplitude) {
   const std::optional<TuningSpec> spec = parse_tuning_spec(spec_name);
   if (!spec)
     throw std::invalid_argument("spec " + shown_input(spec_name) +
@@ -161,8 +163,9 @@ std::pair<TuningCase, std::string> case_for_transfer_function(const std::string&
     throw std::invalid_argument("amplitude must be finite and non-zero, got " + shown_number(amplitude));
   const TransferFunction tf = parse_transfer_function(text);
   py::gil_scoped_release release;
-  const std::string toml = case_toml(case_for_plant(text, probe_transfer_function(tf, amplitude), *spec, amplitude));
-  return {parse_case(toml, "uslc.tune"), toml};
+  const OpenLoopProbe probe = probe_transfer_function(tf, amplitude);
+  const std::string toml = case_toml(case_for_plant(text, probe, *spec, amplitude));
+  return {parse_case(toml, "uslc.tune"), toml, probe};
 }
 
 TuningCase case_from_toml(const std::string& text_or_path, bool is_text) {
@@ -178,10 +181,13 @@ struct TuneOptions {
   py::object plant_function;  //!< None: simulate the case's [plant]
   py::object on_cycle;        //!< None or f(record dict)
   py::object gains_type;
+  std::optional<OpenLoopProbe> probe;  //!< the case was derived from it (case_for_plant)
 };
 
-py::dict result_dict(TuningResult&& result) {
-  py::dict d = to_python(tuning_json(result));
+//! What `uslc tune --json` prints (report/run_summary.hpp), and the responses.
+py::dict result_dict(TuningResult&& result, const SummaryMargins& margins,
+                     const std::optional<OpenLoopProbe>& probe) {
+  py::dict d = to_python(run_json(result, margins, probe ? &*probe : nullptr));
   py::list responses;
   for (StepResponse& x : result.responses) {
     py::dict r;
@@ -217,21 +223,25 @@ py::dict tune_case(const TuningCase& tc, const TuneOptions& o) {
     });
   };
   std::optional<TuningResult> result;
+  SummaryMargins margins;
   try {
     if (o.plant_function.is_none()) {
       py::gil_scoped_release release;
-      result = std::move(run_case(tc, ro).result);
+      CaseRun run = run_case(tc, ro);
+      margins = summary_margins(run);
+      result = std::move(run.result);
     } else {
       PythonEnvironment env(o.plant_function, o.gains_type, make_controller(tc),
                             make_experiment(tc), errors);
       py::gil_scoped_release release;
       result = run_case_in(env, tc, ro);
+      margins = summary_margins(*result, nullptr);
     }
   } catch (const std::exception&) {
     if (!errors.failed()) throw;
   }
   errors.rethrow();  // the Python exception that ended the tune, if any
-  return result_dict(std::move(*result));
+  return result_dict(std::move(*result), margins, o.probe);
 }
 
 std::string label_space_name(const Policy& p) { return std::string(to_string(p.label_space())); }
@@ -328,6 +338,8 @@ PYBIND11_MODULE(_core, m) {
            [](const TuningCase& c) { return "<uslc.Case " + c.name + " from " + c.source + ">"; });
   m.def("case_from_toml", &case_from_toml, py::arg("text_or_path"), py::arg("is_text"));
   m.def("case_from_tables", &case_from_tables, py::arg("tables"), py::arg("require_plant"));
+  // Opaque: held by a Case from case_for_plant and handed back to tune.
+  py::class_<OpenLoopProbe>(m, "_Probe");
   m.def("case_for_transfer_function", &case_for_transfer_function, py::arg("transfer_function"),
         py::arg("spec"), py::arg("amplitude"));
 
@@ -338,7 +350,8 @@ PYBIND11_MODULE(_core, m) {
       .def_readwrite("policy", &TuneOptions::policy)
       .def_readwrite("plant_function", &TuneOptions::plant_function)
       .def_readwrite("on_cycle", &TuneOptions::on_cycle)
-      .def_readwrite("gains_type", &TuneOptions::gains_type);
+      .def_readwrite("gains_type", &TuneOptions::gains_type)
+      .def_readwrite("probe", &TuneOptions::probe);
   m.def("tune", &tune_case, py::arg("case"), py::arg("options"));
 
   py::class_<Policy>(m, "Policy")

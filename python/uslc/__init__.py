@@ -70,7 +70,8 @@ def step(plant, pid=(1.0, 0.0, 0.0), *, duration=10.0, ts=0.001, mode="continuou
 
 class TuneResult:
     """A tune's result: the fields of `uslc tune --json` (converted, stop_reason, cycles,
-    experiments, initial, best, max_overshoot_during_learning, relearn_events, history), the
+    experiments, initial, best, max_overshoot_during_learning, relearn_events, verification,
+    summary, history; and probe, experiments_with_probe for a case derived from the plant), the
     learned `gains` and their `cost`, and `responses`: one dict of t, r, y, u arrays per
     experiment, in the order of `history`."""
 
@@ -99,8 +100,9 @@ class TuneResult:
                 f"after {self.experiments} experiments, stop: {self.stop_reason}>")
 
 
-def _tune_options(method, seed, policy, plant_function, on_cycle):
+def _tune_options(method, seed, policy, plant_function, on_cycle, probe=None):
     options = _core._TuneOptions()
+    options.probe = probe
     options.method, options.seed = method, seed
     options.policy = None if policy is None else os.fspath(policy)
     if plant_function is not None and not callable(plant_function):
@@ -112,8 +114,9 @@ def _tune_options(method, seed, policy, plant_function, on_cycle):
 class Case:
     """A tuning case (docs/CASES.md), read and checked as the CLI reads case files."""
 
-    def __init__(self, core_case):
+    def __init__(self, core_case, probe=None):
         self._case = core_case
+        self._probe = probe  # the open-loop probe the case was derived from (case_for_plant)
 
     @staticmethod
     def from_toml(path_or_text):
@@ -135,7 +138,8 @@ class Case:
     def tune(self, *, method=None, seed=None, policy=None, plant=None, on_cycle=None):
         """Tunes the case as `uslc tune CASE [--method M] [--seed S] [--policy FILE]` does; with
         plant=f(gains, experiment) -> (t, y, u) the experiments run in f instead of [plant]."""
-        options = _tune_options(method, seed, policy, plant, on_cycle)
+        options = _tune_options(method, seed, policy, plant, on_cycle,
+                                None if plant is not None else self._probe)
         return TuneResult(_core.tune(self._case, options))
 
     def __repr__(self):
@@ -174,7 +178,9 @@ def tune(plant, *, spec=None, amplitude=None, experiment=None, controller=None, 
             raise ValueError("uslc.tune: a case derived from the plant (no experiment, controller, "
                              "target or weights given) takes no other table: " +
                              ", ".join(k for k, v in tables.items() if v is not None))
-        return TuneResult(_core.tune(case_for_plant(plant, spec, amplitude)._case, options))
+        derived_case = case_for_plant(plant, spec, amplitude)
+        options.probe = derived_case._probe
+        return TuneResult(_core.tune(derived_case._case, options))
     if spec is not None or amplitude is not None:
         raise ValueError("uslc.tune: spec and amplitude derive the case from a transfer function "
                          "alone; with experiment, controller, target or weights tables give the "
@@ -193,9 +199,9 @@ def case_for_plant(plant, spec=None, amplitude=None):
     limit (docs/CASES.md, "A plant without a case file"). Its TOML, as `--print-case` prints
     it, is in .toml. Raises ValueError for a bad plant, spec or amplitude, uslc.Error for a plant
     the probe refuses (open-loop unstable, never moving)."""
-    core_case, text = _core.case_for_transfer_function(
+    core_case, text, probe = _core.case_for_transfer_function(
         _plant_text(plant), "balanced" if spec is None else spec, 1.0 if amplitude is None else amplitude)
-    case = Case(core_case)
+    case = Case(core_case, probe)
     case.toml = text
     return case
 

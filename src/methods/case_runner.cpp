@@ -153,7 +153,13 @@ void run_resumed(CaseRun& run, const RunCaseOptions& options, const RunMethod& r
       safe = cycle.gains;
       if (peer) peer->set_safe_gains(safe);
     }
-    if (options.on_cycle) options.on_cycle(cycle);
+    // The record is served in order, first: the replayed cycles are the history's first.
+    const bool replayed = env.experiments() <= env.recorded();
+    run.replayed_cycles += replayed ? 1 : 0;
+    if (options.on_resumed_cycle)
+      options.on_resumed_cycle(cycle, replayed);
+    else if (options.on_cycle)
+      options.on_cycle(cycle);
   };
   run_method_in(env, on_cycle);
   if (peer) peer->set_safe_gains(run.result.best_gains);

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -81,6 +82,32 @@ std::string surface_csv(const TuningResult& result, const ReportOptions& o, doub
   return out;
 }
 
+//! Ms from the verified response (NaN when not estimated).
+SensitivityEstimate ms_estimate(const Verification& v) {
+  if (v.evaluation.sensitivity) return *v.evaluation.sensitivity;
+  SensitivityEstimate none;
+  none.peak = std::numeric_limits<double>::quiet_NaN();
+  return none;
+}
+
+//! Ms from the verified response, and the margins on the model identified from it.
+std::string robustness_html(const Verification& v) {
+  const SensitivityEstimate ms = ms_estimate(v);
+  std::string out = "<p>Ms estimated from the verified response: " + number(ms.peak);
+  if (v.evaluation.sensitivity && !ms.reliable)
+    out += " (" + std::string(to_string(ms.issue)) + ": not reliable)";
+  if (!v.margins) return out + ". No model identified: " + html_escape(v.margins_why_none) + ".</p>";
+  const LoopMargins& m = *v.margins;
+  // A margin without a crossing is infinite.
+  const auto margin = [](double x) { return std::isinf(x) ? std::string("infinite") : number(x); };
+  return out + ". On the model identified from it, " + html_escape(v.identified_model) + ": " +
+         (m.stable ? "gain margin " + margin(m.gain_margin) + " (" +
+                         margin(to_decibels(m.gain_margin)) + " dB), phase margin " +
+                         margin(m.phase_margin) + " deg, Ms " + number(m.ms)
+                   : std::string("the closed loop is unstable")) +
+         ".</p>";
+}
+
 //! The verified indicators, or why the result is not verified.
 std::string verification_html(const Verification& v) {
   if (!v.ran) return "<p>Not verified: the verification was off.</p>";
@@ -92,12 +119,12 @@ std::string verification_html(const Verification& v) {
                     number(s.settling_time) + " s, peak |u| " + number(v.peak_abs_u) +
                     (v.target_met ? "; the target is met" : "; the target is not met");
   if (!v.reason.empty()) out += ". " + html_escape(v.reason);
-  return out + ".</p>";
+  return out + ".</p>" + robustness_html(v);
 }
 
 }  // namespace
 
-nlohmann::json cycle_json(const CycleRecord& c) {
+nlohmann::json cycle_json(const CycleRecord& c, bool replayed) {
   return {{"cycle", c.cycle},
           {"phase", to_string(c.phase)},
           {"gains", to_json(c.gains)},
@@ -116,6 +143,7 @@ nlohmann::json cycle_json(const CycleRecord& c) {
           {"next", to_json(c.next)},
           {"window", c.window},
           {"window_grown", c.window_grown},
+          {"replayed", replayed},
           {"indicators", to_json(c.evaluation)}};
 }
 
@@ -132,6 +160,7 @@ nlohmann::json safety_json(const SafetyLimits& l) {
 
 nlohmann::json verification_json(const Verification& v) {
   const StandardStepInfo& s = v.evaluation.standard;
+  const SensitivityEstimate ms = ms_estimate(v);
   const auto finite = [](double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); };
   return {{"ran", v.ran},
           {"verified", v.verified},
@@ -143,14 +172,20 @@ nlohmann::json verification_json(const Verification& v) {
           {"settling_time", finite(s.settling_time)},
           {"peak_abs_u", finite(v.peak_abs_u)},
           {"target_met", v.target_met},
-          {"experiments", v.experiments}};
+          {"experiments", v.experiments},
+          {"ms_estimate", finite(ms.peak)},
+          {"ms_estimate_issue", ms.reliable || !v.evaluation.sensitivity ? "" : to_string(ms.issue)},
+          {"margins", v.margins ? to_json(*v.margins) : nlohmann::json()},
+          {"identified_model", v.identified_model},
+          {"margins_why_none", v.margins_why_none}};
 }
 
 }  // namespace
 
-nlohmann::json tuning_json(const TuningResult& r) {
+nlohmann::json tuning_json(const TuningResult& r, int replayed_cycles) {
   nlohmann::json history = nlohmann::json::array();
-  for (const auto& c : r.history) history.push_back(cycle_json(c));
+  for (const auto& c : r.history)
+    history.push_back(cycle_json(c, static_cast<int>(history.size()) < replayed_cycles));
   return {{"converged", r.converged},
           {"stop_reason", stop_text(r)},
           {"cycles", r.cycles},
@@ -242,7 +277,7 @@ void write_tuning_report_files(const fs::path& dir, const TuningResult& result, 
   std::error_code ec;
   write_file_atomically(dir / "cycles.csv", cycles_csv(result));
   write_file_atomically(dir / "responses.csv", responses_csv(result));
-  write_file_atomically(dir / "report.json", tuning_json(result).dump(2) + "\n");
+  write_file_atomically(dir / "report.json", tuning_json(result, o.replayed_cycles).dump(2) + "\n");
 
   // Per-experiment response files (t, r, y, u) keep the gnuplot scripts simple.
   std::size_t best_index = 0;

@@ -27,8 +27,8 @@ CostOptions cost_options(const TunerSettings& s, double window, double amplitude
 
 //! How the responses of this environment are read for the sensitivity estimate.
 std::optional<SensitivityOptions> sensitivity_options(const Environment& env,
-                                                      const TunerSettings& s) {
-  if (s.max_sensitivity == 0.0) return std::nullopt;
+                                                      const TunerSettings& s, bool always) {
+  if (s.max_sensitivity == 0.0 && !always) return std::nullopt;
   SensitivityOptions o;
   const PidSettings& pid = env.controller();
   o.time = env.settings().mode == ControllerMode::discrete ? SensitivityTime::discrete
@@ -89,10 +89,11 @@ bool smooth(const StepEvaluation& e, const TunerSettings& s) {
 
 }  // namespace
 
-Evaluator::Evaluator(const Environment& environment, const TunerSettings& settings)
+Evaluator::Evaluator(const Environment& environment, const TunerSettings& settings,
+                     bool estimate_ms)
     : settings_(settings),
       controller_(environment.controller()),
-      sensitivity_(sensitivity_options(environment, settings)) {}
+      sensitivity_(sensitivity_options(environment, settings, estimate_ms)) {}
 
 Trial Evaluator::evaluate(const StepResponse& r, const PidGains& gains) const {
   const TunerSettings& s = settings_;

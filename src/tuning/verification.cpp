@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "uslc/analysis/identification.hpp"
 #include "uslc/support/shown_input.hpp"
 #include "uslc/tuning/evaluator.hpp"
 #include "uslc/tuning/tuner.hpp"
@@ -39,9 +40,10 @@ std::vector<PidGains> candidates(const TuningResult& r, int count) {
 }
 
 //! One candidate on windows that grow from the learning window until the band holds (or the
-//! cap): verified or why not.
+//! cap): verified or why not; `last` is its last response.
 Verification verify_gains(Environment& env, const Evaluator& evaluator, const TunerSettings& s,
-                          const SafetyLimits& limits, const PidGains& gains, double learned_on) {
+                          const SafetyLimits& limits, const PidGains& gains, double learned_on,
+                          StepResponse& last) {
   const ExperimentSettings& es = env.settings();
   const double cap = (es.duration - es.t0) * s.verification.max_window;
   const double first = std::min(cap, std::max(es.duration - es.t0, learned_on));
@@ -49,7 +51,8 @@ Verification verify_gains(Environment& env, const Evaluator& evaluator, const Tu
   v.ran = true;
   v.gains = gains;
   for (double window = first;; window = std::min(cap, window * s.verification.growth)) {
-    const StepResponse r = env.run_window(gains, es.t0 + window);
+    last = env.run_window(gains, es.t0 + window);
+    const StepResponse& r = last;
     ++v.experiments;
     Trial t = evaluator.evaluate(r, gains);
     Evaluator::judge_safety(t, r, limits);
@@ -70,6 +73,29 @@ Verification verify_gains(Environment& env, const Evaluator& evaluator, const Tu
       v.reason = "not settled within " + g4(v.window) + " s (2 % band)";
       return v;
     }
+  }
+}
+
+//! The margins of the verified gains on a model identified from their response: what an
+//! engineer reads off the Bode plot of a model fitted to the loop as it ran. The fit's grid is
+//! scaled as the model proposals scale it (the case's window / 15).
+void add_identified_margins(Verification& v, const StepResponse& response,
+                            const ExperimentSettings& es) {
+  IdentificationOptions io;
+  io.time_scale = (es.duration - es.t0) / 15.0;
+  io.held_input = es.mode == ControllerMode::discrete;
+  const StepResponse* responses[] = {&response};
+  const std::optional<IdentifiedModel> fit = identify_model(responses, io);
+  if (!fit) {
+    v.margins_why_none = response.diverged ? "the verified response diverged"
+                                           : "no model fits the verified response";
+    return;
+  }
+  v.identified_model = fit->model.to_string();
+  try {
+    v.margins = loop_margins(fit->model, v.gains);
+  } catch (const std::invalid_argument& e) {
+    v.margins_why_none = e.what();
   }
 }
 
@@ -122,15 +148,17 @@ void take_best(TuningResult& result, std::size_t record, const Environment& env,
 
 void verify_result(Environment& env, TuningResult& result, const TunerSettings& s) {
   if (result.responses.empty()) return;
-  const Evaluator evaluator(env, s);
+  const Evaluator evaluator(env, s, /*estimate_ms=*/true);
   if (!result.safety.resolved) judge_records(result, evaluator, env, s);
   int experiments = 0;
   Verification first;
+  StepResponse last, first_last;
   for (const PidGains& gains : candidates(result, s.verification.candidates)) {
-    Verification v = verify_gains(env, evaluator, s, result.safety, gains, result.window);
+    Verification v = verify_gains(env, evaluator, s, result.safety, gains, result.window, last);
     experiments += v.experiments;
-    if (!first.ran) first = v;
+    if (!first.ran) first = v, first_last = last;
     if (!v.verified) continue;
+    add_identified_margins(v, last, env.settings());
     v.experiments = experiments;
     if (v.gains.kp != result.best_gains.kp || v.gains.ki != result.best_gains.ki ||
         v.gains.kd != result.best_gains.kd) {
@@ -148,6 +176,7 @@ void verify_result(Environment& env, TuningResult& result, const TunerSettings& 
   }
   first.experiments = experiments;
   first.reason = "not verified: " + first.reason;
+  add_identified_margins(first, first_last, env.settings());
   result.verification = first;
   result.experiments += experiments;
 }

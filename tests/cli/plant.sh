@@ -57,7 +57,35 @@ s = json.load(open(sys.argv[1]))["summary"]["margins"]
 m = json.load(open(sys.argv[2]))
 assert all(s[k] == m[k] for k in ("ms", "gain_margin", "phase_margin", "mt")), (s, m)
 PY
+# The verification: Ms estimated from its response and the margins on the model identified from
+# it, present and finite, close to the plant model's (the same gains; tolerances of
+# tests/test_safe_experiments.cpp).
+check "verification: Ms from the response, margins on the identified model" $py - "$work/lag.json" <<'PY'
+import json, math, sys
+j = json.load(open(sys.argv[1]))
+v, s = j["verification"], j["summary"]
+truth = s["margins"]
+assert v["verified"] and v["identified_model"] and v["margins_why_none"] == "", v
+assert isinstance(v["ms_estimate"], float) and math.isfinite(v["ms_estimate"]) and v["ms_estimate_issue"] == "", v
+m = v["margins"]
+for key in ("ms", "gain_margin", "phase_margin", "gain_crossover", "phase_crossover", "delay_margin"):
+    assert isinstance(m[key], float) and math.isfinite(m[key]), (key, m)
+assert m["stable"]
+assert abs(v["ms_estimate"] - truth["ms"]) <= 0.02 * truth["ms"], (v["ms_estimate"], truth["ms"])
+assert abs(m["ms"] - truth["ms"]) <= 0.03 * truth["ms"], (m["ms"], truth["ms"])
+assert abs(m["gain_margin"] - truth["gain_margin"]) <= 0.03 * truth["gain_margin"], (m, truth)
+assert abs(m["phase_margin"] - truth["phase_margin"]) <= 2.0, (m, truth)
+assert s["ms_estimate"] == v["ms_estimate"]
+PY
 "$uslc" tune --plant "$lag" --quiet > "$work/lag.out" 2> "$work/err"
+check "text summary: Ms from the response and the identified model's margins" $py - "$work/lag.out" "$work/lag.json" <<'PY'
+import json, sys
+out = open(sys.argv[1]).read()
+v = json.load(open(sys.argv[2]))["verification"]
+m = v["margins"]
+line = f"Ms from the verified response {v['ms_estimate']:.4g}; on the identified model GM={m['gain_margin']:.4g} PM={m['phase_margin']:.4g} deg Ms={m['ms']:.4g}"
+assert line in out, (line, out)
+PY
 check "text summary: both forms named, 4 significant digits" $py - "$work/lag.out" "$work/lag.json" <<'PY'
 import json, sys
 out = open(sys.argv[1]).read()
@@ -73,6 +101,14 @@ PY
 "$uslc" tune --plant 'exp(-s)/(1+5*s)^2' --out "$work/sopdt" > "$work/quick.out" 2> "$work/err"
 check "README quick start: exit 0" test $? -eq 0
 check "README quick start: report and case.toml" test -s "$work/sopdt/index.html" -a -s "$work/sopdt/case.toml"
+check "report: report.json and the page carry Ms and the identified model's margins" $py - "$work/sopdt" <<'PY'
+import json, math, sys
+folder = sys.argv[1]
+v = json.load(open(folder + "/report.json"))["verification"]
+assert math.isfinite(v["ms_estimate"]) and math.isfinite(v["margins"]["phase_margin"]), v
+page = open(folder + "/index.html").read()
+assert "Ms estimated from the verified response: " in page and "phase margin " in page, page
+PY
 "$uslc" tune "$work/sopdt/case.toml" --print-case > /dev/null 2>&1
 check "case.toml: --print-case needs --plant (exit 2)" test $? -eq 2
 "$uslc" tune --plant 'exp(-s)/(1+5*s)^2' --print-case > "$work/sopdt.toml"

@@ -47,15 +47,15 @@ lines = [json.loads(l) for l in open(sys.argv[1])]
 n = json.load(open(sys.argv[2]))["experiments"]
 assert len(lines) >= 2 * n, (len(lines), n)
 PY
-check "summary through a plant process: margins on the identified model or none, never the case's plant" $py - "$work/pp.json" <<'PY'
+check "summary through a plant process: the margins on the identified model, never the case's plant" $py - "$work/pp.json" "$work/sim.json" <<'PY'
 import json, sys
-j = json.load(open(sys.argv[1]))
-s = j["summary"]
-identified = [h["identified_model"] for h in j["history"] if h.get("identified_model")]
-if identified:
-    assert s["margins_model"] == "identified model" and s["margins"] is not None, s
-else:
-    assert s["margins_model"] == "none" and s["margins"] is None and s["margins_why_none"], s
+j, sim = (json.load(open(p)) for p in sys.argv[1:3])
+s, v = j["summary"], j["verification"]
+assert v["identified_model"] and s["margins_model"] == "identified model", s
+assert s["margins"] == v["margins"] and s["margins"]["stable"], s
+# the same verified response as the simulation's, so the same fit; the simulation's summary is
+# on the plant model
+assert v == sim["verification"] and sim["summary"]["margins_model"] == "plant model"
 PY
 check "report without a model: no cost surface" test ! -e "$work/pp/surface.svg" -a -e "$work/pp/index.html"
 

@@ -23,7 +23,7 @@ cp "$work/run/plant-transcript.jsonl" "$work/first.jsonl"
 check "resumed run crashing again: exit 2" test $? -eq 2
 check "it crashed at experiment 6" grep -q "before answering experiment 6" "$work/crash2.err"
 cp "$work/run/plant-transcript.jsonl" "$work/second.jsonl"
-"$uslc" tune $case --json --quiet --plant-process "$plant" --resume "$work/run" --out "$work/run" \
+"$uslc" tune $case --json --plant-process "$plant" --resume "$work/run" --out "$work/run" \
   > "$work/resumed.json" 2> "$work/resumed.err"
 check "resumed run ends" ended $?
 check "the result equals the uninterrupted run's" $py - "$work/full.json" "$work/resumed.json" <<'PY'
@@ -31,7 +31,24 @@ import json, sys
 a, b = (json.load(open(p)) for p in sys.argv[1:3])
 for key in ("best", "experiments", "verification", "unsafe", "aborted", "stop_reason"):
     assert a[key] == b[key], (key, a[key], b[key])
-assert a == b  # every cycle, bit for bit
+# every cycle, bit for bit, but for which were replayed from the record
+for h in a["history"] + b["history"]:
+    h.pop("replayed")
+assert a == b
+PY
+# The record held 5 answered experiments (3, then 2 more): the first 5 cycles were served from
+# it, the rest ran in the peer; --json, report.json and the per-cycle lines say which.
+check "the replayed cycles are marked, in --json, report.json and the per-cycle lines" $py - \
+  "$work/full.json" "$work/resumed.json" "$work/run/report.json" "$work/resumed.err" <<'PY'
+import json, re, sys
+full, resumed, report = (json.load(open(p)) for p in sys.argv[1:4])
+assert not any(h["replayed"] for h in full["history"])
+flags = [h["replayed"] for h in resumed["history"]]
+assert len(flags) > 5 and flags == [True] * 5 + [False] * (len(flags) - 5), flags
+assert [h["replayed"] for h in report["history"]] == flags
+lines = [l for l in open(sys.argv[4]) if l.startswith("cycle ")]
+assert len(lines) == len(flags), lines
+assert [l.rstrip().endswith("replayed from the record") for l in lines] == flags, lines
 PY
 check "transcript: the old lines, then the new; every id answered once" $py - "$work/first.jsonl" \
   "$work/second.jsonl" "$work/run/plant-transcript.jsonl" "$work/full.json" <<'PY'
@@ -52,7 +69,13 @@ PY
 "$uslc" tune $case --json --quiet --plant-process "$plant --crash-after 0" --resume "$work/full" \
   > "$work/replayed.json" 2> /dev/null
 check "a complete record replays whole: the run ends" ended $?
-check "a complete record replays whole: the same result" cmp "$work/full.json" "$work/replayed.json"
+check "a complete record replays whole: the same result, every cycle replayed" $py - \
+  "$work/full.json" "$work/replayed.json" <<'PY'
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:3])
+assert all(h.pop("replayed") for h in b["history"]) and not any(h.pop("replayed") for h in a["history"])
+assert a == b
+PY
 
 # Refusals: exit 2 and a message that names the problem.
 refused() {  # NAME EXPECTED-TEXT ARGS...

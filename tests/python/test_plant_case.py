@@ -23,12 +23,22 @@ def test_the_derived_case_is_the_clis_print_case():
 
 def test_a_transfer_function_alone_tunes_as_tune_plant():
     full = run_cli("tune", "--plant", DELAYED, "--json", "--quiet")
-    full.pop("summary")  # the CLI's own (tests/cli/plant.sh)
-    probe = full.pop("probe")  # the probe ran in case_for_plant; the tune's keys are the tuner's
-    assert full.pop("experiments_with_probe") == full["experiments"] + probe["experiments"]
     result = uslc.tune(DELAYED)
+    # Every key, the engineer's summary and the probe included (one C++ function makes both).
     assert result.json == full
     assert result.cost < result.initial_cost
+    assert result.experiments_with_probe == result.experiments + result.probe["experiments"] > 0
+    assert result.probe["integrating"] is False and result.probe["time_scale"] > 0
+    s = result.summary
+    assert set(s["gains"]) == {"parallel", "standard"}
+    assert s["gains"]["parallel"]["kp"] == result.gains.kp == s["gains"]["standard"]["kp"]
+    assert s["gains"]["standard"]["ti"] == pytest.approx(result.gains.kp / result.gains.ki, rel=1e-12)
+    assert s["margins_model"] == "plant model" and s["margins"]["stable"]
+    for key in ("ms", "gain_margin", "phase_margin", "gain_crossover", "phase_crossover"):
+        assert s["margins"][key] > 0, key
+    assert s["verified"] and 1.0 <= s["ms_estimate"] < 2.0
+    # A case from case_for_plant tuned on its own carries its probe too.
+    assert uslc.case_for_plant(DELAYED).tune().json == full
 
 
 def test_the_derived_case_refuses_what_does_not_fit():

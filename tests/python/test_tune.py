@@ -19,9 +19,10 @@ def cli_result(tmp_path_factory):
     case = tmp_path_factory.mktemp("case") / "delayed.toml"
     case.write_text(CASE_TOML)
     full = run_cli("tune", str(case), "--json", "--quiet")
-    # The CLI's engineer summary (both gain forms, margins on the plant model: tests/cli/plant.sh)
-    # is its own; every other key is the tuner's, which uslc.tune returns bit for bit.
-    assert full.pop("summary")["gains"]["parallel"]["kp"] == full["best"]["gains"]["kp"]
+    # Every key, the engineer's summary (both gain forms, margins on the plant model) included,
+    # which uslc.tune returns bit for bit.
+    assert full["summary"]["gains"]["parallel"]["kp"] == full["best"]["gains"]["kp"]
+    assert full["summary"]["margins_model"] == "plant model"
     return full
 
 
@@ -79,6 +80,10 @@ def test_a_callable_plant_tunes_as_the_simulated_one(cli_result):
     assert result.json["history"][:first] == sim[:first]
     assert first == len(sim) or result.json["history"][first]["unsafe"]
     assert len(calls) == result.experiments
+    # No plant model: the summary's margins are the verification's, on the model it identified.
+    v, s = result.verification, result.summary
+    assert v["identified_model"] and v["margins"]["stable"], v  # a linear plant: a model fits
+    assert s["margins_model"] == "identified model" and s["margins"] == v["margins"]
     gains, experiment = calls[0]
     assert isinstance(gains, uslc.Gains) and gains == (1.0, 0.1, 0.5, 100.0)
     assert experiment["duration"] == 40.0 and experiment["sample_time"] == 0.02

@@ -44,6 +44,9 @@ struct RunCaseOptions {
   //! requests (one that differs is an error) and the rest run in the peer, whose ids continue
   //! the record's; the peer's log (plant_process->log) starts with the old transcript.
   std::filesystem::path resume;
+  //! With resume: called after each cycle in place of on_cycle, with whether its experiment was
+  //! replayed (served from the record) rather than run (empty: on_cycle is called).
+  std::function<void(const CycleRecord&, bool replayed)> on_resumed_cycle;
 };
 
 struct CaseRun {
@@ -58,6 +61,8 @@ struct CaseRun {
   //! False when the experiments ran in a plant process: `plant` is then only the case's
   //! nominal model, not what was tuned (no model-based figures).
   bool simulated = true;
+  //! Resumed: the first cycles of the history, whose experiments were served from the record.
+  int replayed_cycles = 0;
 };
 
 //! The tuner settings of a case: cycles, threshold, alpha, indicators and cost; with [morphing],

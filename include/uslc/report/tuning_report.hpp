@@ -13,12 +13,14 @@ namespace uslc {
 
 //! {"converged", "stop_reason", "cycles", "experiments", "initial": {"gains", "cost",
 //! "indicators"}, "best": {...}, "max_overshoot_during_learning", "relearn_events",
-//! "history": [{"cycle", "phase", "gains", "cost", "best_cost", "accepted", "diverged",
-//! "predicted", "step", "next", "indicators"}]}; indicators have the shape of `uslc step --json`.
-nlohmann::json tuning_json(const TuningResult& result);
+//! "verification": {..., "ms_estimate", "margins", "identified_model"}, "history": [{"cycle",
+//! "phase", "gains", "cost", "best_cost", "accepted", "diverged", "predicted", "step", "next",
+//! "replayed", "indicators"}]}; indicators have the shape of `uslc step --json`. The first
+//! replayed_cycles of the history are marked replayed (served from a resumed run's record).
+nlohmann::json tuning_json(const TuningResult& result, int replayed_cycles = 0);
 
 //! One entry of tuning_json's "history" (what uslc.tune's on_cycle receives).
-nlohmann::json cycle_json(const CycleRecord& cycle);
+nlohmann::json cycle_json(const CycleRecord& cycle, bool replayed = false);
 
 //! cycle,phase,kp,ki,kd,cost,best_cost,accepted,diverged,overshoot,rise_time,settling_time,
 //! paper_overshoot,paper_error,paper_rise_time,paper_settling_time,d1,d2,d3,step
@@ -36,6 +38,7 @@ struct ReportOptions {
   PidSettings controller;          //!< limits and N for the surface experiments
   ExperimentSettings experiment;   //!< settings of the surface experiments
   TunerSettings tuner;             //!< cost definition for the surface
+  int replayed_cycles = 0;         //!< of a resumed run: report.json marks them (tuning_json)
 };
 
 //! Writes the report folder dir whole or not at all: cycles.csv, responses.csv, report.json,

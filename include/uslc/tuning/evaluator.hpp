@@ -21,8 +21,11 @@ inline constexpr double kUnsafe = 1e7;
 class Evaluator {
  public:
   //! Reads the responses of this environment (its controller's limits and setpoint weights for
-  //! the sensitivity estimate) under the settings' cost and robustness limit.
-  Evaluator(const Environment& environment, const TunerSettings& settings);
+  //! the sensitivity estimate) under the settings' cost and robustness limit. With estimate_ms
+  //! every response's Ms is estimated even where the settings check none (max_sensitivity 0):
+  //! the verification reports it.
+  Evaluator(const Environment& environment, const TunerSettings& settings,
+            bool estimate_ms = false);
 
   //! The response of an experiment with these gains, evaluated: J, the Ms excess, the merit and
   //! the residual model's sample.

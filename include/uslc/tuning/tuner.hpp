@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "uslc/analysis/loop_margins.hpp"
 #include "uslc/metrics/evaluation.hpp"
 #include "uslc/safety/gain_limits.hpp"
 #include "uslc/safety/theorem1.hpp"
@@ -149,10 +150,19 @@ struct Verification {
   std::string reason;        //!< why not verified ("" when verified)
   PidGains gains;            //!< the gains verified (or last tried)
   double window = 0.0;       //!< the verification window [s] (duration - t0)
-  StepEvaluation evaluation; //!< its indicators (standard: overshoot, rise, 2 % settling)
+  //! its indicators (standard: overshoot, rise, 2 % settling), and evaluation.sensitivity: Ms
+  //! estimated from the response without a model (metrics/sensitivity.hpp), whatever the
+  //! max_sensitivity check
+  StepEvaluation evaluation;
   double peak_abs_u = 0.0;
   bool target_met = false;   //!< every indicator of the verified response meets its target
   int experiments = 0;       //!< the verification's own
+  //! The gains' margins on a model identified from the verification's last response
+  //! (analysis/identification.hpp, then loop_margins: a continuous PID); none when no model
+  //! fits (a diverged response), and then margins_why_none says why.
+  std::optional<LoopMargins> margins;
+  std::string identified_model;  //!< that model ("" when none)
+  std::string margins_why_none;
 };
 
 struct TuningResult {

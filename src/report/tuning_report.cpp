@@ -93,7 +93,8 @@ SensitivityEstimate ms_estimate(const Verification& v) {
 //! Ms from the verified response, and the margins on the model identified from it.
 std::string robustness_html(const Verification& v) {
   const SensitivityEstimate ms = ms_estimate(v);
-  std::string out = "<p>Ms estimated from the verified response: " + number(ms.peak);
+  std::string out = "<p>Ms estimated from the verified response: " +
+                    (std::isfinite(ms.peak) ? number(ms.peak) : std::string("none"));
   if (v.evaluation.sensitivity && !ms.reliable)
     out += " (" + std::string(to_string(ms.issue)) + ": not reliable)";
   if (!v.margins) return out + ". No model identified: " + html_escape(v.margins_why_none) + ".</p>";

@@ -149,6 +149,27 @@ TEST(SafetyFilter, SettingsAreChecked) {
   }
 }
 
+TEST(SafetyFilter, CaseKeys) {
+  const std::string base =
+      "[plant]\ntransfer_function = \"1/(s+1)\"\n[controller]\nkp = 1\nki = 1\nkd = 0\n"
+      "[experiment]\nduration = 5\nsample_time = 0.01\n[safety]\n";
+  const TuningCase c = parse_case(base + "filter = false\nfilter_confidence = 0.9\nfilter_margin = 0.2\n", "t");
+  EXPECT_FALSE(c.filter.enabled);
+  EXPECT_DOUBLE_EQ(c.filter.confidence, 0.9);
+  EXPECT_DOUBLE_EQ(c.filter.margin, 0.2);
+  EXPECT_TRUE(parse_case(base, "t").filter.enabled);
+  for (const char* bad : {"filter_confidence = 1.0\n", "filter_margin = -0.1\n", "filter = 3\n"}) {
+    try {
+      parse_case(base + bad, "t");
+      ADD_FAILURE() << bad;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(std::string(bad).substr(0, std::string(bad).find(' '))),
+                std::string::npos)
+          << e.what();
+    }
+  }
+}
+
 // On the batch's case where the unfiltered tuner broke most constraints (4 of 13 experiments
 // unsafe, docs/TUNING.md), the filter keeps every experiment safe at a J no worse than 5 %.
 TEST(SafetyFilter, TheTunerRunsNoUnsafeExperimentOnSopdt) {

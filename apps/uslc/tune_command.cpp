@@ -168,6 +168,10 @@ void print_summary(const std::string& name, const TuningResult& result) {
                            result.unsafe_experiments, result.aborted_experiments);
   const Verification& v = result.verification;
   const StandardStepInfo& s = v.evaluation.standard;
+  if (v.ran && v.experiments == 0) {  // refused before it ran (the safety filter's model)
+    std::cout << "  NOT verified: " << v.reason << "\n";
+    return;
+  }
   if (v.ran)
     std::cout << fmt::format(
         "  {} on {:.4g} s: overshoot={} rise={:.4g} s settling (2 %)={:.4g} s peak |u|={:.4g}{}{}\n",

@@ -112,6 +112,7 @@ std::string robustness_html(const Verification& v) {
 //! The verified indicators, or why the result is not verified.
 std::string verification_html(const Verification& v) {
   if (!v.ran) return "<p>Not verified: the verification was off.</p>";
+  if (v.experiments == 0) return "<p><b>Not verified</b>: " + html_escape(v.reason) + ".</p>";
   const StandardStepInfo& s = v.evaluation.standard;
   std::string out = std::string("<p>") + (v.verified ? "Verified" : "<b>Not verified</b>") +
                     " on a " + number(v.window) + " s window (Kp " + number(v.gains.kp) + ", Ki " +

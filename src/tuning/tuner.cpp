@@ -388,7 +388,15 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   if (filter) result.filter_predictions = filter->predictions();
   result.window = learning.duration - learning.t0;
   take_best(result, episode ? episode->best_response : committed_response, env, s);
-  if (s.verification.enabled) verify_result(env, result, s);
+  // Not on a plant: a best the identified model calls unstable would diverge on the long window.
+  if (s.verification.enabled && filter && filter->unstable_on_fit(result.best_gains)) {
+    result.verification.ran = true;
+    result.verification.gains = result.best_gains;
+    result.verification.reason = "not run: the identified model calls the loop unstable";
+    result.verification.margins_why_none = result.verification.reason;
+  } else if (s.verification.enabled) {
+    verify_result(env, result, s);
+  }
   return result;
 }
 

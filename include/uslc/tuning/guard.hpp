@@ -1,7 +1,7 @@
 #pragma once
 //! The one gate every proposal passes, whichever strategy made it: the per-cycle change limit
 //! and the bounds (safety/gain_limits.hpp), then Theorem 1's region (safety/theorem1.hpp).
-//! A further check on candidates (a safety filter) belongs here, after these.
+//! The safety filter (tuning/safety_filter.hpp) judges what the guard lets through.
 
 #include <optional>
 

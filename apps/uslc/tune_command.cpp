@@ -87,6 +87,10 @@ void print_cycle(const CycleRecord& c, bool replayed = false) {
     std::cerr << fmt::format("          {}: {}\n", c.aborted ? "aborted" : "unsafe", c.unsafe_reason);
   if (c.window_grown)
     std::cerr << fmt::format("          window grown to {:.4g} s: the best had not settled\n", c.window);
+  if (!c.filtered.passed)  // the safety filter on the next candidate
+    std::cerr << fmt::format("          filtered: {}{}{}\n", c.filtered.text(),
+                             c.filter_refusals > 0 ? fmt::format(" ({} proposals refused)", c.filter_refusals) : "",
+                             c.filter_adjustment.empty() ? "" : "; next: " + c.filter_adjustment);
 }
 
 //! Refuses an --out folder that holds an input of the run: the report replaces it whole.

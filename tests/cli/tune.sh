@@ -125,4 +125,17 @@ PY
 check "policy evaluate" $py -c "import json; j=json.load(open('$work/eval.json')); assert 0 <= j['sign_agreement']['kp'] <= 1"
 expect_error "train without data" "data" train --out "$work/x.json"
 
+# The safety filter (docs/TUNING.md): a candidate it moves back or refuses is named on the cycle
+# line and in --json, and no experiment of this case breaks a constraint (4 did without it).
+"$uslc" tune cases/ah/ah-sopdt-t0.1.toml --json > "$work/filtered.json" 2> "$work/filtered.err"
+check "the cycle line says filtered and why" grep -q "filtered: .* on model" "$work/filtered.err"
+check "--json: filtered per cycle, none unsafe" $py - "$work/filtered.json" <<'PY'
+import json, sys
+j = json.load(open(sys.argv[1]))
+f = [c["filtered"] for c in j["history"] if c["filtered"]]
+assert f and j["filtered"] == sum(1 for x in f if x["constraint"]), (j["filtered"], f)
+assert all(x["reason"] and x["bound"] is None or x["predicted"] > x["bound"] for x in f), f
+assert j["unsafe"] == 0 and j["filter_predictions"] > 0, (j["unsafe"], j["filter_predictions"])
+PY
+
 finish "tune CLI"

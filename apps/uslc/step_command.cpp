@@ -4,7 +4,9 @@
 
 #include <cmath>
 #include <iostream>
+#include <cstdint>
 #include <memory>
+#include <optional>
 
 #include "commands.hpp"
 #include "uslc/experiment/step_experiment.hpp"
@@ -29,6 +31,8 @@ struct StepOptions {
   double band = 0.02;
   bool json = false;
   std::string csv;
+  std::optional<double> noise;  //!< measurement noise std, a fraction of |amplitude|
+  std::uint64_t noise_seed = 0;
 };
 
 std::string time_text(double v) { return std::isfinite(v) ? fmt::format("{:.6g} s", v) : "n/a"; }
@@ -118,6 +122,8 @@ StepSetup make_setup(const StepOptions& o, const CLI::App& cmd) {
       throw UsageError("--band must be in (0, 1), got " + std::to_string(o.band));
     setup.evaluation.step_info.settling_band = o.band;
   }
+  if (o.noise) setup.experiment.noise_std = *o.noise * std::abs(setup.experiment.amplitude);
+  if (given(cmd, "--noise-seed")) setup.experiment.noise_seed = o.noise_seed;
   setup.experiment.validate();
   setup.evaluation.steady_state = known_steady_state(setup.plant, setup.pid, setup.experiment);
   return setup;
@@ -141,6 +147,12 @@ Action add_step_command(CLI::App& app) {
   cmd->add_option("--band", opt->band, "Settling band (fraction)");
   cmd->add_flag("--json", opt->json, "Print one JSON object");
   cmd->add_option("--csv", opt->csv, "Write t,r,y,u samples to FILE");
+  cmd->add_option("--noise", opt->noise,
+                  "Measurement noise: Gaussian, std this fraction of |amplitude| (0.01: 1 %), held "
+                  "over each sample")
+      ->check(at_least(0.0));
+  cmd->add_option("--noise-seed", opt->noise_seed, "Seed of the noise (default 0)")
+      ->check(whole_at_least(0));
   return [opt, cmd] {
     if (!opt->csv.empty()) check_output_file(opt->csv, "--csv");
     const StepSetup setup = make_setup(*opt, *cmd);

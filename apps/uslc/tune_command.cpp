@@ -53,6 +53,7 @@ struct TuneOptions {
   bool print_case = false;
   std::string method;
   std::optional<std::uint64_t> seed;
+  std::optional<double> noise;  //!< measurement noise std, a fraction of |amplitude|
   std::string out;
   std::string policy;
   std::optional<std::string> plant_process;  //!< program and arguments, split at whitespace
@@ -282,7 +283,8 @@ int run_tune(const TuneOptions& o) {
     return 0;
   }
   const std::filesystem::path& case_path = loaded.path;
-  const TuningCase& tc = loaded.tuning_case;
+  TuningCase tc = loaded.tuning_case;
+  if (o.noise) tc.experiment.noise_std = *o.noise * std::abs(tc.experiment.amplitude);
   RunCaseOptions ro_case;
   ro_case.seed = o.seed;
   if (!o.method.empty()) {
@@ -379,6 +381,10 @@ Action add_tune_command(CLI::App& app) {
   cmd->add_option("--method", opt->method, "uslc | nelder-mead | bobyqa | random | ziegler-nichols | simc | amigo | mrac");
   cmd->add_option("--seed", opt->seed, "Seed of the plant's uncertainty and the noise")
       ->check(whole_at_least(0));
+  cmd->add_option("--noise", opt->noise,
+                  "Measurement noise in every experiment: Gaussian, std this fraction of the step "
+                  "(0.01: 1 %), in place of the case's noise_std; --seed seeds it")
+      ->check(at_least(0.0));
   cmd->add_option("--out", opt->out, "Write cycles.csv, responses.csv, report.json, figures and index.html here");
   cmd->add_option("--policy", opt->policy, "Policy model file (default: the case's, models/uslc-policy.json)");
   cmd->add_option("--plant-process", opt->plant_process,

@@ -359,6 +359,7 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
                              "unstable: not run on a longer window";
       }
       if (grow_to > 0.0) {
+        result.stop_detail.clear();  // learning goes on: not why it stopped
         rec.move = Move::grow;
         candidate = episode->incumbent.global().gains;
         episode->running = Move::grow;

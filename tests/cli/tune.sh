@@ -138,4 +138,18 @@ assert all(x["reason"] and x["bound"] is None or x["predicted"] > x["bound"] for
 assert j["unsafe"] == 0 and j["filter_predictions"] > 0, (j["unsafe"], j["filter_predictions"])
 PY
 
+# --noise: measurement noise relative to the step, in every experiment command; seeded.
+clean=$("$uslc" step --case cases/g2a.toml --json | $py -c "import json,sys; print(json.load(sys.stdin)['cost'])")
+noisy=$("$uslc" step --case cases/g2a.toml --noise 0.01 --noise-seed 3 --json | $py -c "import json,sys; print(json.load(sys.stdin)['cost'])")
+again=$("$uslc" step --case cases/g2a.toml --noise 0.01 --noise-seed 3 --json | $py -c "import json,sys; print(json.load(sys.stdin)['cost'])")
+check "step --noise changes J, the same seed repeats it" test "$clean" != "$noisy" -a "$noisy" = "$again"
+expect_error "step --noise below 0" "noise" step --case cases/g2a.toml --noise -0.1
+"$uslc" tune cases/g2a.toml --noise 0.01 --seed 3 --json --quiet > "$work/noisy.json"
+check "tune --noise: the experiments are noisy" $py - "$work/noisy.json" "$clean" <<'PY'
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert abs(j["history"][0]["cost"] - float(sys.argv[2])) > 1e-9, j["history"][0]["cost"]  # not the clean J
+PY
+expect_error "tune --noise below 0" "noise" tune cases/g2a.toml --noise -1
+
 finish "tune CLI"

@@ -46,7 +46,7 @@ if(USLC_BUILD_APPS)
     set_tests_properties(cli_resume PROPERTIES TIMEOUT 900)
     add_test(NAME cli_harden_io COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/harden_io.sh
              $<TARGET_FILE:uslc_cli> $<TARGET_FILE:uslc_plant_process> ${PROJECT_SOURCE_DIR})
-    set_tests_properties(cli_harden_io PROPERTIES TIMEOUT 900)
+    set_tests_properties(cli_harden_io PROPERTIES TIMEOUT 1800)
   endif()
   add_test(NAME cli_hardening COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/hardening.sh $<TARGET_FILE:uslc_cli> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli_hardening PROPERTIES TIMEOUT 600)

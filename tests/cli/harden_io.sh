@@ -25,7 +25,7 @@ no_temporaries() {  # DIR: no mkstemp/mkdtemp leftovers anywhere below
 # --- 1. No shell: a hostile case name and --out path ---------------------------------------
 pwn="$work/pwn"
 mkdir -p "$pwn"
-$py - cases/g1-paper.toml "$work/evil.toml" "$pwn" <<'PY'
+$py - cases/g2b.toml "$work/evil.toml" "$pwn" <<'PY'
 import re, sys
 src, dst, pwn = sys.argv[1:4]
 name = (f"evil' \"q\" `touch {pwn}/bq` $(touch {pwn}/dollar) <script>alert(1)</script> & it''s\n"
@@ -96,12 +96,13 @@ done
 check "train --out over --data: the dataset is untouched" cmp -s "$work/data.csv" "$work/data.before"
 
 # --- 3. Whole or nothing ----------------------------------------------------------------------
-"$uslc" tune cases/g1-paper.toml --quiet --out "$work/rep" > /dev/null 2>&1  # an earlier report
+# A short case that ends without its target (exit 3): what is checked is the files.
+"$uslc" tune cases/ah/ah-sopdt-t0.1.toml --quiet --out "$work/rep" > /dev/null 2>&1  # an earlier report
 echo stale > "$work/rep/stale-from-an-earlier-run.csv"
 echo stale > "$work/rep/responses/experiment-9999.csv"
 ln -s ../victim "$work/rep/responses.svg.tmp"
-"$uslc" tune cases/g1-paper.toml --quiet --out "$work/rep" > /dev/null 2>&1
-check "tune --out over an earlier report: exit 3 (G1 ends without its target)" test $? -eq 3
+"$uslc" tune cases/ah/ah-sopdt-t0.1.toml --quiet --out "$work/rep" > /dev/null 2>&1
+check "tune --out over an earlier report: exit 3 (the case ends without its target)" test $? -eq 3
 check "earlier report replaced whole" test ! -e "$work/rep/stale-from-an-earlier-run.csv" \
   -a ! -e "$work/rep/responses/experiment-9999.csv" -a ! -e "$work/rep/responses.svg.tmp"
 check "the planted symlink's target untouched" test "$(head -1 "$work/victim")" = "t,r,y,u"

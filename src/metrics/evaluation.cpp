@@ -6,8 +6,17 @@
 
 namespace uslc {
 
-StepEvaluation evaluate_response(const SampledResponse& r, const EvaluationOptions& options) {
+StepEvaluation evaluate_response(const SampledResponse& measured, const EvaluationOptions& options) {
   StepEvaluation out;
+  out.noise_std = estimate_noise_std(measured.y);
+  out.denoised = !measured.diverged &&
+                 out.noise_std > options.noise_threshold * std::abs(measured.amplitude);
+  std::vector<double> clean;
+  SampledResponse r = measured;
+  if (out.denoised) {
+    clean = denoise(measured.y, {.noise_std = out.noise_std});
+    r.y = clean;
+  }
   const double nan = std::numeric_limits<double>::quiet_NaN();
   std::optional<double> steady = options.steady_state;
   if (r.diverged) steady = nan;

@@ -35,6 +35,7 @@ nlohmann::json to_json(const StepEvaluation& e) {
       {"energy", number(i.energy)},
       {"peak_u", number(i.peak_abs_u)},
       {"cost", number(e.cost)},
+      {"noise", {{"std", number(e.noise_std)}, {"denoised", e.denoised}}},
   };
   if (e.sensitivity) {
     // The model-free Ms estimate, when the tuner asked for it.

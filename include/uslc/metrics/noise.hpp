@@ -1,0 +1,36 @@
+#pragma once
+//! Measurement noise in a sampled response: its level estimated from the data, and the response
+//! with it removed, so that every indicator reads the response and not the noise (issue 20).
+
+#include <span>
+#include <vector>
+
+namespace uslc {
+
+//! A response whose estimated noise std is below this fraction of |amplitude| is read as it is:
+//! a noise-free simulation estimates 1e-6 or less (tests/test_noise.cpp), and noise this small
+//! moves no indicator by more than 0.01 % of the step.
+inline constexpr double kNoiseThreshold = 1e-4;
+
+//! The noise std of y [output units], white noise assumed: the median absolute third difference
+//! over the finite samples, scaled to a Gaussian std (a third difference of white noise has
+//! variance 20 sigma^2; a smooth response's third differences are of order y''' dt^3, and the
+//! median ignores the few at a kink). 0 for fewer than 4 samples. Coloured noise reads low.
+double estimate_noise_std(std::span<const double> y);
+
+struct DenoiseOptions {
+  double noise_std = 0.0;  //!< sigma [output units], e.g. estimate_noise_std(y)
+  double gamma = 3.0;      //!< ICI confidence factor: larger smooths more (2 lets noise break
+                           //!< the rule at narrow windows: peaks 3 sigma high)
+  int max_half_width = 256;  //!< the widest window is 2 h + 1 samples (capped at a quarter of y)
+};
+
+//! y with the noise removed: at every sample a local quadratic fit (Savitzky-Golay) whose
+//! half-width is chosen there by the intersection-of-confidence-intervals rule (Katkovnik):
+//! the widest window whose estimate stays within gamma standard errors of every narrower one.
+//! Narrow where the response moves (a peak, the rise), wide where it is flat (the settled tail,
+//! which also makes the end value a mean over it). The index is the coordinate: samples are
+//! taken as evenly spaced. Non-finite samples or sigma <= 0: y is returned unchanged.
+std::vector<double> denoise(std::span<const double> y, const DenoiseOptions& options);
+
+}  // namespace uslc

@@ -1,0 +1,139 @@
+// Measurement noise: its estimate from the data, the denoised response (exact on quadratics,
+// unchanged without noise), and the indicators of evaluate_response under noise against the
+// noise-free ones (randomized over seeds, tolerances stated where they are checked).
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <vector>
+
+#include "support/analytic.hpp"
+#include "uslc/metrics/evaluation.hpp"
+#include "uslc/metrics/noise.hpp"
+
+namespace {
+
+using uslc::test::second_order;
+using uslc::test::time_grid;
+
+//! The step response of a second-order loop (zeta 0.5, wn 10 rad/s: 16 % overshoot, rises in
+//! 0.24 s) on a 2 s window of 4001 samples, as the paper's G1 case records it.
+struct Response {
+  std::vector<double> t = time_grid(5e-4, 2.0);
+  std::vector<double> y;
+  Response() {
+    for (const double x : t) y.push_back(second_order(0.5, 10.0, x));
+  }
+};
+
+std::vector<double> with_noise(const std::vector<double>& y, double sigma, unsigned seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0.0, sigma);
+  std::vector<double> out = y;
+  for (double& v : out) v += noise(rng);
+  return out;
+}
+
+uslc::StepEvaluation evaluate(const std::vector<double>& t, const std::vector<double>& y) {
+  uslc::SampledResponse r{t, y, {}, 0.0, 1.0, 0.0, false};
+  uslc::EvaluationOptions options;
+  options.cost.scale = uslc::CostScale::relative;
+  options.cost.target = {0.02, 0.01, 0.3, 0.2};
+  return evaluate_response(r, options);
+}
+
+TEST(NoiseEstimate, RecoversTheStdOfWhiteNoiseOnASmoothResponse) {
+  const Response clean;
+  for (const double sigma : {1e-3, 1e-2, 3e-2}) {
+    for (unsigned seed = 1; seed <= 10; ++seed) {
+      // The MAD of 4000 differences: a relative standard error of about 2 %; 8 % is 4 of them.
+      EXPECT_NEAR(uslc::estimate_noise_std(with_noise(clean.y, sigma, seed)), sigma, 0.08 * sigma)
+          << "sigma " << sigma << " seed " << seed;
+    }
+  }
+}
+
+TEST(NoiseEstimate, ANoiseFreeResponseEstimatesFarBelowTheThreshold) {
+  const Response clean;
+  EXPECT_LT(uslc::estimate_noise_std(clean.y), 1e-3 * uslc::kNoiseThreshold);
+  // A kink (the step) and a constant stretch do not read as noise.
+  std::vector<double> ramp(1000, 0.0);
+  for (std::size_t k = 500; k < ramp.size(); ++k) ramp[k] = 1e-3 * static_cast<double>(k - 500);
+  EXPECT_EQ(uslc::estimate_noise_std(ramp), 0.0);
+  EXPECT_EQ(uslc::estimate_noise_std(std::vector<double>{1.0, 2.0, 3.0}), 0.0);
+}
+
+TEST(Denoise, IsExactOnAQuadraticAndLeavesCleanOrBrokenDataAlone) {
+  std::vector<double> q(500);
+  for (std::size_t k = 0; k < q.size(); ++k) q[k] = 0.3 + 0.01 * k - 2e-5 * double(k) * double(k);
+  const std::vector<double> d = uslc::denoise(q, {.noise_std = 0.01});
+  for (std::size_t k = 0; k + 1 < q.size(); ++k) ASSERT_NEAR(d[k], q[k], 1e-9) << k;
+  // The end value is a tail mean, which ICI keeps short on this curve (it falls by sigma per
+  // sample at the end): within gamma (3) sigma and a half.
+  EXPECT_NEAR(d.back(), q.back(), 0.035);
+  EXPECT_EQ(uslc::denoise(q, {.noise_std = 0.0}), q);
+  std::vector<double> broken = q;
+  broken[100] = std::numeric_limits<double>::quiet_NaN();
+  const std::vector<double> b = uslc::denoise(broken, {.noise_std = 0.01});
+  EXPECT_TRUE(std::isnan(b[100]));
+  EXPECT_EQ(b[99], q[99]);
+}
+
+TEST(Denoise, RemovesMostOfTheNoiseAndKeepsThePeak) {
+  const Response clean;
+  const double sigma = 0.01;
+  for (unsigned seed = 1; seed <= 10; ++seed) {
+    const std::vector<double> d = uslc::denoise(with_noise(clean.y, sigma, seed), {.noise_std = sigma});
+    double sq = 0.0;
+    for (std::size_t k = 0; k < d.size(); ++k) sq += (d[k] - clean.y[k]) * (d[k] - clean.y[k]);
+    // Smoothing over tens to hundreds of samples: the rms error a fifth of sigma or less.
+    EXPECT_LT(std::sqrt(sq / d.size()), 0.2 * sigma) << seed;
+    const double peak = *std::max_element(d.begin(), d.end());
+    const double true_peak = *std::max_element(clean.y.begin(), clean.y.end());
+    EXPECT_NEAR(peak, true_peak, sigma) << seed;  // the raw maximum is about 3 sigma high
+    EXPECT_NEAR(d.back(), clean.y.back(), 0.25 * sigma) << seed;
+  }
+}
+
+TEST(EvaluateResponse, ANoiseFreeResponseIsReadAsItIs) {
+  const Response clean;
+  const uslc::StepEvaluation e = evaluate(clean.t, clean.y);
+  EXPECT_FALSE(e.denoised);
+  const uslc::PaperIndicators p = uslc::paper_indicators(clean.t, clean.y, 0.0, 1.0);
+  EXPECT_EQ(e.paper.overshoot, p.overshoot);
+  EXPECT_EQ(e.paper.error, p.error);
+  EXPECT_EQ(e.paper.rise_time, p.rise_time);
+  EXPECT_EQ(e.paper.settling_time, p.settling_time);
+}
+
+TEST(EvaluateResponse, IndicatorsUnderNoiseStayNearTheNoiseFreeOnes) {
+  const Response clean;
+  const uslc::StepEvaluation truth = evaluate(clean.t, clean.y);
+  for (const double sigma : {0.01, 0.03}) {
+    for (unsigned seed = 1; seed <= 10; ++seed) {
+      SCOPED_TRACE("sigma " + std::to_string(sigma) + " seed " + std::to_string(seed));
+      const std::vector<double> noisy = with_noise(clean.y, sigma, seed);
+      const uslc::StepEvaluation e = evaluate(clean.t, noisy);
+      EXPECT_TRUE(e.denoised);
+      EXPECT_NEAR(e.noise_std, sigma, 0.08 * sigma);
+      EXPECT_NEAR(e.paper.overshoot, truth.paper.overshoot, 0.5 * sigma);
+      EXPECT_NEAR(e.paper.error, truth.paper.error, 0.25 * sigma);
+      ASSERT_TRUE(e.paper.rise_time && e.paper.settling_time);
+      // The crossings: y rises at about 5 /s through y* and 7 /s through 0.95, so sigma moves
+      // a sample's crossing by sigma / slope (the first of many noisy samples, more); the
+      // denoised one stays within that (measured: 0.7 of it, over 30 seeds).
+      EXPECT_NEAR(*e.paper.rise_time, *truth.paper.rise_time, sigma / 5.0);
+      EXPECT_NEAR(*e.paper.settling_time, *truth.paper.settling_time, sigma / 7.0);
+      EXPECT_NEAR(e.cost, truth.cost, 0.1 * truth.cost);
+      // The raw samples' reads, for scale: the peak sample is several sigma high.
+      const uslc::PaperIndicators raw = uslc::paper_indicators(clean.t, noisy, 0.0, 1.0);
+      EXPECT_GT(std::abs(raw.overshoot - truth.paper.overshoot),
+                std::abs(e.paper.overshoot - truth.paper.overshoot));
+    }
+  }
+}
+
+}  // namespace

@@ -66,18 +66,22 @@ TEST(NoiseEstimate, ANoiseFreeResponseEstimatesFarBelowTheThreshold) {
   EXPECT_EQ(uslc::estimate_noise_std(std::vector<double>{1.0, 2.0, 3.0}), 0.0);
 }
 
-TEST(Denoise, IsExactOnAQuadraticAndLeavesCleanOrBrokenDataAlone) {
+TEST(Denoise, IsExactOnItsPolynomialsAndLeavesCleanOrBrokenDataAlone) {
+  std::vector<double> line(300);
+  for (std::size_t k = 0; k < line.size(); ++k) line[k] = 0.3 + 0.01 * double(k);
+  const std::vector<double> l = uslc::denoise(line, {.noise_std = 0.01}).y;  // degree 1
+  for (std::size_t k = 0; k + 1 < line.size(); ++k) ASSERT_NEAR(l[k], line[k], 1e-9) << k;
   std::vector<double> q(500);
   for (std::size_t k = 0; k < q.size(); ++k) q[k] = 0.3 + 0.01 * k - 2e-5 * double(k) * double(k);
-  const std::vector<double> d = uslc::denoise(q, {.noise_std = 0.01});
+  const std::vector<double> d = uslc::denoise(q, {.noise_std = 0.01, .degree = 2}).y;
   for (std::size_t k = 0; k + 1 < q.size(); ++k) ASSERT_NEAR(d[k], q[k], 1e-9) << k;
   // The end value is a tail mean, which ICI keeps short on this curve (it falls by sigma per
   // sample at the end): within gamma (3) sigma and a half.
   EXPECT_NEAR(d.back(), q.back(), 0.035);
-  EXPECT_EQ(uslc::denoise(q, {.noise_std = 0.0}), q);
+  EXPECT_EQ(uslc::denoise(q, {.noise_std = 0.0}).y, q);
   std::vector<double> broken = q;
   broken[100] = std::numeric_limits<double>::quiet_NaN();
-  const std::vector<double> b = uslc::denoise(broken, {.noise_std = 0.01});
+  const std::vector<double> b = uslc::denoise(broken, {.noise_std = 0.01}).y;
   EXPECT_TRUE(std::isnan(b[100]));
   EXPECT_EQ(b[99], q[99]);
 }
@@ -86,11 +90,12 @@ TEST(Denoise, RemovesMostOfTheNoiseAndKeepsThePeak) {
   const Response clean;
   const double sigma = 0.01;
   for (unsigned seed = 1; seed <= 10; ++seed) {
-    const std::vector<double> d = uslc::denoise(with_noise(clean.y, sigma, seed), {.noise_std = sigma});
+    const std::vector<double> d = uslc::denoise(with_noise(clean.y, sigma, seed), {.noise_std = sigma}).y;
     double sq = 0.0;
     for (std::size_t k = 0; k < d.size(); ++k) sq += (d[k] - clean.y[k]) * (d[k] - clean.y[k]);
-    // Smoothing over tens to hundreds of samples: the rms error a fifth of sigma or less.
-    EXPECT_LT(std::sqrt(sq / d.size()), 0.2 * sigma) << seed;
+    // Smoothing over tens to hundreds of samples: the rms error 0.3 sigma or less (measured
+    // 0.27 at most).
+    EXPECT_LT(std::sqrt(sq / d.size()), 0.3 * sigma) << seed;
     const double peak = *std::max_element(d.begin(), d.end());
     const double true_peak = *std::max_element(clean.y.begin(), clean.y.end());
     EXPECT_NEAR(peak, true_peak, sigma) << seed;  // the raw maximum is about 3 sigma high
@@ -113,26 +118,65 @@ TEST(EvaluateResponse, IndicatorsUnderNoiseStayNearTheNoiseFreeOnes) {
   const Response clean;
   const uslc::StepEvaluation truth = evaluate(clean.t, clean.y);
   for (const double sigma : {0.01, 0.03}) {
+    double raw_sq = 0.0, denoised_sq = 0.0;  // of the overshoot's errors
     for (unsigned seed = 1; seed <= 10; ++seed) {
       SCOPED_TRACE("sigma " + std::to_string(sigma) + " seed " + std::to_string(seed));
       const std::vector<double> noisy = with_noise(clean.y, sigma, seed);
       const uslc::StepEvaluation e = evaluate(clean.t, noisy);
       EXPECT_TRUE(e.denoised);
       EXPECT_NEAR(e.noise_std, sigma, 0.08 * sigma);
-      EXPECT_NEAR(e.paper.overshoot, truth.paper.overshoot, 0.5 * sigma);
+      // The local line flattens the peak: low by up to 0.7 sigma (measured, 1 % and 3 %).
+      EXPECT_NEAR(e.paper.overshoot, truth.paper.overshoot, 0.75 * sigma);
       EXPECT_NEAR(e.paper.error, truth.paper.error, 0.25 * sigma);
       ASSERT_TRUE(e.paper.rise_time && e.paper.settling_time);
       // The crossings: y rises at about 5 /s through y* and 7 /s through 0.95, so sigma moves
       // a sample's crossing by sigma / slope (the first of many noisy samples, more); the
-      // denoised one stays within that (measured: 0.7 of it, over 30 seeds).
-      EXPECT_NEAR(*e.paper.rise_time, *truth.paper.rise_time, sigma / 5.0);
-      EXPECT_NEAR(*e.paper.settling_time, *truth.paper.settling_time, sigma / 7.0);
+      // denoised one stays within 1.5 times that (measured: 1.2 at most, over 30 seeds).
+      EXPECT_NEAR(*e.paper.rise_time, *truth.paper.rise_time, 1.5 * sigma / 5.0);
+      EXPECT_NEAR(*e.paper.settling_time, *truth.paper.settling_time, 1.5 * sigma / 7.0);
       EXPECT_NEAR(e.cost, truth.cost, 0.1 * truth.cost);
-      // The raw samples' reads, for scale: the peak sample is several sigma high.
       const uslc::PaperIndicators raw = uslc::paper_indicators(clean.t, noisy, 0.0, 1.0);
-      EXPECT_GT(std::abs(raw.overshoot - truth.paper.overshoot),
-                std::abs(e.paper.overshoot - truth.paper.overshoot));
+      raw_sq += std::pow(raw.overshoot - truth.paper.overshoot, 2);
+      denoised_sq += std::pow(e.paper.overshoot - truth.paper.overshoot, 2);
     }
+    // The raw samples' reads, for scale: the peak sample is about 3 sigma high.
+    EXPECT_LT(denoised_sq, raw_sq / 4.0) << sigma;
+  }
+}
+
+}  // namespace
+
+namespace {
+
+TEST(EvaluateResponse, ALoopThatCreepsUpToTheSetpointDoesNotReachItUnderNoise) {
+  // 1 - exp(-t) over 20 s ends 2e-9 below y*: never reached, noise-free or not.
+  const std::vector<double> t = time_grid(0.01, 20.0);
+  std::vector<double> y;
+  for (const double x : t) y.push_back(1.0 - std::exp(-x));
+  EXPECT_FALSE(evaluate(t, y).paper.rise_time);
+  for (unsigned seed = 1; seed <= 10; ++seed) {
+    const uslc::StepEvaluation e = evaluate(t, with_noise(y, 0.01, seed));
+    ASSERT_TRUE(e.denoised);
+    EXPECT_FALSE(e.paper.rise_time) << seed << ": " << *e.paper.rise_time;
+    ASSERT_TRUE(e.paper.settling_time);  // 0.95 is passed at ln 20 = 3.0 s, steeply
+    EXPECT_NEAR(*e.paper.settling_time, std::log(20.0), 0.01 / 0.05);
+  }
+}
+
+}  // namespace
+
+namespace {
+
+TEST(EvaluateResponse, AMonotoneResponseShowsNoOvershootUnderNoise) {
+  // 1 - (1 + t) exp(-t): critically damped, no overshoot; its knee into the final value is
+  // where a local quadratic would bulge.
+  const std::vector<double> t = time_grid(0.05, 60.0);
+  std::vector<double> y;
+  for (const double x : t) y.push_back(1.0 - (1.0 + x) * std::exp(-x));
+  for (unsigned seed = 1; seed <= 10; ++seed) {
+    const uslc::StepEvaluation e = evaluate(t, with_noise(y, 0.03, seed));
+    EXPECT_LT(e.paper.overshoot, 0.3 * 0.03) << seed;  // the raw samples: about 3 sigma
+    EXPECT_FALSE(e.paper.rise_time) << seed;
   }
 }
 

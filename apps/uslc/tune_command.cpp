@@ -54,6 +54,7 @@ struct TuneOptions {
   std::string method;
   std::optional<std::uint64_t> seed;
   std::optional<double> noise;  //!< measurement noise std, a fraction of |amplitude|
+  std::optional<std::uint64_t> noise_seed;  //!< the noise's alone (--seed also redraws the plant)
   std::string out;
   std::string policy;
   std::optional<std::string> plant_process;  //!< program and arguments, split at whitespace
@@ -287,6 +288,7 @@ int run_tune(const TuneOptions& o) {
   if (o.noise) tc.experiment.noise_std = *o.noise * std::abs(tc.experiment.amplitude);
   RunCaseOptions ro_case;
   ro_case.seed = o.seed;
+  ro_case.noise_seed = o.noise_seed;
   if (!o.method.empty()) {
     ro_case.method = learning_method_named(o.method);
     if (!ro_case.method)
@@ -383,8 +385,12 @@ Action add_tune_command(CLI::App& app) {
       ->check(whole_at_least(0));
   cmd->add_option("--noise", opt->noise,
                   "Measurement noise in every experiment: Gaussian, std this fraction of the step "
-                  "(0.01: 1 %), in place of the case's noise_std; --seed seeds it")
+                  "(0.01: 1 %), in place of the case's noise_std; --noise-seed or --seed seeds it")
       ->check(at_least(0.0));
+  cmd->add_option("--noise-seed", opt->noise_seed,
+                  "Seed of the noise alone, in place of the case's noise_seed (--seed also redraws "
+                  "the plant's uncertainty)")
+      ->check(whole_at_least(0));
   cmd->add_option("--out", opt->out, "Write cycles.csv, responses.csv, report.json, figures and index.html here");
   cmd->add_option("--policy", opt->policy, "Policy model file (default: the case's, models/uslc-policy.json)");
   cmd->add_option("--plant-process", opt->plant_process,

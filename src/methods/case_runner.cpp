@@ -125,6 +125,7 @@ TuningCase with_overrides(const TuningCase& tuning_case, const RunCaseOptions& o
     tc.plant.seed = *options.seed;
     tc.experiment.noise_seed = *options.seed;
   }
+  if (options.noise_seed) tc.experiment.noise_seed = *options.noise_seed;
   return tc;
 }
 

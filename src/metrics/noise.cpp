@@ -82,10 +82,15 @@ constexpr std::array<int, 16> kHalfWidths = {1, 2, 3, 4, 6, 8, 11, 16, 23, 32, 4
 
 //! The intersection-of-confidence-intervals rule over estimates of one value from ever wider
 //! windows (fit(i): value and variance / sigma^2 of the i-th, nullopt past the widest): the
-//! last estimate whose interval meets every narrower one's.
+//! last estimate whose interval meets every narrower one's, and its index (0 for `first`).
+struct IciChoice {
+  std::size_t index = 0;
+  LocalFit fit;
+};
 template <class Fit>
-Real ici(Real first, Real sigma, double gamma, Fit fit) {
-  Real lower = -std::numeric_limits<Real>::infinity(), upper = -lower, chosen = first;
+IciChoice ici(Real first, Real sigma, double gamma, Fit fit) {
+  Real lower = -std::numeric_limits<Real>::infinity(), upper = -lower;
+  IciChoice chosen{0, {first, 1}};
   for (std::size_t i = 0;; ++i) {
     const std::optional<LocalFit> f = fit(i);
     if (!f) return chosen;
@@ -93,38 +98,70 @@ Real ici(Real first, Real sigma, double gamma, Fit fit) {
     lower = std::max(lower, f->value - half);
     upper = std::min(upper, f->value + half);
     if (lower > upper) return chosen;  // this window's estimate left the narrower ones' intervals
-    chosen = f->value;
+    chosen = {i, *f};
   }
+}
+
+//! Each index replaced by the median of its neighbours' within +-radius: the rule breaks early
+//! by chance at a few samples (at gamma 3, a few in a hundred), and those would carry nearly
+//! the raw noise into the peak, which reads the most extreme sample.
+std::vector<std::size_t> median_filtered(const std::vector<std::size_t>& v, std::size_t radius) {
+  std::vector<std::size_t> out(v.size()), window;
+  for (std::size_t k = 0; k < v.size(); ++k) {
+    const std::size_t lo = k >= radius ? k - radius : 0, hi = std::min(v.size() - 1, k + radius);
+    window.assign(v.begin() + static_cast<std::ptrdiff_t>(lo), v.begin() + static_cast<std::ptrdiff_t>(hi) + 1);
+    const auto mid = window.begin() + static_cast<std::ptrdiff_t>(window.size() / 2);
+    std::nth_element(window.begin(), mid, window.end());
+    out[k] = *mid;
+  }
+  return out;
 }
 
 }  // namespace
 
-std::vector<double> denoise(std::span<const double> y, const DenoiseOptions& options) {
-  std::vector<double> out(y.begin(), y.end());
+DenoisedSignal denoise(std::span<const double> y, const DenoiseOptions& options) {
+  DenoisedSignal out{{y.begin(), y.end()}, std::vector<double>(y.size(), 0.0)};
   const double sigma = options.noise_std;
   if (!(sigma > 0.0 && std::isfinite(sigma)) || y.size() < 4) return out;
   if (!std::all_of(y.begin(), y.end(), [](double v) { return std::isfinite(v); })) return out;
   const PrefixMoments moments(y);
   const std::size_t n = y.size();
   const int cap = std::min(options.max_half_width, static_cast<int>(n / 4));
+  const auto keep = [&](std::size_t k, const LocalFit& f) {
+    out.y[k] = static_cast<double>(f.value);
+    out.std_error[k] = static_cast<double>(sigma * std::sqrt(f.variance));
+  };
+  const auto fit_at = [&](std::size_t k, std::size_t i) {
+    const auto h = static_cast<std::size_t>(kHalfWidths[i]);
+    return local_fit(moments, k >= h ? k - h : 0, std::min(n - 1, k + h), k, options.degree);
+  };
+  std::vector<std::size_t> width(n);
   for (std::size_t k = 0; k < n; ++k) {
-    out[k] = static_cast<double>(ici(y[k], sigma, options.gamma, [&](std::size_t i) {
-      if (i == kHalfWidths.size() || (i > 0 && kHalfWidths[i] > cap)) return std::optional<LocalFit>();
-      const int h = kHalfWidths[i];
-      const std::size_t lo = k >= static_cast<std::size_t>(h) ? k - h : 0;
-      return std::optional(local_fit(moments, lo, std::min(n - 1, k + h), k));
-    }));
+    width[k] = ici(y[k], sigma, options.gamma, [&](std::size_t i) {
+                 if (i == kHalfWidths.size() || (i > 0 && kHalfWidths[i] > cap))
+                   return std::optional<LocalFit>();
+                 return std::optional(fit_at(k, i));
+               }).index;
   }
+  width = median_filtered(width, 8);
+  for (std::size_t k = 0; k < n; ++k) keep(k, fit_at(k, width[k]));
   // The end value, which the error and the overshoot read: the mean of the tail (variance
   // 1 / m; the one-sided quadratic's is 9 / m, a line's 4 / m, and both read a ringing tail
   // worse) as long as it agrees with the shorter tails' (a tail that still moves keeps it
   // short: it lags by up to about gamma sigma); up to half the window.
-  out[n - 1] = static_cast<double>(ici(y[n - 1], sigma, options.gamma, [&](std::size_t i) {
+  keep(n - 1, ici(y[n - 1], sigma, options.gamma, [&](std::size_t i) {
     const auto m = std::max<std::size_t>(i + 1, std::llround(std::pow(std::sqrt(2.0), i)));
     if (m > n / 2) return std::optional<LocalFit>();
     return std::optional(local_fit(moments, n - m, n - 1, n - 1, 0));
-  }));
+  }).fit);
   return out;
+}
+
+bool reaches_beyond_noise(const DenoisedSignal& d, std::size_t from, double level, double s,
+                          double gamma) noexcept {
+  for (std::size_t k = from; k < d.y.size(); ++k)
+    if (s * (d.y[k] - level) > gamma * d.std_error[k]) return true;
+  return false;
 }
 
 }  // namespace uslc

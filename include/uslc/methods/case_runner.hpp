@@ -21,6 +21,7 @@ struct RunCaseOptions {
   std::optional<LearningMethod> method;  //!< overrides [learning] method
   //! Overrides [plant] seed and [experiment] noise_seed (the uncertainty draw and the noise).
   std::optional<std::uint64_t> seed;
+  std::optional<std::uint64_t> noise_seed;  //!< overrides [experiment] noise_seed (and seed's)
   //! The policy of method uslc: a loaded one if set (copied per run, so one options object may
   //! serve several threads), else loaded from policy_path, else from the case's [learning]
   //! policy as written, found by find_data_file (the working directory, then the installed or

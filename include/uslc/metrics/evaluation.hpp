@@ -33,6 +33,10 @@ struct StepEvaluation {
   std::optional<SensitivityEstimate> sensitivity;  //!< if options.sensitivity was set
   double noise_std = 0.0;  //!< estimate_noise_std of the measured y [output units]
   bool denoised = false;   //!< above the threshold: the indicators read the denoised y
+  //! The standard errors the noise leaves in the paper's indicators (all 0 when not denoised):
+  //! of the overshoot from the peak's and the end's, of the error from the end's, of a crossing
+  //! time from the level's over the slope there (0 for a level not reached).
+  PaperIndicators paper_std{0.0, 0.0, 0.0, 0.0};
 };
 
 //! A diverged response has NaN standard indicators and the diverged penalty in the cost, and is

@@ -23,14 +23,32 @@ struct DenoiseOptions {
   double gamma = 3.0;      //!< ICI confidence factor: larger smooths more (2 lets noise break
                            //!< the rule at narrow windows: peaks 3 sigma high)
   int max_half_width = 256;  //!< the widest window is 2 h + 1 samples (capped at a quarter of y)
+  //! Of the local fits, 1 or 2. A quadratic keeps peaks and crossings sharper (1.4 ms against
+  //! 2.4 ms on a 0.24 s rise at 1 % noise) but bulges past the knee where a monotone response
+  //! meets its final value (+1.8 % on ah-sopdt-t5 at 3 %): a phantom overshoot, which also
+  //! makes y* look reached. A line's estimate at the centre is the window's mean on a concave
+  //! knee and never bulges.
+  std::size_t degree = 1;
 };
 
-//! y with the noise removed: at every sample a local quadratic fit (Savitzky-Golay) whose
+struct DenoisedSignal {
+  std::vector<double> y;          //!< the estimate at every sample
+  std::vector<double> std_error;  //!< its standard error [output units] (0 where y is unchanged)
+};
+
+//! y with the noise removed: at every sample a local polynomial fit (options.degree) whose
 //! half-width is chosen there by the intersection-of-confidence-intervals rule (Katkovnik):
-//! the widest window whose estimate stays within gamma standard errors of every narrower one.
+//! the widest window whose estimate stays within gamma standard errors of every narrower one,
+//! the widths then median-filtered over 17 samples.
 //! Narrow where the response moves (a peak, the rise), wide where it is flat (the settled tail,
 //! which also makes the end value a mean over it). The index is the coordinate: samples are
 //! taken as evenly spaced. Non-finite samples or sigma <= 0: y is returned unchanged.
-std::vector<double> denoise(std::span<const double> y, const DenoiseOptions& options);
+DenoisedSignal denoise(std::span<const double> y, const DenoiseOptions& options);
+
+//! Whether a denoised signal reaches a level in direction s (+1 or -1) beyond doubt: some
+//! sample from `from` on exceeds it by gamma standard errors. A signal that creeps up to the
+//! level and wobbles about it, as noise makes a loop that approaches y* from below, does not.
+bool reaches_beyond_noise(const DenoisedSignal& d, std::size_t from, double level, double s,
+                          double gamma) noexcept;
 
 }  // namespace uslc

@@ -9,6 +9,7 @@
 #include "uslc/analysis/loop_margins.hpp"
 #include "uslc/methods/case_runner.hpp"
 #include "uslc/tuning/case_file.hpp"
+#include "uslc/tuning/evaluator.hpp"
 #include "uslc/tuning/safety.hpp"
 #include "uslc/tuning/tuner.hpp"
 
@@ -377,6 +378,43 @@ TEST(CaseFile, SafetyTableAndTheOldKey) {
   EXPECT_THROW(parse_case(base + "[safety]\nmax_overshot = 0.1\n", "t"), std::invalid_argument);
   EXPECT_THROW(parse_case(base + "[learning]\nverify_max_window = 0.5\n", "t"),
                std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace uslc
+
+namespace uslc {
+namespace {
+
+// Issue 20: measurement noise alone (1 % and 3 % of the step) neither aborts an experiment
+// nor breaks a constraint that the noise-free experiment keeps: the bounds from the initial
+// loop, and an overshoot bound 2 % above the loop's own (the overshoot is read denoised).
+TEST(Safety, NoiseAloneNeitherAbortsNorBreaksAConstraint) {
+  auto clean = g1_environment();
+  const PidGains initial{90, 3, 1, 100};
+  const StepResponse first = clean.run(initial);
+  const Evaluator reader(clean, settings(1));
+  const SafetyLimits defaults = resolve_safety({}, first, reader.evaluate(first, initial).evaluation,
+                                               clean.controller(), clean.settings());
+  for (const PidGains& gains : {initial, PidGains{45, 6, 2, 100}, PidGains{6, 15, 6, 100}}) {
+    SafetyLimits limits = defaults;
+    const StepEvaluation quiet = reader.evaluate(clean.run(gains), gains).evaluation;
+    limits.max_overshoot = quiet.standard.overshoot / 100.0 + 0.02;
+    for (const double noise : {0.01, 0.03}) {
+      for (std::uint64_t seed = 1; seed <= 5; ++seed) {
+        ExperimentSettings x = clean.settings();
+        x.noise_std = noise, x.noise_seed = seed;
+        SimulatedEnvironment env(Plant(kG1), clean.controller(), x);
+        env.set_abort_limits(limits);
+        const StepResponse r = env.run(gains);
+        const StepEvaluation e = reader.evaluate(r, gains).evaluation;
+        EXPECT_TRUE(e.denoised);
+        EXPECT_FALSE(r.aborted) << gains.kp << " noise " << noise << " seed " << seed;
+        EXPECT_EQ(safety_violation(r, e, limits), "")
+            << gains.kp << " noise " << noise << " seed " << seed;
+      }
+    }
+  }
 }
 
 }  // namespace

@@ -141,6 +141,7 @@ nlohmann::json cycle_json(const CycleRecord& c, bool replayed) {
           {"phase", to_string(c.phase)},
           {"gains", to_json(c.gains)},
           {"cost", c.cost},
+          {"cost_std", c.cost_std},
           {"best_cost", c.best_cost},
           {"accepted", c.accepted},
           {"diverged", c.diverged},

@@ -109,6 +109,7 @@ Trial Evaluator::evaluate(const StepResponse& r, const PidGains& gains) const {
   t.evaluation = evaluate_response(r.sampled(), options);
   t.evaluation.cost = tuning_cost(t.evaluation, s, r.duration - r.t0, r.amplitude);
   t.cost = t.evaluation.cost;
+  t.cost_std = tuning_cost_std(t.evaluation, s, r.duration - r.t0, r.amplitude);
   const double excess = r.diverged ? 0.0 : sensitivity_excess(t.evaluation, s);
   t.too_sensitive = excess > 0.0;
   t.merit = merit(t.cost, excess);
@@ -139,6 +140,24 @@ Trial Evaluator::refused(const PidGains& gains, std::string reason) {
 double tuning_cost(const StepEvaluation& e, const TunerSettings& s, double window,
                    double amplitude) {
   return paper_cost(cost_indicators(e, s.indicators), cost_options(s, window, amplitude));
+}
+
+double tuning_cost_std(const StepEvaluation& e, const TunerSettings& s, double window,
+                       double amplitude) {
+  if (!e.denoised) return 0.0;
+  const PaperIndicators p = cost_indicators(e, s.indicators);
+  const CostOptions options = cost_options(s, window, amplitude);
+  const double j = paper_cost(p, options);
+  const PaperIndicators& se = e.paper_std;
+  double variance = 0.0;
+  const auto moved = [&](PaperIndicators q) { variance += std::pow(paper_cost(q, options) - j, 2); };
+  moved({p.overshoot + se.overshoot, p.error, p.rise_time, p.settling_time});
+  moved({p.overshoot, p.error + se.error, p.rise_time, p.settling_time});
+  if (p.rise_time && se.rise_time)
+    moved({p.overshoot, p.error, *p.rise_time + *se.rise_time, p.settling_time});
+  if (p.settling_time && se.settling_time)
+    moved({p.overshoot, p.error, p.rise_time, *p.settling_time + *se.settling_time});
+  return std::sqrt(variance);
 }
 
 std::array<double, 4> tuning_residuals(const StepEvaluation& e, const TunerSettings& s,

@@ -132,14 +132,16 @@ struct Episode {
     return verdict.best_so_far;
   }
 
-  //! Done: the best improved by less than the tolerance over the last experiments, and the
-  //! next proposal promises no more (StopReason::settled).
+  //! Done: the best improved by less than the tolerance, or than twice the noise in its J,
+  //! over the last experiments, and the next proposal promises no more (StopReason::settled).
   bool settled(const SettleSettings& s, const Proposal& next) const {
     const auto n = static_cast<std::size_t>(s.experiments);
     if (n == 0 || best_merits.size() <= n) return false;
     const double now = best_merits.back(), then = best_merits[best_merits.size() - 1 - n];
-    if (then - now > s.tolerance * std::abs(then)) return false;
-    return !(std::isfinite(next.predicted_cost) && next.predicted_cost < now * (1.0 - s.tolerance));
+    const double noise = 2.0 * incumbent.global().cost_std;  // differences within it are noise
+    if (then - now > std::max(s.tolerance * std::abs(then), noise)) return false;
+    return !(std::isfinite(next.predicted_cost) &&
+             next.predicted_cost < now - std::max(s.tolerance * now, noise));
   }
 
   //! Threshold and target on the best, the plan's own stall, the budget (none: go on).
@@ -170,6 +172,7 @@ CycleRecord record_of(int cycle, const Trial& t) {
   rec.evaluation = t.evaluation;
   rec.diverged = t.diverged;
   rec.cost = t.cost;
+  rec.cost_std = t.cost_std;
   rec.too_sensitive = t.too_sensitive;
   rec.unsafe = t.unsafe;
   rec.aborted = t.aborted;

@@ -41,6 +41,7 @@ struct Trial {
   StepEvaluation evaluation;
   bool diverged = false;
   double cost = 0.0;           //!< J
+  double cost_std = 0.0;       //!< the noise's standard error in J (0: noise-free)
   double merit = 0.0;          //!< what the evaluator ranks (Evaluator::merit)
   bool too_sensitive = false;  //!< its estimated Ms exceeds the limit
   //! It broke a safety constraint (tuning/safety.hpp), or diverged: never the best.

@@ -128,6 +128,7 @@ struct CycleRecord {
   StepEvaluation evaluation;        //!< its indicators
   bool diverged = false;            //!< aborted or unstable: a failed cycle
   double cost = 0.0;                //!< J of this experiment
+  double cost_std = 0.0;            //!< the noise's standard error in it (0: noise-free)
   bool accepted = false;            //!< became the best so far
   bool too_sensitive = false;       //!< rejected: its estimated Ms exceeds max_sensitivity
   bool unsafe = false;              //!< broke a safety constraint (or diverged)
@@ -219,6 +220,12 @@ using CycleCallback = std::function<void(const CycleRecord&)>;
 //! J of an evaluation under the settings' indicator set.
 double tuning_cost(const StepEvaluation& e, const TunerSettings& settings, double window,
                    double amplitude);
+
+//! The standard error the measurement noise leaves in tuning_cost: each indicator moved by its
+//! standard error (StepEvaluation::paper_std, also for the standard set's), the changes of J
+//! added in quadrature. 0 for a response that was not denoised.
+double tuning_cost_std(const StepEvaluation& e, const TunerSettings& settings, double window,
+                       double amplitude);
 
 //! The weighted deviations whose norm is tuning_cost (paper_cost_residuals).
 std::array<double, 4> tuning_residuals(const StepEvaluation& e, const TunerSettings& settings,

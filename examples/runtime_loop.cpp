@@ -3,16 +3,19 @@
 // SelfTuningPid learns its gains with step excitations; it prints each status change and, when
 // the session is done, commits and prints the committed gains.
 //
-//   uslc_runtime_loop [CASE.toml] [POLICY.json] [--max-seconds S]
+//   uslc_runtime_loop [CASE.toml] [POLICY.json] [--max-seconds S] [--noise FRACTION [--noise-seed N]]
 //
 // CASE defaults to cases/g1-paper.toml (plant, initial gains, target, weights), POLICY to
 // models/uslc-policy.json. Exit status 0: learned, verified and committed; 1: the session
 // failed or did not finish in S simulated seconds (default 3000), the committed gains kept; 2:
-// bad arguments or files.
+// bad arguments or files. --noise adds Gaussian measurement noise of that std (a fraction of
+// the step amplitude) to every sensor read.
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
+#include <random>
 #include <string>
 
 #include "uslc/plant/state_space.hpp"
@@ -26,21 +29,31 @@ namespace rt = uslc::runtime;
 int main(int argc, char** argv) {
   std::string case_path = std::string(USLC_SOURCE_DIR) + "/cases/g1-paper.toml";
   std::string policy_path = std::string(USLC_SOURCE_DIR) + "/models/uslc-policy.json";
-  double max_seconds = 3000.0;
+  double max_seconds = 3000.0, noise = 0.0;
+  unsigned long noise_seed = 0;
   int positional = 0;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--max-seconds" && i + 1 < argc) {
       max_seconds = std::atof(argv[++i]);
+    } else if (a == "--noise" && i + 1 < argc) {
+      noise = std::atof(argv[++i]);
+    } else if (a == "--noise-seed" && i + 1 < argc) {
+      noise_seed = std::strtoul(argv[++i], nullptr, 10);
     } else if (a.rfind("--", 0) != 0 && positional < 2) {
       (positional++ == 0 ? case_path : policy_path) = a;
     } else {
-      std::fprintf(stderr, "usage: uslc_runtime_loop [CASE.toml] [POLICY.json] [--max-seconds S]\n");
+      std::fprintf(stderr, "usage: uslc_runtime_loop [CASE.toml] [POLICY.json] [--max-seconds S] "
+                           "[--noise FRACTION [--noise-seed N]]\n");
       return 2;
     }
   }
   if (!(max_seconds > 0)) {
     std::fprintf(stderr, "uslc_runtime_loop: --max-seconds must be > 0\n");
+    return 2;
+  }
+  if (!(noise >= 0 && noise < 1)) {
+    std::fprintf(stderr, "uslc_runtime_loop: --noise must be in [0, 1)\n");
     return 2;
   }
 
@@ -65,13 +78,16 @@ int main(int argc, char** argv) {
     std::printf("case %s, initial gains kp %g ki %g kd %g\n", tc.name.c_str(), initial.kp, initial.ki, initial.kd);
 
     Eigen::VectorXd x = Eigen::VectorXd::Zero(d.phi.rows()), next = x;
+    std::mt19937_64 rng(noise_seed);
+    std::normal_distribution<double> sensor(0.0, 1.0);
+    const double noise_std = noise * std::abs(s.amplitude);
     loop.start();
     rt::Status shown = loop.status();
     std::printf("t %9.3f s  status %s\n", 0.0, rt::to_string(shown));
     const long ticks = static_cast<long>(max_seconds / dt);
     long k = 0;
     for (; k < ticks && loop.tuning(); ++k) {
-      const double y = (d.c * x)(0);               // read the sensor
+      const double y = (d.c * x)(0) + noise_std * sensor(rng);  // read the sensor
       const double u = loop.update(0.0, y, dt);    // the control law: noexcept, no allocation
       next.noalias() = d.phi * x;                  // the plant holds u for one tick
       next += d.gamma0.col(0) * u;
@@ -87,8 +103,9 @@ int main(int argc, char** argv) {
     std::printf("after %.3f s: %u windows (%u aborted), %u cycles, %u accepted, %u policy queries\n",
                 k * dt, c.windows_started, c.windows_aborted, c.cycles, c.accepted, c.policy_queries);
     if (loop.status() != rt::Status::done) {
-      std::printf("not committed: status %s, failure %d; committed gains kp %g ki %g kd %g\n",
+      std::printf("not committed: status %s, failure %d, last abort %s; committed gains kp %g ki %g kd %g\n",
                   rt::to_string(loop.status()), static_cast<int>(loop.failure()),
+                  rt::to_string(loop.last_abort()),
                   loop.committed_gains().kp, loop.committed_gains().ki, loop.committed_gains().kd);
       return 1;
     }

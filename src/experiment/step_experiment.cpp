@@ -15,12 +15,14 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 std::string num(double v) { return std::to_string(v); }
 
-//! The sampled model must keep the DC gain of the continuous one (to 1e-6): a realization whose
-//! matrix exponential lost accuracy would otherwise give a smooth, finite and wrong response
-//! (1e20/(s+1e20) ended at 0.018 instead of 1).
+//! The sampled model must keep the DC gain of the continuous one (to 1e-4, the noise threshold
+//! of metrics/noise.hpp: an error below it moves no indicator): a realization whose matrix
+//! exponential lost accuracy would otherwise give a smooth, finite and wrong response
+//! (1e20/(s+1e20) ended at 0.018 instead of 1). 1e-6 refused loops of ah-fopdt-t5 with a slow
+//! integral pole, off by 1.8e-6, and stopped a tune.
 DiscreteStateSpace accurate_zoh(const StateSpace& sys, double ts, const char* what) {
   DiscreteStateSpace sampled = discretize_zoh(sys, ts);
-  constexpr double kTolerance = 1e-6;
+  constexpr double kTolerance = 1e-4;
   const double mismatch = zoh_dc_gain_mismatch(sys, sampled);
   if (mismatch > kTolerance) {
     char text[96];

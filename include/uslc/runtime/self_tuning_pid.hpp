@@ -150,6 +150,11 @@ struct Safety {
   Scalar tail_decay = Scalar(0.6);
   Scalar tail_band = Scalar(0.05);      //!< [A]
   Scalar rate_filter_time = Scalar(0.02);  //!< low-pass time constant of error and rate [s]
+  //! Time constant of the running measurement-noise estimate [s] (the mean square third
+  //! difference of y / 20). The calm test widens by 4, the rate abort by 6 standard deviations
+  //! of what that noise leaves in the filtered error and rate: noise alone never aborts a
+  //! window or keeps the loop from calm (issue 20); noise-free, both are as set.
+  Scalar noise_time = Scalar(2);
   Scalar abort_error = Scalar(2);       //!< abort when |r - y| exceeds this [A]
   Scalar abort_rate = 0;                //!< abort when |dy/dt| exceeds this [A/s]; 0: 20/target_rise
   Scalar saturation_time = Scalar(0.1); //!< abort when the output stays at a limit this long [s]
@@ -299,6 +304,7 @@ class SelfTuningPid {
     ready_ = true;
     y_prev_valid_ = false;
     ef_ = rate_ = 0;
+    noise_ = NoiseFloor{};
     return SetupError::ok;
   }
 
@@ -327,6 +333,8 @@ class SelfTuningPid {
     y_prev_ = measurement;
     y_prev_valid_ = true;
     rate_ += a * (raw_rate - rate_);
+    noise_.add(measurement, dt / (s_.safety.noise_time + dt), Scalar(0.1) * std::abs(s_.amplitude));
+    noise_.floors(a, dt, std::abs(s_.amplitude));
 
     const Scalar r = setpoint + offset_;
     const Scalar u = pid_.update(r, measurement, dt);
@@ -509,7 +517,7 @@ class SelfTuningPid {
       return SetupError::learning;
     if (!l.bounds.valid()) return SetupError::bounds;
     const Safety<Scalar>& f = s.safety;
-    if (!pos(f.calm_error) || !pos(f.calm_rate) || !pos(f.calm_time) || !pos(f.rate_filter_time) ||
+    if (!pos(f.calm_error) || !pos(f.calm_rate) || !pos(f.calm_time) || !pos(f.rate_filter_time) || !pos(f.noise_time) ||
         !pos(f.abort_error) || !(fin(f.abort_rate) && f.abort_rate >= 0) ||
         !(fin(f.calm_timeout) && f.calm_timeout >= 0) || !(f.tail_fraction > 0 && f.tail_fraction <= 1) ||
         !pos(f.tail_band) || !(f.tail_decay > 0 && f.tail_decay <= 1) ||
@@ -539,7 +547,7 @@ class SelfTuningPid {
     const bool y_crossed = y_crossing_.add(y_out, n), u_crossed = u_crossing_.add(u_out, n);
     const bool over_crossed = overshoot_crossing_.add(over, n);
     if (std::abs(e) > s_.safety.abort_error * amp) return AbortReason::error_limit;
-    if (std::abs(rate_) > abort_rate_ * amp) return AbortReason::rate_limit;
+    if (std::abs(rate_) > abort_rate_ * amp + 6 * noise_.rate_std) return AbortReason::rate_limit;
     if (sat_for_ > s_.safety.saturation_time) return AbortReason::saturation;
     if (y_crossed) return AbortReason::output_bound;
     if (u_crossed) return AbortReason::effort_bound;
@@ -572,7 +580,8 @@ class SelfTuningPid {
 
   bool calm(Scalar) const noexcept {
     const Scalar amp = std::abs(s_.amplitude);
-    return std::abs(ef_) <= s_.safety.calm_error * amp && std::abs(rate_) <= s_.safety.calm_rate * amp;
+    return std::abs(ef_) <= s_.safety.calm_error * amp + 4 * noise_.error_std &&
+           std::abs(rate_) <= s_.safety.calm_rate * amp + 4 * noise_.rate_std;
   }
 
   void enter_waiting() noexcept {
@@ -922,6 +931,30 @@ class SelfTuningPid {
   Scalar y_prev_ = 0, rate_ = 0, ef_ = 0, abort_rate_ = 1, rest_time_ = 1, calm_timeout_ = 1;
   Scalar waited_ = 0;  //!< since the rest began; faults do not restart it (the calm timeout)
   bool y_prev_valid_ = false;
+  //! The running noise estimate and the standard deviations it leaves in the filtered error
+  //! and rate (first-order low-pass, coefficient a: white noise of variance v leaves
+  //! v a / (2 - a) in the error, and its first difference over dt v (a / dt)^2 2 / (2 - a)).
+  struct NoiseFloor {
+    Scalar y[3] = {0, 0, 0};  //!< the last three measurements, newest first
+    int seen = 0;
+    Scalar variance = 0, error_std = 0, rate_std = 0;
+    void add(Scalar m, Scalar weight, Scalar clip) noexcept {
+      if (seen >= 3) {
+        const Scalar d3 = std::min(std::abs(m - 3 * y[0] + 3 * y[1] - y[2]), clip);
+        variance += weight * (d3 * d3 / 20 - variance);
+      } else {
+        ++seen;
+      }
+      y[2] = y[1], y[1] = y[0], y[0] = m;
+    }
+    //! Below the noise threshold (1e-4 of the step, metrics/noise.hpp) nothing widens: a
+    //! noise-free loop's third differences are of order its third derivative times dt^3.
+    void floors(Scalar a, Scalar dt, Scalar amplitude) noexcept {
+      const bool noisy = variance > Scalar(1e-8) * amplitude * amplitude;
+      error_std = noisy ? std::sqrt(variance * a / (2 - a)) : Scalar(0);
+      rate_std = noisy ? std::sqrt(variance * 2 / (2 - a)) * a / dt : Scalar(0);
+    }
+  } noise_{};
   // the safety bounds in force (reset_bounds, resolve_bounds) and their persistence counters
   Scalar max_overshoot_ = 0, max_abs_u_ = 0, peak_abs_u_ = 0;
   bool bounds_resolved_ = false;

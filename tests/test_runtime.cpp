@@ -608,6 +608,27 @@ TEST(RuntimeFaults, MeasurementNoise) {
   EXPECT_GT(loop.counters().accepted, 1u);
 }
 
+// Issue 20: with the default safety rules, measurement noise of 1 % and 3 % of the step alone
+// neither keeps the loop from calm (windows start) nor trips the rate abort, which would stop
+// every window of a noisy rig. Without the running noise estimate 1 % never became calm
+// (uslc_runtime_loop --noise 0.01: failed, not calm).
+TEST(RuntimeFaults, NoiseAloneNeitherBlocksCalmNorAbortsOnRate) {
+  for (const double sigma : {0.01, 0.03}) {
+    G1 g1;
+    rt::HostSelfTuningPid<double> loop(g1.settings(), shipped_policy());
+    test::TickingPlant plant(g1.plant, kDt);
+    loop.start();
+    std::mt19937_64 rng(5);
+    std::normal_distribution<double> noise(0.0, sigma);
+    run_loop(loop, plant, 60.0, [&](long, auto&, auto&, double&, double& y) { y += noise(rng); });
+    const rt::Counters& c = loop.counters();
+    EXPECT_GT(c.windows_started, 0u) << sigma;
+    EXPECT_NE(loop.failure(), rt::Failure::not_calm) << sigma;
+    EXPECT_EQ(c.aborts[static_cast<int>(rt::AbortReason::rate_limit)], 0u) << sigma;
+    EXPECT_EQ(c.windows_aborted, 0u) << sigma;
+  }
+}
+
 // update() never allocates, through a whole session: rest, windows, analysis, policy, the
 // refinement (Nelder–Mead, or the probes of uslc::ProbeRule), aborts.
 class RuntimeRealTime : public ::testing::TestWithParam<rt::Refinement> {};

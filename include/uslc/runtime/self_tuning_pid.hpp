@@ -152,8 +152,9 @@ struct Safety {
   Scalar rate_filter_time = Scalar(0.02);  //!< low-pass time constant of error and rate [s]
   //! Time constant of the running measurement-noise estimate [s] (the mean square third
   //! difference of y / 20). The calm test widens by 4, the rate abort by 6 standard deviations
-  //! of what that noise leaves in the filtered error and rate: noise alone never aborts a
-  //! window or keeps the loop from calm (issue 20); noise-free, both are as set.
+  //! of what that noise leaves in the filtered error and rate, the settled test's tail band by
+  //! 6: noise alone never aborts a window or keeps the loop from calm (issue 20); noise-free,
+  //! all are as set. The window's indicators still read the raw samples.
   Scalar noise_time = Scalar(2);
   Scalar abort_error = Scalar(2);       //!< abort when |r - y| exceeds this [A]
   Scalar abort_rate = 0;                //!< abort when |dy/dt| exceeds this [A/s]; 0: 20/target_rise
@@ -735,8 +736,10 @@ class SelfTuningPid {
     const Learning<Scalar>& l = s_.learning;
     const CostIndicators<Scalar> ci = cost_indicators(last_, l.cost.indicators);
     last_cost_ = cost(ci, l.cost, s_.window, s_.amplitude);
-    // Settled: the tail of the window within the band (NaN, diverged, is not).
-    const Scalar band = s_.safety.tail_band * std::abs(s_.amplitude);
+    // Settled: the tail of the window within the band (NaN, diverged, is not), widened by what
+    // the noise puts between a tail sample and the final one (the largest of a few hundred
+    // differences of two noisy samples: about 4.4 sd; 6).
+    const Scalar band = s_.safety.tail_band * std::abs(s_.amplitude) + 6 * noise_.sample_std;
     const Scalar decayed = s_.safety.tail_decay * last_.pre_tail_deviation;
     const bool tail_ok = last_.tail_deviation <= (decayed > band ? decayed : band);
     // Over the overshoot bound: unsafe, judged as an unsettled window (never accepted).
@@ -937,7 +940,7 @@ class SelfTuningPid {
   struct NoiseFloor {
     Scalar y[3] = {0, 0, 0};  //!< the last three measurements, newest first
     int seen = 0;
-    Scalar variance = 0, error_std = 0, rate_std = 0;
+    Scalar variance = 0, sample_std = 0, error_std = 0, rate_std = 0;
     void add(Scalar m, Scalar weight, Scalar clip) noexcept {
       if (seen >= 3) {
         const Scalar d3 = std::min(std::abs(m - 3 * y[0] + 3 * y[1] - y[2]), clip);
@@ -951,6 +954,7 @@ class SelfTuningPid {
     //! noise-free loop's third differences are of order its third derivative times dt^3.
     void floors(Scalar a, Scalar dt, Scalar amplitude) noexcept {
       const bool noisy = variance > Scalar(1e-8) * amplitude * amplitude;
+      sample_std = noisy ? std::sqrt(variance) : Scalar(0);
       error_std = noisy ? std::sqrt(variance * a / (2 - a)) : Scalar(0);
       rate_std = noisy ? std::sqrt(variance * 2 / (2 - a)) * a / dt : Scalar(0);
     }

@@ -215,6 +215,8 @@ t0 = 0.5
 duration = 8
 noise_std = 0.01
 noise_seed = 4
+noise_time = 0.05
+drift = -0.001
 disturbance = 0.2
 disturbance_time = 4
 actuator_min = -10
@@ -267,6 +269,8 @@ schedule = [{at_experiment = 10, transfer_function = "2/(s+1)^2"},
   EXPECT_EQ(s.amplitude, -2.0);
   EXPECT_EQ(s.t0, 0.5);
   EXPECT_EQ(s.noise_seed, 4u);
+  EXPECT_EQ(s.noise_time, 0.05);
+  EXPECT_EQ(s.drift, -0.001);
   EXPECT_EQ(s.disturbance_time, 4.0);
   EXPECT_EQ(s.actuator_max, 10.0);
   EXPECT_EQ(s.divergence_limit, 1e3);

@@ -179,6 +179,31 @@ TEST(StepExperiment, ActuatorSaturationBoundsTheInput) {
   EXPECT_FALSE(r.diverged);
 }
 
+// Beyond white noise (issue 20): the measured open-loop output of a plant at rest is the noise
+// itself plus the drift, so the sequence's statistics can be read off.
+TEST(StepExperiment, ColouredNoiseIsAStationaryAr1AndDriftIsARamp) {
+  PidSettings pid;
+  auto s = settings(0.01, 2000.0);  // 200,001 samples
+  s.open_loop = true;
+  s.amplitude = 0.0;  // at rest: y is what is added to it
+  s.noise_std = 0.02;
+  s.noise_time = 0.1;  // lag-1 correlation exp(-0.1) = 0.905
+  const StepResponse r = run_step_experiment(Plant(kG1), pid, s);
+  double sq = 0.0, lag = 0.0;
+  for (std::size_t k = 0; k < r.y.size(); ++k) {
+    sq += r.y[k] * r.y[k];
+    if (k > 0) lag += r.y[k] * r.y[k - 1];
+  }
+  // 200,000 samples about 20 apart in correlation time: 10,000 independent, a 1.4 % standard
+  // error of the variance; 5 % and 0.01 are more than 3 of them.
+  EXPECT_NEAR(std::sqrt(sq / r.y.size()), 0.02, 0.05 * 0.02);
+  EXPECT_NEAR(lag / sq, std::exp(-0.1), 0.01);
+  s.noise_std = 0.0;
+  s.drift = 0.003;
+  const StepResponse d = run_step_experiment(Plant(kG1), pid, s);
+  for (std::size_t k = 0; k < d.y.size(); k += 1000) EXPECT_NEAR(d.y[k], 0.003 * d.t[k], 1e-12);
+}
+
 TEST(StepExperiment, NoiseIsSeededAndDisturbanceIsRejected) {
   PidSettings pid;
   pid.gains = {90, 30, 1, 100};
@@ -235,6 +260,8 @@ TEST(StepExperiment, RejectsInvalidSettings) {
   bad([](ExperimentSettings& s) { s.t0 = 0.005; });
   bad([](ExperimentSettings& s) { s.t0 = 2.0; });
   bad([](ExperimentSettings& s) { s.noise_std = -1; });
+  bad([](ExperimentSettings& s) { s.noise_time = -1; });
+  bad([](ExperimentSettings& s) { s.drift = std::nan(""); });
   bad([](ExperimentSettings& s) { s.actuator_min = 1, s.actuator_max = 0; });
   EXPECT_THROW(run_step_experiment(Plant(parse_transfer_function("(s+2)/(s+1)")), pid, settings(0.01, 1)),
                std::invalid_argument);

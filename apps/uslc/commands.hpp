@@ -2,13 +2,16 @@
 //! Subcommands of the uslc CLI: each registers its options and returns the action to run.
 
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "uslc/control/pid.hpp"
+#include "uslc/experiment/step_experiment.hpp"
 
 namespace uslc::cli {
 
@@ -47,6 +50,18 @@ CLI::Validator above(double min);
 CLI::Validator in_range(double lo, double hi);
 CLI::Validator whole_at_least(long long min);
 CLI::Validator whole_in_range(long long lo, long long hi);
+
+//! --noise-time S and --drift FRACTION of the experiment commands (step, tune): the noise's
+//! colour and a sensor drift, measured beyond white noise (issue 20).
+void add_sensor_options(CLI::App& cmd, std::optional<double>& noise_time, std::optional<double>& drift);
+//! Sets them on an experiment (ExperimentSettings, a case's CaseExperiment): drift FRACTION of
+//! |amplitude| over its window (t0 to duration).
+template <class Experiment>
+void apply_sensor_flags(Experiment& x, const std::optional<double>& noise_time,
+                        const std::optional<double>& drift) {
+  if (noise_time) x.noise_time = *noise_time;
+  if (drift) x.drift = *drift * std::abs(x.amplitude) / (x.duration - x.t0);
+}
 
 //! "90,3,1" or "90,3,1,100" -> values; throws UsageError naming the option.
 std::vector<double> parse_number_list(const std::string& text, const std::string& option);

@@ -100,6 +100,17 @@ CLI::Validator whole_check(long long lo, long long hi, std::string rule) {
 
 }  // namespace
 
+void add_sensor_options(CLI::App& cmd, std::optional<double>& noise_time, std::optional<double>& drift) {
+  cmd.add_option("--noise-time", noise_time,
+                 "Coloured noise: --noise low-pass filtered, first order with this time constant "
+                 "[s], the same std (default: white)")
+      ->check(at_least(0.0));
+  cmd.add_option("--drift", drift,
+                 "Sensor drift: the measured output drifts by this fraction of |amplitude| over "
+                 "the window, linearly from t = 0 (either sign)")
+      ->check(in_range(-1e6, 1e6));
+}
+
 CLI::Validator at_least(double min) {
   return number_check([min](double v) { return v >= min; }, ">= " + shown_number(min));
 }

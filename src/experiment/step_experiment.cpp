@@ -40,14 +40,27 @@ int sample_count(const ExperimentSettings& s) {
   return static_cast<int>(std::llround(s.duration / s.sample_time)) + 1;
 }
 
-//! Everything that adds to the measured output, held over each sample: noise and disturbance.
+bool has_output_additions(const ExperimentSettings& s) {
+  return s.noise_std > 0.0 || s.drift != 0.0 ||
+         (s.disturbance != 0.0 && s.disturbance_time <= s.duration);
+}
+
+//! Everything that adds to the measured output, held over each sample: noise (white, or
+//! coloured: AR(1), stationary from the first sample), drift and disturbance.
 std::vector<double> output_additions(const ExperimentSettings& s, int samples) {
   std::vector<double> w(static_cast<std::size_t>(samples), 0.0);
   std::mt19937_64 rng(s.noise_seed);
   std::normal_distribution<double> noise(0.0, s.noise_std > 0.0 ? s.noise_std : 1.0);
+  const double phi = s.noise_time > 0.0 ? std::exp(-s.sample_time / s.noise_time) : 0.0;
+  const double innovation = std::sqrt(1.0 - phi * phi);
+  double coloured = 0.0;
   for (int k = 0; k < samples; ++k) {
     const double t = k * s.sample_time;
-    if (s.noise_std > 0.0) w[k] += noise(rng);
+    if (s.noise_std > 0.0) {
+      coloured = k == 0 ? noise(rng) : phi * coloured + innovation * noise(rng);
+      w[k] += coloured;
+    }
+    w[k] += s.drift * t;
     if (t >= s.disturbance_time - 1e-12 * s.sample_time) w[k] += s.disturbance;
   }
   return w;
@@ -200,7 +213,7 @@ void simulate_exact_closed_loop(const StateSpace& plant, const PidSettings& pid,
   const DiscreteStateSpace d = accurate_zoh(loop, s.sample_time, "closed loop");
   const int n = loop.states();
   const int samples = sample_count(s);
-  const bool additions = s.noise_std > 0.0 || (s.disturbance != 0.0 && s.disturbance_time <= s.duration);
+  const bool additions = has_output_additions(s);
   const std::vector<double> w = additions ? output_additions(s, samples) : std::vector<double>{};
 
   SampledLoop m;
@@ -525,6 +538,9 @@ void ExperimentSettings::validate() const {
           "step time t0 must be a multiple of the sample time, got " + num(t0));
   require(std::isfinite(noise_std) && noise_std >= 0.0,
           "noise std must be finite and >= 0, got " + num(noise_std));
+  require(std::isfinite(noise_time) && noise_time >= 0.0,
+          "noise time must be finite and >= 0, got " + num(noise_time));
+  require(std::isfinite(drift), "drift must be finite, got " + num(drift));
   require(std::isfinite(disturbance), "disturbance must be finite");
   require(!std::isnan(disturbance_time), "disturbance time must not be NaN");
   require(!std::isnan(actuator_min) && !std::isnan(actuator_max) && actuator_min <= actuator_max,

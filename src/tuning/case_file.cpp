@@ -314,6 +314,8 @@ CaseExperiment read_experiment(Section& s, double controller_ts) {
   if (!(e.t0 < e.duration)) s.fail("t0", "must be < duration, got " + shown_number(e.t0));
   e.noise_std = s.non_negative("noise_std", s.number("noise_std", 0.0));
   e.noise_seed = s.seed("noise_seed", 0);
+  e.noise_time = s.non_negative("noise_time", s.number("noise_time", 0.0));
+  e.drift = s.finite("drift", s.number("drift", 0.0));
   e.disturbance = s.finite("disturbance", s.number("disturbance", 0.0));
   e.disturbance_time = s.number("disturbance_time", e.disturbance_time);
   if (!(e.disturbance_time >= 0.0))
@@ -598,6 +600,8 @@ ExperimentSettings make_experiment(const TuningCase& tuning_case) {
   s.mode = tuning_case.controller.mode;
   s.noise_std = e.noise_std;
   s.noise_seed = e.noise_seed;
+  s.noise_time = e.noise_time;
+  s.drift = e.drift;
   s.disturbance = e.disturbance;
   s.disturbance_time = e.disturbance_time;
   s.actuator_min = e.actuator_min;

@@ -26,6 +26,10 @@ struct ExperimentSettings {
   bool open_loop = false;       //!< the plant alone, driven by the input step (step_info(G))
   double noise_std = 0.0;       //!< measurement noise, Gaussian, held over each sample
   std::uint64_t noise_seed = 0; //!< seed of the noise sequence
+  //! > 0: the noise is coloured, first-order low-pass with this time constant [s] and the same
+  //! std (an AR(1) sequence at the samples); 0: white.
+  double noise_time = 0.0;
+  double drift = 0.0;           //!< sensor drift added to y: this much per second from t = 0
   double disturbance = 0.0;     //!< output step disturbance added to y from disturbance_time
   double disturbance_time = std::numeric_limits<double>::infinity();  //!< [s]
   double actuator_min = -std::numeric_limits<double>::infinity();  //!< plant-side saturation

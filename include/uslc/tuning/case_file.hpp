@@ -61,6 +61,8 @@ struct CaseExperiment {
   double sample_time = 0.0;     //!< [s] (required, or [controller] ts in discrete mode)
   double noise_std = 0.0;       //!< measurement noise
   std::uint64_t noise_seed = 0;
+  double noise_time = 0.0;      //!< > 0: coloured noise, this low-pass time constant [s]
+  double drift = 0.0;           //!< sensor drift [output units / s]
   double disturbance = 0.0;     //!< output step disturbance
   double disturbance_time = std::numeric_limits<double>::infinity();  //!< [s]
   double actuator_min = -std::numeric_limits<double>::infinity();     //!< plant-side saturation

@@ -620,9 +620,20 @@ TEST(RuntimeFaults, NoiseAloneNeitherBlocksCalmNorAbortsOnRate) {
     loop.start();
     std::mt19937_64 rng(5);
     std::normal_distribution<double> noise(0.0, sigma);
-    run_loop(loop, plant, 60.0, [&](long, auto&, auto&, double&, double& y) { y += noise(rng); });
+    std::uint64_t allocations = 0;  // the noisy reading of a window allocates nothing either
+    for (long k = 0; k < static_cast<long>(60.0 / kDt) && loop.tuning(); ++k) {
+      const double y = plant.output() + noise(rng);
+      double u;
+      {
+        test::AllocationCounter counter;
+        u = loop.update(0.0, y, kDt);
+        allocations += counter.count();
+      }
+      plant.advance(u);
+    }
+    EXPECT_EQ(allocations, 0u) << sigma;
     const rt::Counters& c = loop.counters();
-    EXPECT_GT(c.windows_started, 0u) << sigma;
+    EXPECT_GT(c.windows_completed, 0u) << sigma;
     EXPECT_NE(loop.failure(), rt::Failure::not_calm) << sigma;
     EXPECT_EQ(c.aborts[static_cast<int>(rt::AbortReason::rate_limit)], 0u) << sigma;
     EXPECT_EQ(c.windows_aborted, 0u) << sigma;

@@ -81,11 +81,11 @@ Response random_response(std::mt19937_64& rng, int kind) {
 }
 
 template <class Scalar>
-rt::WindowIndicators<Scalar> stream(const Response& r) {
+rt::WindowIndicators<Scalar> stream(const Response& r, const rt::NoiseReading<Scalar>& noise = {}) {
   std::vector<Scalar> tb(r.t.size()), yb(r.t.size()), ub(r.t.size());
   rt::StreamingStepAnalyzer<Scalar> a;
   a.attach(tb.data(), yb.data(), static_cast<int>(tb.size()), r.u.empty() ? nullptr : ub.data());
-  a.begin(static_cast<Scalar>(r.amplitude));
+  a.begin(static_cast<Scalar>(r.amplitude), {}, noise);
   for (std::size_t k = 0; k < r.t.size(); ++k)
     EXPECT_TRUE(r.u.empty() ? a.add(static_cast<Scalar>(r.t[k]), static_cast<Scalar>(r.y[k]))
                             : a.add(static_cast<Scalar>(r.t[k]), static_cast<Scalar>(r.y[k]),
@@ -93,7 +93,7 @@ rt::WindowIndicators<Scalar> stream(const Response& r) {
   a.start_finalize();
   int calls = 0;
   while (!a.finalize_step(7)) ++calls;
-  EXPECT_LE(calls, static_cast<int>(r.t.size()) / 7 + 1);
+  EXPECT_LE(calls, static_cast<int>(r.t.size() + noise.tail_samples) / 7 + 2);
   rt::WindowIndicators<Scalar> w;
   a.result(w);
   return w;
@@ -180,6 +180,48 @@ TEST(RuntimeAnalyzer, RefusesSamplesBeyondCapacity) {
 
 // Features and cost vs compute_features / tuning_cost / target_met on the same responses, for
 // both indicator sets and both cost scales: 1e-12.
+// Under noise the window reads through a moving average and a tail mean (noise_reading): a
+// second order (zeta 0.5, 10 rad/s: 16.3 % overshoot, peak at 0.363 s) sampled at 1 kHz for 2 s
+// with white noise of 1 % and 3 % of the step reads close to its clean self. The tolerances are
+// the reading's noise: the box's sigma (0.24 % and 0.65 % of the step; 3 of them on the peak,
+// the largest of some dozens of box values) and a crossing's (box sigma over the slope, 5 /s).
+// The raw samples overshoot by the largest of hundreds of noise samples: 2 to 3 sigma more.
+TEST(RuntimeAnalyzer, ReadsANoisyResponseThroughTheNoise) {
+  const double zeta = 0.5, w = 10.0, wd = w * std::sqrt(1 - zeta * zeta);
+  Response clean;
+  for (int k = 0; k < 2000; ++k) {
+    const double t = 1e-3 * k;
+    clean.t.push_back(t);
+    clean.y.push_back(1 - std::exp(-zeta * w * t) * (std::cos(wd * t) + zeta * w / wd * std::sin(wd * t)));
+  }
+  const rt::WindowIndicators<double> c = stream<double>(clean);
+  for (const double sigma : {0.01, 0.03}) {
+    Response noisy = clean;
+    std::mt19937_64 rng(7);
+    std::normal_distribution<double> noise(0.0, sigma);
+    for (double& y : noisy.y) y += noise(rng);
+    const rt::NoiseReading<double> reading = rt::noise_reading(sigma, 1.0, 2000.0, 0.25);
+    EXPECT_EQ(reading.half_width, sigma < 0.02 ? 8 : 10);  // a 17 or 21 ms box (10: 1 % of 2 s)
+    EXPECT_EQ(reading.tail_samples, sigma < 0.02 ? 100 : 500);
+    const rt::WindowIndicators<double> n = stream<double>(noisy, reading);
+    const rt::WindowIndicators<double> raw = stream<double>(noisy);
+    const double box = sigma / std::sqrt(2.0 * reading.half_width + 1);
+    EXPECT_NEAR(n.paper_overshoot, c.paper_overshoot, 3 * box) << sigma;
+    EXPECT_GT(raw.paper_overshoot - c.paper_overshoot, 3 * box) << sigma;
+    EXPECT_NEAR(n.paper_error, c.paper_error, 3 * sigma / std::sqrt(reading.tail_samples)) << sigma;
+    EXPECT_NEAR(n.overshoot, c.overshoot, 100 * 3 * box) << sigma;
+    EXPECT_NEAR(n.paper_rise, c.paper_rise, 3 * box / 5.0) << sigma;
+    EXPECT_NEAR(n.paper_settle95, c.paper_settle95, 3 * box / 5.0) << sigma;
+    EXPECT_NEAR(n.rise_time, c.rise_time, 2 * 3 * box / 5.0) << sigma;  // two crossings
+    EXPECT_NEAR(n.peak_time, c.peak_time, 0.03) << sigma;  // the peak is flat: 1 - cos
+    // What is left of the noise in the variation: 2000 differences of box means, each of sd
+    // sigma sqrt(2) / W, mean absolute value sqrt(2 / pi) of that; raw, sigma sqrt(2) each.
+    const double left = 2000 * std::sqrt(2 / M_PI) * std::sqrt(2.0) * box / std::sqrt(2.0 * reading.half_width + 1);
+    EXPECT_LT(n.y_variation - c.y_variation, 1.2 * left) << sigma;
+    EXPECT_GT(raw.y_variation, 10 * c.y_variation) << sigma;
+  }
+}
+
 TEST(RuntimeLearning, FeaturesCostAndTargetMatchTheTuner) {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> U(0.0, 1.0);
@@ -192,6 +234,9 @@ TEST(RuntimeLearning, FeaturesCostAndTargetMatchTheTuner) {
     ts.cost.target = {0.01 * U(rng), 0.01, 0.02 + 0.2 * U(rng), 0.01 + 0.2 * U(rng)};
     EvaluationOptions eo;
     eo.cost = ts.cost;
+    // The samples as they are, as stream() reads them (the responses carry some noise, which
+    // evaluate_response would denoise; the noisy reading is ReadsANoisyResponseThroughTheNoise's).
+    eo.noise_threshold = std::numeric_limits<double>::infinity();
     const StepEvaluation ev = evaluate_response({r.t, r.y, r.u, 0.0, r.amplitude, window, false}, eo);
     const PidGains g{std::exp(6 * U(rng) - 3), std::exp(6 * U(rng) - 3), std::exp(6 * U(rng) - 4),
                      100.0};

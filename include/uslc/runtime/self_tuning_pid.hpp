@@ -154,7 +154,7 @@ struct Safety {
   //! difference of y / 20). The calm test widens by 4, the rate abort by 6 standard deviations
   //! of what that noise leaves in the filtered error and rate, the settled test's tail band by
   //! 6: noise alone never aborts a window or keeps the loop from calm (issue 20); noise-free,
-  //! all are as set. The window's indicators still read the raw samples.
+  //! all are as set. The window's indicators read through the noise (noise_reading).
   Scalar noise_time = Scalar(2);
   Scalar abort_error = Scalar(2);       //!< abort when |r - y| exceeds this [A]
   Scalar abort_rate = 0;                //!< abort when |dy/dt| exceeds this [A/s]; 0: 20/target_rise
@@ -608,7 +608,10 @@ class SelfTuningPid {
     // window starts from calm, not from rest) and their offset would bias every indicator.
     y_base_ = s_.measure_from_output ? setpoint - ef_ : setpoint;
     u_base_ = pid_.last_output();
-    analyzer_.begin(s_.amplitude, s_.levels);
+    // Under noise (the running estimate), the window reads through it.
+    analyzer_.begin(s_.amplitude, s_.levels,
+                    noise_reading(noise_.sample_std, s_.amplitude, s_.window / s_.sample_time,
+                                  s_.safety.tail_fraction));
     t_ = 0;
     peak_abs_u_ = 0;
     y_crossing_.reset(), u_crossing_.reset(), overshoot_crossing_.reset();

@@ -6,6 +6,12 @@
 //! fixed-capacity buffer, a bounded number of samples per call. Header-only, no exceptions, no
 //! allocation, Scalar = float or double: the same code runs in the host tests and on a
 //! Cortex-M (docs/RUNTIME.md).
+//!
+//! Under measurement noise (NoiseReading), the pass reads the response through a centred moving
+//! average, takes the end value as a mean over the tail and counts a level as reached only when
+//! the average passes it by gamma of its standard errors: the embedded counterpart of
+//! metrics/noise.hpp's denoising (a fixed width in place of the ICI rule, which needs a buffer
+//! per width).
 
 #include <cmath>
 #include <limits>
@@ -48,6 +54,33 @@ struct WindowIndicators {
   Scalar duration = 0;         //!< time of the last sample [s]
 };
 
+//! How a window reads a noisy response; the default (no smoothing) reads every sample as it is.
+template <class Scalar>
+struct NoiseReading {
+  Scalar noise_std = 0;  //!< sigma of the measurement [output units]
+  int half_width = 0;    //!< of the centred moving average [samples]; 0: none
+  int tail_samples = 0;  //!< the end value's mean over the last this many samples; 0: the last
+  Scalar gamma = 3;      //!< a level is reached when passed by gamma standard errors
+};
+
+//! The reading for a noise sigma: a moving average whose noise is 0.25 % of the step, at most
+//! 1 % of the window wide (a wider box flattens the peak), and an end value whose noise is
+//! 0.1 %, over at most the tail (tail_fraction of the window's samples). Noise-free: none.
+template <class Scalar>
+NoiseReading<Scalar> noise_reading(Scalar sigma, Scalar amplitude, Scalar window_samples,
+                                   Scalar tail_fraction) noexcept {
+  NoiseReading<Scalar> r{};
+  if (!(sigma > 0)) return r;
+  const Scalar amp = std::abs(amplitude);
+  const Scalar box = sigma / (Scalar(0.0025) * amp), tail = sigma / (Scalar(0.001) * amp);
+  const Scalar h = std::ceil((box * box - 1) / 2), h_max = std::floor(window_samples / 200);
+  const Scalar m = std::ceil(tail * tail), m_max = std::floor(window_samples * tail_fraction);
+  r.noise_std = sigma;
+  r.half_width = static_cast<int>(h < h_max ? (h > 0 ? h : 0) : h_max);
+  r.tail_samples = static_cast<int>(m < m_max ? m : m_max);
+  return r;
+}
+
 //! Band and rise levels of the standard indicators (StepInfoOptions).
 template <class Scalar>
 struct StandardLevels {
@@ -74,8 +107,11 @@ class StreamingStepAnalyzer {
   const Scalar* values() const noexcept { return y_; }
 
   //! Starts a window: a step to y_target (!= 0) from 0.
-  void begin(Scalar y_target, const StandardLevels<Scalar>& levels = {}) noexcept {
+  void begin(Scalar y_target, const StandardLevels<Scalar>& levels = {},
+             const NoiseReading<Scalar>& noise = {}) noexcept {
     target_ = y_target;
+    noise_ = noise;
+    smooth_ = noise.half_width > 0 || noise.tail_samples > 1;
     s_ = y_target > 0 ? Scalar(1) : Scalar(-1);
     levels_ = levels;
     n_ = 0;
@@ -164,45 +200,49 @@ class StreamingStepAnalyzer {
     done_ = false;
     k_ = 0;
     y_final_ = n_ > 0 && !diverged ? y_[n_ - 1] : nan();
-    const Scalar d_final = y_final_;
-    fs_ = d_final > 0 ? Scalar(1) : (d_final < 0 ? Scalar(-1) : Scalar(0));
-    size_ = std::abs(d_final);
-    low_ = levels_.rise_low * size_;
-    high_ = levels_.rise_high * size_;
-    band_ = levels_.settling_band * size_;
-    i_low_ = i_high_ = n_;
-    i_peak_ = 0;
-    settled_ = 0;
-    v_max_ = -inf();
-    v_min_ = inf();
-    peak_ = Scalar(-1);
-    y_min_ = inf();
-    y_max_ = -inf();
+    phase_ = smooth_ && std::isfinite(y_final_) ? Phase::tail_mean : Phase::pass;
+    const int tail = noise_.tail_samples < n_ ? noise_.tail_samples : n_;
+    tail_start_ = tail > 1 ? n_ - tail : n_ - 1;
+    k_ = phase_ == Phase::tail_mean ? tail_start_ : 0;
+    tail_sum_ = 0;
     diverged_ = !std::isfinite(y_final_) || n_ == 0;
     if (diverged_) k_ = n_;
+    if (phase_ == Phase::pass) set_levels();
   }
 
   //! Advances the pass by at most max_samples samples; true once it is complete. O(max_samples).
   bool finalize_step(int max_samples) noexcept {
     if (!finalizing_) return done_;
+    if (phase_ == Phase::tail_mean) {
+      const int end = (n_ - k_ > max_samples) ? k_ + max_samples : n_;
+      for (; k_ < end; ++k_) tail_sum_ += y_[k_];
+      if (k_ < n_) return false;
+      y_final_ = tail_sum_ / Scalar(n_ - tail_start_);
+      diverged_ = !std::isfinite(y_final_);
+      k_ = diverged_ ? n_ : 0;
+      phase_ = Phase::pass;
+      set_levels();
+      return false;
+    }
     const int end = (n_ - k_ > max_samples) ? k_ + max_samples : n_;
     for (; k_ < end; ++k_) {
       if (has_u_ && t_[k_] >= u_tail_from_) {  // before the divergence exit: a plain sum
         u_sum_ += u_[k_];
         ++u_count_;
       }
-      const Scalar d = y_[k_];
+      const Scalar d = smooth_ ? smoothed(k_) : y_[k_];
       if (!std::isfinite(d)) {  // a diverged sample: the diverged result
         diverged_ = true;
         k_ = n_;
         break;
       }
+      if (smooth_) read_smoothed(k_, d);
       const Scalar v = fs_ * d;
       if (i_low_ == n_ && v >= low_) i_low_ = k_;
       if (i_high_ == n_ && v >= high_) i_high_ = k_;
       if (i_high_ != n_) {
-        if (y_[k_] < y_min_) y_min_ = y_[k_];
-        if (y_[k_] > y_max_) y_max_ = y_[k_];
+        if (d < y_min_) y_min_ = d;
+        if (d > y_max_) y_max_ = d;
       }
       if (std::abs(d - y_final_) >= band_) settled_ = k_ + 1;
       if (v > v_max_) v_max_ = v;
@@ -231,6 +271,116 @@ class StreamingStepAnalyzer {
   //! Everything, once finalize_step returned true.
   void result(WindowIndicators<Scalar>& out) const noexcept {
     paper(out);
+    if (smooth_) {  // the paper's indicators as the pass read them
+      out.paper_overshoot = (s_ * sv_peak_ - y_final_) / y_final_;
+      out.paper_error = target_ - y_final_;
+      out.paper_rise = s_rise_.time - t0_;
+      out.paper_settle95 = s_settle_.time - t0_;
+      out.y_variation = s_y_var_;
+      out.u_variation = s_u_var_;
+      out.error_sign_changes = s_sign_changes_;
+    }
+    result_standard(out);
+  }
+
+ private:
+  enum class Phase : unsigned char { tail_mean, pass };
+
+  //! A level's first reach in the smoothed response: the time it is crossed, kept once the
+  //! average passes it by the margin before falling back below it.
+  struct Reach {
+    Scalar time = 0, pending = 0, level = 0;
+    bool armed = false;
+    void reset(Scalar at) noexcept {
+      level = at;
+      time = pending = std::numeric_limits<Scalar>::quiet_NaN();
+      armed = false;
+    }
+    void update(Scalar v, Scalar v_prev, Scalar t, Scalar t_prev, Scalar margin) noexcept {
+      if (!std::isnan(time)) return;
+      if (!(v >= level)) {
+        armed = false;
+        return;
+      }
+      if (!armed) {
+        Scalar frac = (level - v_prev) / (v - v_prev);
+        if (!(frac >= 0 && frac <= 1)) frac = 1;
+        pending = t_prev + frac * (t - t_prev);
+        armed = true;
+      }
+      if (v >= level + margin) time = pending;
+    }
+  };
+
+  void set_levels() noexcept {
+    const Scalar d_final = y_final_;
+    fs_ = d_final > 0 ? Scalar(1) : (d_final < 0 ? Scalar(-1) : Scalar(0));
+    size_ = std::abs(d_final);
+    low_ = levels_.rise_low * size_;
+    high_ = levels_.rise_high * size_;
+    band_ = levels_.settling_band * size_;
+    i_low_ = i_high_ = n_;
+    i_peak_ = 0;
+    settled_ = 0;
+    v_max_ = -inf();
+    v_min_ = inf();
+    peak_ = Scalar(-1);
+    y_min_ = inf();
+    y_max_ = -inf();
+    lo_ = 0, hi_ = -1;
+    box_sum_ = u_box_sum_ = 0;
+    s_u_var_ = 0;
+    sv_peak_ = -inf();
+    s_rise_.reset(rise_level_), s_settle_.reset(settle_level_);
+    s_y_var_ = 0;
+    s_sign_changes_ = s_last_sign_ = 0;
+  }
+
+  //! The centred moving average at sample j (narrower near the ends, where the window must stay
+  //! centred): O(1) amortised, the pass visits j in order.
+  Scalar smoothed(int j) noexcept {
+    int h = noise_.half_width;
+    if (h > j) h = j;
+    if (h > n_ - 1 - j) h = n_ - 1 - j;
+    while (hi_ < j + h) {
+      ++hi_;
+      box_sum_ += y_[hi_];
+      if (has_u_) u_box_sum_ += u_[hi_];
+    }
+    while (lo_ < j - h) {
+      box_sum_ -= y_[lo_];
+      if (has_u_) u_box_sum_ -= u_[lo_];
+      ++lo_;
+    }
+    return box_sum_ / Scalar(hi_ - lo_ + 1);
+  }
+
+  //! The paper's peak and crossings, the variation and the error's sign changes, on the average.
+  void read_smoothed(int j, Scalar d) noexcept {
+    const Scalar v = s_ * d;
+    const Scalar margin = noise_.gamma * noise_.noise_std / std::sqrt(Scalar(hi_ - lo_ + 1));
+    if (v > sv_peak_) sv_peak_ = v;
+    if (j > 0) {
+      s_rise_.update(v, sv_prev_, t_[j], t_[j - 1], margin);
+      s_settle_.update(v, sv_prev_, t_[j], t_[j - 1], margin);
+      s_y_var_ += std::abs(d - sd_prev_);
+      if (has_u_) s_u_var_ += std::abs(u_box_sum_ / Scalar(hi_ - lo_ + 1) - su_prev_);
+    } else {
+      s_rise_.update(v, v, t_[j], t_[j], margin);
+      s_settle_.update(v, v, t_[j], t_[j], margin);
+    }
+    const Scalar e = target_ - d;
+    const int sign = e > 0 ? 1 : (e < 0 ? -1 : 0);
+    if (sign != 0) {
+      if (s_last_sign_ != 0 && sign != s_last_sign_) ++s_sign_changes_;
+      s_last_sign_ = sign;
+    }
+    sv_prev_ = v;
+    sd_prev_ = d;
+    su_prev_ = has_u_ ? u_box_sum_ / Scalar(hi_ - lo_ + 1) : Scalar(0);
+  }
+
+  void result_standard(WindowIndicators<Scalar>& out) const noexcept {
     out.tail_deviation = diverged_ ? nan() : tail_dev_;
     out.pre_tail_deviation = diverged_ ? nan() : pre_dev_;
     out.u_final = u_count_ > 0 ? u_sum_ / Scalar(u_count_) : Scalar(0);
@@ -256,7 +406,6 @@ class StreamingStepAnalyzer {
     out.undershoot = v_min_ < 0 ? Scalar(-100) * v_min_ / size_ : Scalar(0);
   }
 
- private:
   static constexpr Scalar nan() noexcept { return std::numeric_limits<Scalar>::quiet_NaN(); }
   static constexpr Scalar inf() noexcept { return std::numeric_limits<Scalar>::infinity(); }
 
@@ -286,6 +435,15 @@ class StreamingStepAnalyzer {
   Scalar pre_from_ = 0, pre_dev_ = 0, u_tail_from_ = 0, u_sum_ = 0;
   int u_count_ = 0;
   Scalar y_var_ = 0, u_var_ = 0;
+  // reading through the noise (smooth_)
+  NoiseReading<Scalar> noise_{};
+  bool smooth_ = false;
+  Phase phase_ = Phase::pass;
+  int tail_start_ = 0, lo_ = 0, hi_ = -1;
+  Scalar tail_sum_ = 0, box_sum_ = 0, sv_peak_ = 0, sv_prev_ = 0, sd_prev_ = 0, s_y_var_ = 0;
+  Scalar u_box_sum_ = 0, su_prev_ = 0, s_u_var_ = 0;
+  Reach s_rise_{}, s_settle_{};
+  int s_sign_changes_ = 0, s_last_sign_ = 0;
   int sign_changes_ = 0, last_sign_ = 0;
   bool has_u_ = false;
 };

@@ -211,6 +211,14 @@ TEST(RuntimeAnalyzer, ReadsANoisyResponseThroughTheNoise) {
     EXPECT_NEAR(n.paper_error, c.paper_error, 3 * sigma / std::sqrt(reading.tail_samples)) << sigma;
     EXPECT_NEAR(n.overshoot, c.overshoot, 100 * 3 * box) << sigma;
     EXPECT_NEAR(n.paper_rise, c.paper_rise, 3 * box / 5.0) << sigma;
+    // Standard errors: the box's over the slope where y* is crossed (y' = w / sqrt(1 - zeta^2)
+    // e^(-zeta w t) sin(wd t), 2.97 /s there), and the end's and the peak's.
+    const double slope = w / std::sqrt(1 - zeta * zeta) * std::exp(-zeta * w * c.paper_rise) * std::sin(wd * c.paper_rise);
+    EXPECT_NEAR(n.paper_rise_std, box / slope, 0.3 * box / slope) << sigma;
+    EXPECT_NEAR(n.paper_error_std, sigma / std::sqrt(reading.tail_samples), 1e-12) << sigma;
+    EXPECT_NEAR(n.paper_overshoot_std, std::hypot(box, n.paper_error_std) / std::abs(1 - n.paper_error), 1e-12) << sigma;
+    EXPECT_EQ(c.paper_rise_std, 0.0);
+    EXPECT_EQ(c.paper_overshoot_std, 0.0);
     EXPECT_NEAR(n.paper_settle95, c.paper_settle95, 3 * box / 5.0) << sigma;
     EXPECT_NEAR(n.rise_time, c.rise_time, 2 * 3 * box / 5.0) << sigma;  // two crossings
     EXPECT_NEAR(n.peak_time, c.peak_time, 0.03) << sigma;  // the peak is flat: 1 - cos
@@ -254,6 +262,41 @@ TEST(RuntimeLearning, FeaturesCostAndTargetMatchTheTuner) {
                      tuning_cost(ev, ts, window, r.amplitude), 1e-12));
     EXPECT_EQ(rt::target_met(ci, l.cost, r.amplitude), target_met(ev, ts, r.amplitude));
   }
+}
+
+// J's standard error under noise: the runtime's delta method is the tuner's, given the same
+// indicators and standard errors (the offline ones of a denoised noisy response).
+TEST(RuntimeLearning, CostStdMatchesTheTuner) {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  int denoised = 0;
+  for (int i = 0; i < 300; ++i) {
+    Response r = random_response(rng, i % 3);
+    std::normal_distribution<double> noise(0.0, 0.02 * std::abs(r.amplitude));
+    for (double& y : r.y) y += noise(rng);
+    const double window = r.t.back();
+    TunerSettings ts;
+    ts.indicators = i % 2 ? IndicatorSet::standard : IndicatorSet::paper;
+    ts.cost.scale = i % 4 >= 2 ? CostScale::relative : CostScale::absolute;
+    ts.cost.target = {0.01 * U(rng), 0.01, 0.02 + 0.2 * U(rng), 0.01 + 0.2 * U(rng)};
+    EvaluationOptions eo;
+    eo.cost = ts.cost;
+    const StepEvaluation ev = evaluate_response({r.t, r.y, r.u, 0.0, r.amplitude, window, false}, eo);
+    denoised += ev.denoised;
+    rt::WindowIndicators<double> w = stream<double>(r);
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    w.paper_overshoot = ev.paper.overshoot, w.paper_error = ev.paper.error;
+    w.paper_rise = ev.paper.rise_time.value_or(nan), w.paper_settle95 = ev.paper.settling_time.value_or(nan);
+    w.overshoot = ev.standard.overshoot, w.rise_time = ev.standard.rise_time;
+    w.settling_time = ev.standard.settling_time;
+    w.paper_overshoot_std = ev.paper_std.overshoot, w.paper_error_std = ev.paper_std.error;
+    w.paper_rise_std = ev.paper_std.rise_time.value_or(0.0);
+    w.paper_settle95_std = ev.paper_std.settling_time.value_or(0.0);
+    const rt::Learning<double> l = rt::learning<double>(ts);
+    EXPECT_TRUE(near(rt::cost_std(w, l.cost.indicators, l.cost, window, r.amplitude),
+                     tuning_cost_std(ev, ts, window, r.amplitude), 1e-12)) << i;
+  }
+  EXPECT_GT(denoised, 250);  // the comparison is of noisy responses
 }
 
 TEST(RuntimeLearning, DivergedFeaturesMatch) {

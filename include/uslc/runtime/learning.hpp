@@ -72,6 +72,28 @@ Scalar cost(const CostIndicators<Scalar>& p, const CostDefinition<Scalar>& c, Sc
   return std::sqrt(c.a * ds * ds + c.b * de * de + c.c * dtr * dtr + c.d * dtt * dtt);
 }
 
+//! The noise's standard error in J (uslc::tuning_cost_std): each indicator moved by its own
+//! (the paper's standard errors, for either indicator set, as the tuner), the changes in J
+//! added in quadrature. 0 for a window read without noise.
+template <class Scalar>
+Scalar cost_std(const WindowIndicators<Scalar>& w, IndicatorSet set,
+                const CostDefinition<Scalar>& c, Scalar window, Scalar amplitude) noexcept {
+  const CostIndicators<Scalar> p = cost_indicators(w, set);
+  const Scalar j = cost(p, c, window, amplitude);
+  Scalar variance = 0;
+  const auto moved = [&](CostIndicators<Scalar> q) {
+    const Scalar d = cost(q, c, window, amplitude) - j;
+    variance += d * d;
+  };
+  if (w.paper_overshoot_std > 0) moved({p.overshoot + w.paper_overshoot_std, p.error, p.rise, p.settle});
+  if (w.paper_error_std > 0) moved({p.overshoot, p.error + w.paper_error_std, p.rise, p.settle});
+  if (std::isfinite(p.rise) && w.paper_rise_std > 0)
+    moved({p.overshoot, p.error, p.rise + w.paper_rise_std, p.settle});
+  if (std::isfinite(p.settle) && w.paper_settle95_std > 0)
+    moved({p.overshoot, p.error, p.rise, p.settle + w.paper_settle95_std});
+  return std::sqrt(variance);
+}
+
 //! uslc::target_met.
 template <class Scalar>
 bool target_met(const CostIndicators<Scalar>& p, const CostDefinition<Scalar>& c,

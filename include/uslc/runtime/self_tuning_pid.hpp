@@ -393,6 +393,7 @@ class SelfTuningPid {
     pid_.set_gains(committed_);
     best_ = candidate_ = committed_;
     best_cost_ = std::numeric_limits<Scalar>::infinity();
+    best_cost_std_ = 0;
     have_best_ = false;
     step_ = s_.learning.initial_step;
     exploring_ = false;
@@ -739,6 +740,9 @@ class SelfTuningPid {
     const Learning<Scalar>& l = s_.learning;
     const CostIndicators<Scalar> ci = cost_indicators(last_, l.cost.indicators);
     last_cost_ = cost(ci, l.cost, s_.window, s_.amplitude);
+    last_cost_std_ = cost_std(last_, l.cost.indicators, l.cost, s_.window, s_.amplitude);
+    // Differences within the noise of the difference are none (uslc::Incumbent::beats).
+    const Scalar noise = std::sqrt(last_cost_std_ * last_cost_std_ + best_cost_std_ * best_cost_std_);
     // Settled: the tail of the window within the band (NaN, diverged, is not), widened by what
     // the noise puts between a tail sample and the final one (the largest of a few hundred
     // differences of two noisy samples: about 4.4 sd; 6).
@@ -753,7 +757,7 @@ class SelfTuningPid {
       verify_cost_ = last_cost_;
       const Scalar limit = best_cost_ * (1 + s_.safety.verify_tolerance);
       const bool ok = settled && std::isfinite(last_cost_) &&
-                      last_cost_ <= (limit > l.threshold ? limit : l.threshold);
+                      last_cost_ <= (limit > l.threshold ? limit : l.threshold) + 2 * noise;
       ready_ = true;
       if (!ok) {
         fail(Failure::verification_failed);
@@ -771,11 +775,12 @@ class SelfTuningPid {
       return;
     }
     if (first) resolve_bounds();
-    const bool accepted = first || (settled && last_cost_ < best_cost_);
+    const bool accepted = first || (settled && last_cost_ < best_cost_ - noise);
     if (!tail_ok) ++counters_.unsettled;
     if (accepted) {
       best_ = candidate_;
       best_cost_ = last_cost_;
+      best_cost_std_ = last_cost_std_;
       best_ind_ = last_;
       best_ci_ = ci;
       have_best_ = true;
@@ -969,6 +974,7 @@ class SelfTuningPid {
   // learning state
   Gains<Scalar> committed_{}, best_{}, candidate_{};
   Scalar best_cost_ = 0, last_cost_ = 0, verify_cost_ = 0;
+  Scalar best_cost_std_ = 0, last_cost_std_ = 0;  //!< J's standard errors (cost_std)
   WindowIndicators<Scalar> last_{}, best_ind_{};
   CostIndicators<Scalar> best_ci_{};
   Scalar best_features_[kFeatures] = {};

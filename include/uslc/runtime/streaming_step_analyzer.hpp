@@ -28,6 +28,9 @@ struct WindowIndicators {
   Scalar paper_error = 0;      //!< phi_e = y* - y_end [output units]
   Scalar paper_rise = 0;       //!< phi_tr [s], NaN if y* was never reached
   Scalar paper_settle95 = 0;   //!< phi_tt [s], NaN if 0.95 y* was never reached
+  //! What the noise leaves in them, as standard errors (0 when read without NoiseReading, and
+  //! for a time not reached): metrics/evaluation's paper_std.
+  Scalar paper_overshoot_std = 0, paper_error_std = 0, paper_rise_std = 0, paper_settle95_std = 0;
   // standard_step_info(t, y, t0, steady_state = final sample, options, y_initial = 0)
   Scalar rise_time = 0;        //!< [s]
   Scalar settling_time = 0;    //!< [s]
@@ -276,6 +279,12 @@ class StreamingStepAnalyzer {
       out.paper_error = target_ - y_final_;
       out.paper_rise = s_rise_.time - t0_;
       out.paper_settle95 = s_settle_.time - t0_;
+      const Scalar se_end = noise_.noise_std / std::sqrt(Scalar(n_ - tail_start_));
+      out.paper_overshoot_std = std::sqrt(peak_se_ * peak_se_ + se_end * se_end) / std::abs(y_final_);
+      out.paper_error_std = se_end;
+      const Scalar longest = t_prev_ - t0_;
+      out.paper_rise_std = std::isnan(s_rise_.time) ? Scalar(0) : (s_rise_.std < longest ? s_rise_.std : longest);
+      out.paper_settle95_std = std::isnan(s_settle_.time) ? Scalar(0) : (s_settle_.std < longest ? s_settle_.std : longest);
       out.y_variation = s_y_var_;
       out.u_variation = s_u_var_;
       out.error_sign_changes = s_sign_changes_;
@@ -287,16 +296,19 @@ class StreamingStepAnalyzer {
   enum class Phase : unsigned char { tail_mean, pass };
 
   //! A level's first reach in the smoothed response: the time it is crossed, kept once the
-  //! average passes it by the margin before falling back below it.
+  //! average passes it by the margin before falling back below it; with its standard error
+  //! (time_std where it was crossed).
   struct Reach {
-    Scalar time = 0, pending = 0, level = 0;
+    Scalar time = 0, pending = 0, level = 0, std = 0, pending_std = 0;
     bool armed = false;
     void reset(Scalar at) noexcept {
       level = at;
       time = pending = std::numeric_limits<Scalar>::quiet_NaN();
+      std = pending_std = 0;
       armed = false;
     }
-    void update(Scalar v, Scalar v_prev, Scalar t, Scalar t_prev, Scalar margin) noexcept {
+    void update(Scalar v, Scalar v_prev, Scalar t, Scalar t_prev, Scalar margin,
+                Scalar time_std) noexcept {
       if (!std::isnan(time)) return;
       if (!(v >= level)) {
         armed = false;
@@ -306,9 +318,10 @@ class StreamingStepAnalyzer {
         Scalar frac = (level - v_prev) / (v - v_prev);
         if (!(frac >= 0 && frac <= 1)) frac = 1;
         pending = t_prev + frac * (t - t_prev);
+        pending_std = time_std;
         armed = true;
       }
-      if (v >= level + margin) time = pending;
+      if (v >= level + margin) time = pending, std = pending_std;
     }
   };
 
@@ -328,7 +341,8 @@ class StreamingStepAnalyzer {
     y_min_ = inf();
     y_max_ = -inf();
     lo_ = 0, hi_ = -1;
-    box_sum_ = u_box_sum_ = 0;
+    box_sum_ = u_box_sum_ = box_moment_ = 0;
+    peak_se_ = 0;
     s_u_var_ = 0;
     sv_peak_ = -inf();
     s_rise_.reset(rise_level_), s_settle_.reset(settle_level_);
@@ -345,10 +359,12 @@ class StreamingStepAnalyzer {
     while (hi_ < j + h) {
       ++hi_;
       box_sum_ += y_[hi_];
+      box_moment_ += Scalar(hi_) * y_[hi_];
       if (has_u_) u_box_sum_ += u_[hi_];
     }
     while (lo_ < j - h) {
       box_sum_ -= y_[lo_];
+      box_moment_ -= Scalar(lo_) * y_[lo_];
       if (has_u_) u_box_sum_ -= u_[lo_];
       ++lo_;
     }
@@ -358,19 +374,34 @@ class StreamingStepAnalyzer {
   //! The paper's peak and crossings, the variation and the error's sign changes, on the average.
   void read_smoothed(int j, Scalar d) noexcept {
     const Scalar v = s_ * d;
-    const Scalar margin = noise_.gamma * noise_.noise_std / std::sqrt(Scalar(hi_ - lo_ + 1));
-    if (v > sv_peak_) sv_peak_ = v;
+    const Scalar se = noise_.noise_std / std::sqrt(Scalar(hi_ - lo_ + 1));
+    const Scalar margin = noise_.gamma * se;
+    if (v > sv_peak_) sv_peak_ = v, peak_se_ = se;
+    // The box's least-squares slope [1/s]: sum (i - j) y_i / sum (i - j)^2 over i in [lo, hi];
+    // a box of one sample (no smoothing, or the ends) takes its neighbours'.
+    Scalar slope = 0;
+    if (hi_ > lo_) {
+      const Scalar h = Scalar(hi_ - lo_) / 2;
+      const Scalar spread = h * (h + 1) * (2 * h + 1) / 3;
+      slope = (box_moment_ - Scalar(j) * box_sum_) / spread / ((t_[hi_] - t_[lo_]) / Scalar(hi_ - lo_));
+    } else if (n_ > 1) {
+      const int a = j > 0 ? j - 1 : j, b = j + 1 < n_ ? j + 1 : j;
+      slope = (y_[b] - y_[a]) / (t_[b] - t_[a]);
+    }
+    const Scalar time_std = slope != 0 ? se / std::abs(slope) : inf();
     if (j > 0) {
-      s_rise_.update(v, sv_prev_, t_[j], t_[j - 1], margin);
-      s_settle_.update(v, sv_prev_, t_[j], t_[j - 1], margin);
+      s_rise_.update(v, sv_prev_, t_[j], t_[j - 1], margin, time_std);
+      s_settle_.update(v, sv_prev_, t_[j], t_[j - 1], margin, time_std);
       s_y_var_ += std::abs(d - sd_prev_);
       if (has_u_) s_u_var_ += std::abs(u_box_sum_ / Scalar(hi_ - lo_ + 1) - su_prev_);
     } else {
-      s_rise_.update(v, v, t_[j], t_[j], margin);
-      s_settle_.update(v, v, t_[j], t_[j], margin);
+      s_rise_.update(v, v, t_[j], t_[j], margin, time_std);
+      s_settle_.update(v, v, t_[j], t_[j], margin, time_std);
     }
+    // A sign change of the error counts once it is beyond the noise (a Schmitt trigger): a
+    // settled average wanders about the target by its noise and would flip it at every sample.
     const Scalar e = target_ - d;
-    const int sign = e > 0 ? 1 : (e < 0 ? -1 : 0);
+    const int sign = e > margin ? 1 : (e < -margin ? -1 : 0);
     if (sign != 0) {
       if (s_last_sign_ != 0 && sign != s_last_sign_) ++s_sign_changes_;
       s_last_sign_ = sign;
@@ -441,7 +472,7 @@ class StreamingStepAnalyzer {
   Phase phase_ = Phase::pass;
   int tail_start_ = 0, lo_ = 0, hi_ = -1;
   Scalar tail_sum_ = 0, box_sum_ = 0, sv_peak_ = 0, sv_prev_ = 0, sd_prev_ = 0, s_y_var_ = 0;
-  Scalar u_box_sum_ = 0, su_prev_ = 0, s_u_var_ = 0;
+  Scalar u_box_sum_ = 0, su_prev_ = 0, s_u_var_ = 0, box_moment_ = 0, peak_se_ = 0;
   Reach s_rise_{}, s_settle_{};
   int s_sign_changes_ = 0, s_last_sign_ = 0;
   int sign_changes_ = 0, last_sign_ = 0;

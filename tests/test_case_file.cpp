@@ -181,6 +181,8 @@ TEST(CaseFile, Defaults) {
   EXPECT_EQ(c.learning.model_proposals, 8);
   EXPECT_TRUE(c.learning.stop_at_target);
   EXPECT_TRUE(uslc::make_tuner_settings(c).stop_when_target_met);
+  EXPECT_EQ(c.learning.overshoot_limit, std::numeric_limits<double>::infinity());  // none
+  EXPECT_EQ(uslc::make_tuner_settings(c).overshoot_limit, std::numeric_limits<double>::infinity());
   EXPECT_EQ(c.plant.uncertainty, 0.0);
   EXPECT_EQ(c.plant.seed, 0u);
   EXPECT_TRUE(c.morphing.empty());
@@ -247,6 +249,7 @@ second_start_pi = 2
 descents = 2
 model_proposals = 0
 stop_at_target = false
+overshoot_limit = 0.04
 [morphing]
 schedule = [{at_experiment = 10, transfer_function = "2/(s+1)^2"},
             {at_experiment = 20, nonlinear = {f = "-x1 - x2", w = 2}, uncertainty = 0.0}]
@@ -284,6 +287,8 @@ schedule = [{at_experiment = 10, transfer_function = "2/(s+1)^2"},
   EXPECT_EQ(c.learning.cycles, 40);
   EXPECT_EQ(c.learning.policy, fs::path("/tmp/p.json"));
   EXPECT_EQ(c.learning.refinement, uslc::CaseRefinement::probes);
+  EXPECT_EQ(c.learning.overshoot_limit, 0.04);
+  EXPECT_EQ(uslc::make_tuner_settings(c).overshoot_limit, 0.04);
   EXPECT_EQ(uslc::make_tuner_settings(c).refinement, uslc::TunerSettings::Refinement::probes);
   EXPECT_EQ(uslc::make_tuner_settings(c).descents.kd_factor, 0.0);
   EXPECT_EQ(uslc::make_tuner_settings(c).descents.pi_factor, 2.0);
@@ -448,6 +453,8 @@ TEST(CaseFile, InvalidValues) {
                   "[learning] model_proposals: must be in [0, 1000], got -1");
   EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\ndescents = 2.5\n"),
                   "[learning] descents: expected an integer");
+  EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\novershoot_limit = -0.01\n"),
+                  "[learning] overshoot_limit: must be finite and >= 0 (a fraction of the step), got -0.01");
   EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\nstop_at_target = 1\n"),
                   "[learning] stop_at_target: expected true or false, got integer");
   EXPECT_CONTAINS(error_of(std::string(kMinimal) + "[learning]\npolicy = \"\"\n"),

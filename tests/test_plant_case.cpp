@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "uslc/analysis/loop_margins.hpp"
 #include "uslc/analysis/open_loop_probe.hpp"
 #include "uslc/methods/plant_case.hpp"
 #include "uslc/plant/plant.hpp"
@@ -90,6 +91,39 @@ TEST(PlantCase, DerivedCaseIsTheBatchRule) {
   EXPECT_EQ(derived.target.values.overshoot, spec_limits(TuningSpec::robust).max_overshoot);
   EXPECT_EQ(derived.learning.max_sensitivity, 1.4);
   EXPECT_EQ(derived.target.scale, CostScale::relative);
+}
+
+// The initial gains of an integrating plant's case keep its loop stable, with a phase margin
+// of at least 45 deg (the batch's rule, Kp = 0.3/K and Ki = 2 Kp/T, is unstable on its own
+// ah-integrating: phase margin -7 deg).
+TEST(PlantCase, IntegratingPlantsStartStable) {
+  for (const std::string tf : {"(s+6)^2/(s*(s+1)^2*(s+36))", "1/(s*(1+s))", "exp(-s)/s",
+                               "exp(-5*s)/s", "1/(s*(1+10*s))", "3/(s*(1+0.2*s))"}) {
+    const TransferFunction plant = parse_transfer_function(tf);
+    const OpenLoopProbe probe = probe_open_loop(simulated(tf), {});
+    ASSERT_TRUE(probe.integrating) << tf;
+    const TuningCase c = case_for_plant(tf, probe, TuningSpec::balanced);
+    const LoopMargins m = loop_margins(plant, c.controller.gains);
+    EXPECT_TRUE(m.stable) << tf;
+    EXPECT_GE(m.phase_margin, 45.0) << tf;
+  }
+}
+
+// Lightly damped plants: the rule's Ki = 2 Kp/T (T their short residence time) makes their
+// loops unstable (ah-resonant-w1: gain margin 0.47; G1), so the start is made safe on a model
+// fitted to the probe's step: the true loop is stable with Ms within 2.2 (the model's limit
+// 2, plus what the fit misses). A plant the rule already suits keeps the rule's gains
+// (DerivedCaseIsTheBatchRule).
+TEST(PlantCase, LightlyDampedPlantsStartStable) {
+  for (const std::string tf : {"1/((s+1)*(s^2+0.2*s+1))", "8/(s^2+0.878*s+21.5)",
+                               "1/(s^2+0.1*s+1)", "exp(-0.2*s)/((s+1)*(s^2+0.4*s+4))"}) {
+    const TransferFunction plant = parse_transfer_function(tf);
+    const OpenLoopProbe probe = probe_open_loop(simulated(tf), {});
+    const TuningCase c = case_for_plant(tf, probe, TuningSpec::balanced);
+    const LoopMargins m = loop_margins(plant, c.controller.gains);
+    EXPECT_TRUE(m.stable) << tf;
+    EXPECT_LE(m.ms, 2.2) << tf;
+  }
 }
 
 TEST(PlantCase, PrintedCaseReadsBackTheSame) {

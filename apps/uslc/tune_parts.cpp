@@ -65,7 +65,8 @@ void check_reachable(const PlantFlags& f, const OpenLoopProbe& p) {
 void apply_flags(const PlantFlags& f, const OpenLoopProbe& p, TuningCase& c) {
   if (f.max_overshoot_percent) {
     c.target.values.overshoot = *f.max_overshoot_percent / 100.0;
-    c.description += fmt::format(", overshoot target {:.4g} %", *f.max_overshoot_percent);
+    c.learning.overshoot_limit = c.target.values.overshoot;
+    c.description += fmt::format(", overshoot at most {:.4g} %", *f.max_overshoot_percent);
   }
   if (f.max_sensitivity) {
     c.learning.max_sensitivity = *f.max_sensitivity;

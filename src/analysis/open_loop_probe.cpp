@@ -52,6 +52,7 @@ double residence_time(const StepResponse& r) {
 OpenLoopProbe read_probe(const StepResponse& r, Shape shape, double amplitude) {
   OpenLoopProbe p;
   p.window = r.duration;
+  p.response = r;
   if (shape == Shape::settled) {
     p.gain = r.y.back() / amplitude;
     p.time_scale = residence_time(r);

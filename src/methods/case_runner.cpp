@@ -20,6 +20,7 @@ TunerSettings make_tuner_settings(const TuningCase& tc) {
   t.threshold = tc.learning.threshold;
   t.stop_when_target_met = tc.learning.stop_at_target;
   t.max_sensitivity = tc.learning.max_sensitivity;
+  t.overshoot_limit = tc.learning.overshoot_limit;
   t.safety = tc.safety;
   t.filter = tc.filter;
   t.settle.experiments = tc.learning.settle_experiments;

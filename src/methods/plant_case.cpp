@@ -1,5 +1,7 @@
 #include "uslc/methods/plant_case.hpp"
 
+#include "uslc/analysis/identification.hpp"
+#include "uslc/analysis/loop_margins.hpp"
 #include "uslc/experiment/step_experiment.hpp"
 #include "uslc/plant/plant.hpp"
 
@@ -61,6 +63,33 @@ std::optional<TuningSpec> parse_tuning_spec(std::string_view name) {
   return std::nullopt;
 }
 
+namespace {
+
+//! The rule's gains, made safe on a model fitted to the probe's own step: a lightly damped
+//! plant's residence time is short against its ringing (ah-resonant-w1: T = 1.1 s while its
+//! mode decays over 10 s; G1: T = 0.04 s against 2 s), and there Ki = 2 Kp/T gives an unstable
+//! loop. While the model's loop is unstable or its Ms above kStartMs (the tuner's default
+//! limit: a start need only be safe), Ki is halved, after ten halvings Kp and Kd with it (at
+//! most twenty). Without a fit (no usable step), the rule's.
+constexpr double kStartMs = 2.0;
+
+PidGains safe_start(const OpenLoopProbe& probe, PidGains g) {
+  const StepResponse* responses[] = {&probe.response};
+  IdentificationOptions o;
+  o.time_scale = probe.time_scale;
+  const std::optional<IdentifiedModel> fit = identify_model(responses, o);
+  if (!fit) return g;
+  for (int halvings = 0; halvings < 20; ++halvings) {
+    const LoopMargins m = loop_margins(fit->model, g);
+    if (m.stable && m.ms <= kStartMs) break;
+    g.ki *= 0.5;
+    if (halvings >= 10) g.kp *= 0.5, g.kd *= 0.5;
+  }
+  return g;
+}
+
+}  // namespace
+
 TuningCase case_for_plant(const std::string& transfer_function, const OpenLoopProbe& probe,
                           TuningSpec spec, double amplitude) {
   const double k = probe.gain, t = probe.time_scale;
@@ -78,8 +107,13 @@ TuningCase case_for_plant(const std::string& transfer_function, const OpenLoopPr
                   " plant probed open loop: K = " + number(k) + ", T = " + number(t) + " s; spec " +
                   std::string(to_string(spec));
   c.plant.transfer_function = transfer_function;
-  const double kp = 0.3 / k;
-  c.controller.gains = {kp, 2.0 * kp / t, 0.1 * kp * t, 20.0 / t};
+  // The batch's rule, but for an integrating plant (K a velocity gain [1/s]): there Kp = 0.3/K
+  // with Ki = 2 Kp/T is unstable (ah-integrating: phase margin -7 deg), so Kp = 0.3/(K T), the
+  // loop's crossover near 0.3/T, and Ti = 8 T, within SIMC's 4 (tau_c + theta) for the same Kp
+  // (phase margins 54-61 deg on 1/(s(1+s)), exp(-s)/s, exp(-5s)/s, 1/(s(1+10s)), the batch's).
+  const double kp = probe.integrating ? 0.3 / (k * t) : 0.3 / k;
+  const double ki = probe.integrating ? kp / (8.0 * t) : 2.0 * kp / t;
+  c.controller.gains = safe_start(probe, {kp, ki, 0.1 * kp * t, 20.0 / t});
   c.experiment.amplitude = amplitude;
   c.experiment.duration = 15.0 * t;
   c.experiment.sample_time = 15.0 * t / 1500.0;
@@ -88,6 +122,7 @@ TuningCase case_for_plant(const std::string& transfer_function, const OpenLoopPr
   const SpecLimits limits = spec_limits(spec);
   c.target.values = {limits.max_overshoot, 0.01, 1.5 * t, 1.0 * t};
   c.learning.max_sensitivity = limits.max_sensitivity;
+  c.learning.overshoot_limit = limits.max_overshoot;
   return c;
 }
 
@@ -116,6 +151,8 @@ std::string case_toml(const TuningCase& c) {
   out += "\n[learning]\nmethod = " + toml_string(to_string(c.learning.method)) +
          "\ncycles = " + std::to_string(c.learning.cycles) +
          "\nmax_sensitivity = " + number(c.learning.max_sensitivity) + "\n";
+  if (std::isfinite(c.learning.overshoot_limit))
+    out += "overshoot_limit = " + number(c.learning.overshoot_limit) + "\n";
   return out;
 }
 

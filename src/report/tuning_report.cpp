@@ -148,6 +148,8 @@ nlohmann::json cycle_json(const CycleRecord& c, bool replayed) {
           {"unsafe", c.unsafe},
           {"aborted", c.aborted},
           {"unsafe_reason", c.unsafe_reason},
+          {"too_sensitive", c.too_sensitive},
+          {"over_overshoot_limit", c.over_overshoot_limit},
           {"predicted", c.predicted},
           {"step", c.step},
           {"move", to_string(c.move)},

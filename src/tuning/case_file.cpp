@@ -381,6 +381,11 @@ CaseLearning read_learning(Section& s) {
   if (!(l.max_sensitivity == 0.0 || (std::isfinite(l.max_sensitivity) && l.max_sensitivity > 1.0)))
     s.fail("max_sensitivity", "must be 0 (no robustness check) or > 1, got " +
                                   std::to_string(l.max_sensitivity));
+  if (s.has("overshoot_limit")) {
+    l.overshoot_limit = s.number("overshoot_limit", 0.0);
+    if (!(std::isfinite(l.overshoot_limit) && l.overshoot_limit >= 0.0))
+      s.fail("overshoot_limit", "must be finite and >= 0 (a fraction of the step), got " + shown_number(l.overshoot_limit));
+  }
   if (const auto n = s.integer("settle_experiments")) {
     if (*n < 0 || *n > 1000000) s.fail("settle_experiments", "must be in [0, 1000000], got " + std::to_string(*n));
     l.settle_experiments = static_cast<int>(*n);

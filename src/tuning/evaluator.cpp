@@ -110,9 +110,11 @@ Trial Evaluator::evaluate(const StepResponse& r, const PidGains& gains) const {
   t.evaluation.cost = tuning_cost(t.evaluation, s, r.duration - r.t0, r.amplitude);
   t.cost = t.evaluation.cost;
   t.cost_std = tuning_cost_std(t.evaluation, s, r.duration - r.t0, r.amplitude);
-  const double excess = r.diverged ? 0.0 : sensitivity_excess(t.evaluation, s);
-  t.too_sensitive = excess > 0.0;
-  t.merit = merit(t.cost, excess);
+  const double ms_excess = r.diverged ? 0.0 : sensitivity_excess(t.evaluation, s);
+  const double overshoot_excess = r.diverged ? 0.0 : Evaluator::overshoot_excess(t.evaluation.standard.overshoot, s.overshoot_limit);
+  t.too_sensitive = ms_excess > 0.0;
+  t.over_overshoot_limit = overshoot_excess > 0.0;
+  t.merit = merit(t.cost, ms_excess + overshoot_excess);
   t.sample = {log_gains(gains), tuning_residuals(t.evaluation, s, r.duration - r.t0, r.amplitude),
               !r.diverged && !r.aborted && smooth(t.evaluation, s)};
   return t;

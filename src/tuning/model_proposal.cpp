@@ -77,7 +77,8 @@ struct Search {
     const StepResponse& r = buffer;
     StepEvaluation e;  // what J reads, no more
     e.paper = paper_indicators(r.t, r.y, r.t0, r.amplitude);
-    if (settings->indicators == IndicatorSet::standard) e.standard = standard_step_info(r.t, r.y, r.t0);
+    const bool standard = settings->indicators == IndicatorSet::standard || std::isfinite(settings->overshoot_limit);
+    if (standard) e.standard = standard_step_info(r.t, r.y, r.t0);
     last_smooth = e.paper.rise_time && e.paper.settling_time;
     last_residuals = tuning_residuals(e, *settings, r.duration - r.t0, r.amplitude);
     double sum = 0.0;
@@ -88,10 +89,13 @@ struct Search {
     double ms = std::numeric_limits<double>::quiet_NaN();
     // A loop the window shows ringing or creeping away is no proposal: unstable on the model.
     if (!closed_loop_stable(*model, g)) return last_iae = kUnusable;
+    const double over = Evaluator::overshoot_excess(e.standard.overshoot, settings->overshoot_limit);
     if (ms_limit > 0.0) {
       ms = max_sensitivity(*model, g, time_scale, kMsPointsPerDecade);
       const double excess = std::min(ms - ms_limit, 1e6);
-      if (excess > 0.0) return last_iae = Evaluator::merit(j, excess);
+      if (excess > 0.0 || over > 0.0) return last_iae = Evaluator::merit(j, std::max(excess, 0.0) + over);
+    } else if (over > 0.0) {
+      return last_iae = Evaluator::merit(j, over);
     }
     // The experiment's own samples: the checks of integral_criteria hold.
     const double iae = integral_criteria_unchecked(r.t, r.e, {}, r.t0).iae /

@@ -174,6 +174,7 @@ CycleRecord record_of(int cycle, const Trial& t) {
   rec.cost = t.cost;
   rec.cost_std = t.cost_std;
   rec.too_sensitive = t.too_sensitive;
+  rec.over_overshoot_limit = t.over_overshoot_limit;
   rec.unsafe = t.unsafe;
   rec.aborted = t.aborted;
   rec.unsafe_reason = t.unsafe_reason;

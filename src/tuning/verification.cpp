@@ -23,7 +23,7 @@ std::string g4(double v) { return shown_number(v, 4); }
 std::vector<PidGains> candidates(const TuningResult& r, int count) {
   std::vector<const CycleRecord*> safe;
   for (const CycleRecord& c : r.history)
-    if (!c.unsafe && !c.diverged && !c.too_sensitive && c.phase != Phase::monitor &&
+    if (!c.unsafe && !c.diverged && !c.too_sensitive && !c.over_overshoot_limit && c.phase != Phase::monitor &&
         c.window == r.window)
       safe.push_back(&c);
   std::stable_sort(safe.begin(), safe.end(),

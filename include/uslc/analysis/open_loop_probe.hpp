@@ -26,6 +26,7 @@ struct OpenLoopProbe {
   double time_scale = 0.0;
   int experiments = 0;  //!< open-loop steps run
   double window = 0.0;  //!< the last step's window [s]
+  StepResponse response;  //!< the step gain and time scale were read from
 };
 
 struct OpenLoopProbeOptions {

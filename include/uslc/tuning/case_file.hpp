@@ -131,6 +131,9 @@ struct CaseLearning {
   //! uslc's robustness bound: candidates whose Ms estimated from their response exceeds it are
   //! rejected (TunerSettings::max_sensitivity); 0 turns it off.
   double max_sensitivity = 2.0;
+  //! TunerSettings::overshoot_limit: the learned loop's largest standard overshoot (fraction);
+  //! infinite (the key absent): none. `uslc tune --plant` sets the spec's.
+  double overshoot_limit = std::numeric_limits<double>::infinity();
   CaseRefinement refinement = CaseRefinement::least_squares;
   //! uslc's second descent from the best with Kd times this (TunerSettings::
   //! second_start_kd_factor); 0 turns it off.

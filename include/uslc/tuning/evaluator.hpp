@@ -1,6 +1,7 @@
 #pragma once
 //! The evaluator of Algorithm 1: a response becomes a Trial, ranked by one merit rule.
 
+#include <cmath>
 #include <optional>
 
 #include "uslc/metrics/sensitivity.hpp"
@@ -35,6 +36,14 @@ class Evaluator {
   //! behind every robust one, by its excess.
   static double merit(double cost, double ms_excess) {
     return ms_excess > 0.0 ? kTooSensitive * (1.0 + ms_excess) : cost;
+  }
+
+  //! How far a response's standard overshoot (step_info's %) exceeds a limit (a fraction,
+  //! TunerSettings::overshoot_limit; infinite: none), as a fraction of the step; merit() ranks
+  //! it as an Ms excess. Not finite (no steady state): no excess, the cost judges that response.
+  static double overshoot_excess(double overshoot_percent, double limit) {
+    const double over = overshoot_percent / 100.0 - limit;
+    return std::isfinite(over) && over > 0.0 ? over : 0.0;
   }
 
   //! Checks a trial against the safety limits: an unsafe one (a broken constraint, or

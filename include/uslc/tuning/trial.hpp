@@ -44,6 +44,7 @@ struct Trial {
   double cost_std = 0.0;       //!< the noise's standard error in J (0: noise-free)
   double merit = 0.0;          //!< what the evaluator ranks (Evaluator::merit)
   bool too_sensitive = false;  //!< its estimated Ms exceeds the limit
+  bool over_overshoot_limit = false;  //!< its overshoot exceeds TunerSettings::overshoot_limit
   //! It broke a safety constraint (tuning/safety.hpp), or diverged: never the best.
   bool unsafe = false;
   bool aborted = false;        //!< stopped where it crossed a bound (SimulatedEnvironment)

@@ -5,6 +5,7 @@
 //! strategy observes the outcome, and the stop rules are tested (docs/TUNING.md).
 
 #include <array>
+#include <limits>
 #include <functional>
 #include <optional>
 #include <string>
@@ -61,6 +62,12 @@ struct TunerSettings {
   //! it is rejected however low its cost; an estimate that could not be made (an unsettled or
   //! saturated window) rejects nothing, the cost judges that response. 0 turns the check off.
   double max_sensitivity = 2.0;
+  //! The learned loop's largest standard overshoot, a fraction of the step: a candidate whose
+  //! response overshoots more ranks behind every one within it (as a too sensitive one does),
+  //! however low its cost; the overshoot target alone is only a term of J. Infinite: none (0
+  //! means no overshoot). Not a safety bound: such experiments run
+  //! (SafetyConstraints::max_overshoot stops those).
+  double overshoot_limit = std::numeric_limits<double>::infinity();
   //! What an experiment may do whatever its cost (tuning/safety.hpp): an unsafe one is recorded
   //! so and never becomes the best.
   SafetyConstraints safety;
@@ -131,6 +138,7 @@ struct CycleRecord {
   double cost_std = 0.0;            //!< the noise's standard error in it (0: noise-free)
   bool accepted = false;            //!< became the best so far
   bool too_sensitive = false;       //!< rejected: its estimated Ms exceeds max_sensitivity
+  bool over_overshoot_limit = false;  //!< rejected: its overshoot exceeds overshoot_limit
   bool unsafe = false;              //!< broke a safety constraint (or diverged)
   bool aborted = false;             //!< stopped where it crossed a bound
   std::string unsafe_reason;        //!< what it broke ("" when safe)

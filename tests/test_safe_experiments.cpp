@@ -393,7 +393,8 @@ TEST(Safety, NoiseAloneNeitherAbortsNorBreaksAConstraint) {
   auto clean = g1_environment();
   const PidGains initial{90, 3, 1, 100};
   const StepResponse first = clean.run(initial);
-  const Evaluator reader(clean, settings(1));
+  const TunerSettings tuning = settings(1);  // the evaluator keeps a reference to it
+  const Evaluator reader(clean, tuning);
   const SafetyLimits defaults = resolve_safety({}, first, reader.evaluate(first, initial).evaluation,
                                                clean.controller(), clean.settings());
   for (const PidGains& gains : {initial, PidGains{45, 6, 2, 100}, PidGains{6, 15, 6, 100}}) {

@@ -27,6 +27,8 @@ class Evaluator {
   //! the verification reports it.
   Evaluator(const Environment& environment, const TunerSettings& settings,
             bool estimate_ms = false);
+  //! It keeps a reference to the settings: a temporary would dangle (ASan caught one).
+  Evaluator(const Environment& environment, TunerSettings&& settings, bool estimate_ms = false) = delete;
 
   //! The response of an experiment with these gains, evaluated: J, the Ms excess, the merit and
   //! the residual model's sample.

@@ -219,6 +219,7 @@ noise_std = 0.01
 noise_seed = 4
 noise_time = 0.05
 drift = -0.001
+quantum = 0.002
 disturbance = 0.2
 disturbance_time = 4
 actuator_min = -10
@@ -274,6 +275,7 @@ schedule = [{at_experiment = 10, transfer_function = "2/(s+1)^2"},
   EXPECT_EQ(s.noise_seed, 4u);
   EXPECT_EQ(s.noise_time, 0.05);
   EXPECT_EQ(s.drift, -0.001);
+  EXPECT_EQ(s.quantum, 0.002);
   EXPECT_EQ(s.disturbance_time, 4.0);
   EXPECT_EQ(s.actuator_max, 10.0);
   EXPECT_EQ(s.divergence_limit, 1e3);

@@ -204,6 +204,38 @@ TEST(StepExperiment, ColouredNoiseIsAStationaryAr1AndDriftIsARamp) {
   for (std::size_t k = 0; k < d.y.size(); k += 1000) EXPECT_NEAR(d.y[k], 0.003 * d.t[k], 1e-12);
 }
 
+// A sensor of resolution q: every sample the loop and the indicators see is a multiple of q, in
+// the sampled and the continuous loops (which then leave the exact closed-loop path), and an
+// open-loop step reads round(y / q) q of the same step read at full resolution.
+TEST(StepExperiment, QuantisedSensorReadsMultiplesOfItsQuantum) {
+  const double q = 0.004;
+  PidSettings pid;
+  pid.gains = {90, 30, 1, 100};
+  for (const ControllerMode mode : {ControllerMode::continuous, ControllerMode::discrete}) {
+    auto s = settings(0.001, 2.0);
+    s.mode = mode;
+    s.quantum = q;
+    const StepResponse r = run_step_experiment(Plant(kG1), pid, s);
+    ASSERT_FALSE(r.diverged);
+    for (const double y : r.y) EXPECT_NEAR(y / q, std::nearbyint(y / q), 1e-9);
+    s.quantum = 0.0;
+    const StepResponse fine = run_step_experiment(Plant(kG1), pid, s);
+    double worst = 0.0;  // the loop moves little for a resolution of 0.4 % of the step
+    for (std::size_t k = 0; k < r.y.size(); ++k) worst = std::max(worst, std::abs(r.y[k] - fine.y[k]));
+    EXPECT_LT(worst, 0.05);
+    EXPECT_GT(worst, 0.0);
+  }
+  auto s = settings(0.001, 2.0);
+  s.open_loop = true;
+  const StepResponse fine = run_step_experiment(Plant(kG1), pid, s);
+  s.quantum = q;
+  const StepResponse coarse = run_step_experiment(Plant(kG1), pid, s);
+  for (std::size_t k = 0; k < fine.y.size(); ++k)
+    EXPECT_EQ(coarse.y[k], q * std::nearbyint(fine.y[k] / q));
+  s.quantum = -q;
+  EXPECT_THROW(run_step_experiment(Plant(kG1), pid, s), std::invalid_argument);
+}
+
 TEST(StepExperiment, NoiseIsSeededAndDisturbanceIsRejected) {
   PidSettings pid;
   pid.gains = {90, 30, 1, 100};

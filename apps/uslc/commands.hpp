@@ -51,16 +51,21 @@ CLI::Validator in_range(double lo, double hi);
 CLI::Validator whole_at_least(long long min);
 CLI::Validator whole_in_range(long long lo, long long hi);
 
-//! --noise-time S and --drift FRACTION of the experiment commands (step, tune): the noise's
-//! colour and a sensor drift, measured beyond white noise (issue 20).
-void add_sensor_options(CLI::App& cmd, std::optional<double>& noise_time, std::optional<double>& drift);
+//! --noise-time S, --drift FRACTION and --quantum FRACTION of the experiment commands (step,
+//! tune): the noise's colour, a sensor drift and its resolution, beyond white noise (issue 20).
+struct SensorFlags {
+  std::optional<double> noise_time;  //!< coloured noise's time constant [s]
+  std::optional<double> drift;       //!< over the window, a fraction of |amplitude|
+  std::optional<double> quantum;     //!< the resolution, a fraction of |amplitude|
+};
+void add_sensor_options(CLI::App& cmd, SensorFlags& flags);
 //! Sets them on an experiment (ExperimentSettings, a case's CaseExperiment): drift FRACTION of
-//! |amplitude| over its window (t0 to duration).
+//! |amplitude| over its window (t0 to duration), the quantum FRACTION of |amplitude|.
 template <class Experiment>
-void apply_sensor_flags(Experiment& x, const std::optional<double>& noise_time,
-                        const std::optional<double>& drift) {
-  if (noise_time) x.noise_time = *noise_time;
-  if (drift) x.drift = *drift * std::abs(x.amplitude) / (x.duration - x.t0);
+void apply_sensor_flags(Experiment& x, const SensorFlags& f) {
+  if (f.noise_time) x.noise_time = *f.noise_time;
+  if (f.drift) x.drift = *f.drift * std::abs(x.amplitude) / (x.duration - x.t0);
+  if (f.quantum) x.quantum = *f.quantum * std::abs(x.amplitude);
 }
 
 //! "90,3,1" or "90,3,1,100" -> values; throws UsageError naming the option.

@@ -100,15 +100,19 @@ CLI::Validator whole_check(long long lo, long long hi, std::string rule) {
 
 }  // namespace
 
-void add_sensor_options(CLI::App& cmd, std::optional<double>& noise_time, std::optional<double>& drift) {
-  cmd.add_option("--noise-time", noise_time,
+void add_sensor_options(CLI::App& cmd, SensorFlags& f) {
+  cmd.add_option("--noise-time", f.noise_time,
                  "Coloured noise: --noise low-pass filtered, first order with this time constant "
                  "[s], the same std (default: white)")
       ->check(at_least(0.0));
-  cmd.add_option("--drift", drift,
+  cmd.add_option("--drift", f.drift,
                  "Sensor drift: the measured output drifts by this fraction of |amplitude| over "
                  "the window, linearly from t = 0 (either sign)")
       ->check(in_range(-1e6, 1e6));
+  cmd.add_option("--quantum", f.quantum,
+                 "Sensor resolution: every measured sample rounded to a multiple of this fraction "
+                 "of |amplitude| (0.001: 0.1 %; default: none)")
+      ->check(in_range(0.0, 1.0));
 }
 
 CLI::Validator at_least(double min) {

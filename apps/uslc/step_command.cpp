@@ -33,8 +33,7 @@ struct StepOptions {
   std::string csv;
   std::optional<double> noise;  //!< measurement noise std, a fraction of |amplitude|
   std::uint64_t noise_seed = 0;
-  std::optional<double> noise_time;  //!< coloured noise's time constant [s]
-  std::optional<double> drift;       //!< sensor drift over the window, a fraction of |amplitude|
+  SensorFlags sensor;  //!< coloured noise, drift, resolution
 };
 
 std::string time_text(double v) { return std::isfinite(v) ? fmt::format("{:.6g} s", v) : "n/a"; }
@@ -126,7 +125,7 @@ StepSetup make_setup(const StepOptions& o, const CLI::App& cmd) {
   }
   if (o.noise) setup.experiment.noise_std = *o.noise * std::abs(setup.experiment.amplitude);
   if (given(cmd, "--noise-seed")) setup.experiment.noise_seed = o.noise_seed;
-  apply_sensor_flags(setup.experiment, o.noise_time, o.drift);
+  apply_sensor_flags(setup.experiment, o.sensor);
   setup.experiment.validate();
   setup.evaluation.steady_state = known_steady_state(setup.plant, setup.pid, setup.experiment);
   return setup;
@@ -156,7 +155,7 @@ Action add_step_command(CLI::App& app) {
       ->check(at_least(0.0));
   cmd->add_option("--noise-seed", opt->noise_seed, "Seed of the noise (default 0)")
       ->check(whole_at_least(0));
-  add_sensor_options(*cmd, opt->noise_time, opt->drift);
+  add_sensor_options(*cmd, opt->sensor);
   return [opt, cmd] {
     if (!opt->csv.empty()) check_output_file(opt->csv, "--csv");
     const StepSetup setup = make_setup(*opt, *cmd);

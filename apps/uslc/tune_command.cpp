@@ -55,7 +55,7 @@ struct TuneOptions {
   std::optional<std::uint64_t> seed;
   std::optional<double> noise;  //!< measurement noise std, a fraction of |amplitude|
   std::optional<std::uint64_t> noise_seed;  //!< the noise's alone (--seed also redraws the plant)
-  std::optional<double> noise_time, drift;  //!< coloured noise [s], drift over the window
+  SensorFlags sensor;  //!< coloured noise, drift, resolution
   std::string out;
   std::string policy;
   std::optional<std::string> plant_process;  //!< program and arguments, split at whitespace
@@ -287,7 +287,7 @@ int run_tune(const TuneOptions& o) {
   const std::filesystem::path& case_path = loaded.path;
   TuningCase tc = loaded.tuning_case;
   if (o.noise) tc.experiment.noise_std = *o.noise * std::abs(tc.experiment.amplitude);
-  apply_sensor_flags(tc.experiment, o.noise_time, o.drift);
+  apply_sensor_flags(tc.experiment, o.sensor);
   RunCaseOptions ro_case;
   ro_case.seed = o.seed;
   ro_case.noise_seed = o.noise_seed;
@@ -393,7 +393,7 @@ Action add_tune_command(CLI::App& app) {
                   "Seed of the noise alone, in place of the case's noise_seed (--seed also redraws "
                   "the plant's uncertainty)")
       ->check(whole_at_least(0));
-  add_sensor_options(*cmd, opt->noise_time, opt->drift);
+  add_sensor_options(*cmd, opt->sensor);
   cmd->add_option("--out", opt->out, "Write cycles.csv, responses.csv, report.json, figures and index.html here");
   cmd->add_option("--policy", opt->policy, "Policy model file (default: the case's, models/uslc-policy.json)");
   cmd->add_option("--plant-process", opt->plant_process,

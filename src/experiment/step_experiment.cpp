@@ -66,6 +66,11 @@ std::vector<double> output_additions(const ExperimentSettings& s, int samples) {
   return w;
 }
 
+//! y as a sensor of resolution quantum reads it (quantum 0: as it is).
+double quantised(double y, double quantum) {
+  return quantum > 0.0 ? quantum * std::nearbyint(y / quantum) : y;
+}
+
 double reference_at(const ExperimentSettings& s, int k) {
   return k * s.sample_time >= s.t0 - 1e-9 * s.sample_time ? s.amplitude : 0.0;
 }
@@ -309,9 +314,9 @@ void simulate_sampled_lti(const StateSpace& plant, const PidSettings& pid,
     double u = 0.0, y = 0.0;
     if (s.open_loop) {
       u = actuator(s, r);
-      y = sampled.output(u) + w[k];
+      y = quantised(sampled.output(u) + w[k], s.quantum);
     } else {
-      y = sampled.output(0.0) + w[k];
+      y = quantised(sampled.output(0.0) + w[k], s.quantum);
       u = actuator(s, controller.update(r, y));
     }
     if (!rec.add(k, r, y, u)) break;
@@ -475,6 +480,10 @@ void simulate_ode_closed_loop(std::unique_ptr<ContinuousPlant> plant, double del
     const double r = reference_at(s, k);
     const double t = k * ts;
     loop.hold(r, w[k]);
+    if (s.quantum > 0.0) {  // the sample's rounding error, held with the noise
+      const double measured = loop.output(z.data(), t);
+      loop.hold(r, w[k] + quantised(measured, s.quantum) - measured);
+    }
     const double y = loop.output(z.data(), t);
     const double u = loop.control(z.data(), y).first;
     if (!rec.add(k, r, y, actuator(s, u))) break;
@@ -506,7 +515,7 @@ void simulate_nonlinear_sampled(std::unique_ptr<ContinuousPlant> plant,
   for (int k = 0; k < samples; ++k) {
     const double t = k * s.sample_time;
     const double r = reference_at(s, k);
-    const double y = plant->output(x.data(), t) + w[k];
+    const double y = quantised(plant->output(x.data(), t) + w[k], s.quantum);
     const double u = actuator(s, s.open_loop ? r : controller.update(r, y));
     if (!rec.add(k, r, y, u)) break;
     if (k + 1 < samples &&
@@ -541,6 +550,7 @@ void ExperimentSettings::validate() const {
   require(std::isfinite(noise_time) && noise_time >= 0.0,
           "noise time must be finite and >= 0, got " + num(noise_time));
   require(std::isfinite(drift), "drift must be finite, got " + num(drift));
+  require(std::isfinite(quantum) && quantum >= 0.0, "quantum must be finite and >= 0, got " + num(quantum));
   require(std::isfinite(disturbance), "disturbance must be finite");
   require(!std::isnan(disturbance_time), "disturbance time must not be NaN");
   require(!std::isnan(actuator_min) && !std::isnan(actuator_max) && actuator_min <= actuator_max,
@@ -594,7 +604,7 @@ void run_step_experiment(const Plant& plant, const PidSettings& pid, const Exper
       throw std::invalid_argument(
           "experiment: a closed loop needs a strictly proper plant (deg num < deg den)");
     if (s.open_loop || s.mode == ControllerMode::discrete) return simulate_sampled_lti(ss, pid, s, out);
-    if (ss.delay == 0.0 && !has_actuator_limits(s) && !has_pid_limits(pid))
+    if (ss.delay == 0.0 && !has_actuator_limits(s) && !has_pid_limits(pid) && s.quantum == 0.0)
       return simulate_exact_closed_loop(ss, pid, s, out);
     StateSpace undelayed = ss;
     undelayed.delay = 0.0;

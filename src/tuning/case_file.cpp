@@ -316,6 +316,7 @@ CaseExperiment read_experiment(Section& s, double controller_ts) {
   e.noise_seed = s.seed("noise_seed", 0);
   e.noise_time = s.non_negative("noise_time", s.number("noise_time", 0.0));
   e.drift = s.finite("drift", s.number("drift", 0.0));
+  e.quantum = s.non_negative("quantum", s.number("quantum", 0.0));
   e.disturbance = s.finite("disturbance", s.number("disturbance", 0.0));
   e.disturbance_time = s.number("disturbance_time", e.disturbance_time);
   if (!(e.disturbance_time >= 0.0))
@@ -607,6 +608,7 @@ ExperimentSettings make_experiment(const TuningCase& tuning_case) {
   s.noise_seed = e.noise_seed;
   s.noise_time = e.noise_time;
   s.drift = e.drift;
+  s.quantum = e.quantum;
   s.disturbance = e.disturbance;
   s.disturbance_time = e.disturbance_time;
   s.actuator_min = e.actuator_min;

@@ -30,6 +30,10 @@ struct ExperimentSettings {
   //! std (an AR(1) sequence at the samples); 0: white.
   double noise_time = 0.0;
   double drift = 0.0;           //!< sensor drift added to y: this much per second from t = 0
+  //! Sensor resolution [output units]: each measured sample rounded to a multiple of it, after
+  //! the noise and drift (0: none). In a continuous loop the error of the sample is held until
+  //! the next one, as the noise is: exact at the samples.
+  double quantum = 0.0;
   double disturbance = 0.0;     //!< output step disturbance added to y from disturbance_time
   double disturbance_time = std::numeric_limits<double>::infinity();  //!< [s]
   double actuator_min = -std::numeric_limits<double>::infinity();  //!< plant-side saturation

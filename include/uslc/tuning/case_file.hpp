@@ -62,6 +62,7 @@ struct CaseExperiment {
   double noise_std = 0.0;       //!< measurement noise
   std::uint64_t noise_seed = 0;
   double noise_time = 0.0;      //!< > 0: coloured noise, this low-pass time constant [s]
+  double quantum = 0.0;         //!< > 0: the sensor's resolution [output units]
   double drift = 0.0;           //!< sensor drift [output units / s]
   double disturbance = 0.0;     //!< output step disturbance
   double disturbance_time = std::numeric_limits<double>::infinity();  //!< [s]

@@ -230,22 +230,33 @@ TEST(RuntimeAnalyzer, ReadsANoisyResponseThroughTheNoise) {
   }
 }
 
+//! The i-th of a run's tuner settings: either indicator set and cost scale, random targets.
+TunerSettings random_tuner_settings(std::mt19937_64& rng, int i) {
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  TunerSettings ts;
+  ts.indicators = i % 2 ? IndicatorSet::standard : IndicatorSet::paper;
+  ts.cost.scale = i % 4 >= 2 ? CostScale::relative : CostScale::absolute;
+  ts.cost.target = {0.01 * U(rng), 0.01, 0.02 + 0.2 * U(rng), 0.01 + 0.2 * U(rng)};
+  return ts;
+}
+
+StepEvaluation evaluate(const Response& r, const TunerSettings& ts, double noise_threshold) {
+  EvaluationOptions eo;
+  eo.cost = ts.cost;
+  eo.noise_threshold = noise_threshold;
+  return evaluate_response({r.t, r.y, r.u, 0.0, r.amplitude, r.t.back(), false}, eo);
+}
+
 TEST(RuntimeLearning, FeaturesCostAndTargetMatchTheTuner) {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> U(0.0, 1.0);
   for (int i = 0; i < 1000; ++i) {
     const Response r = random_response(rng, i % 3);
     const double window = r.t.back();
-    TunerSettings ts;
-    ts.indicators = i % 2 ? IndicatorSet::standard : IndicatorSet::paper;
-    ts.cost.scale = i % 4 >= 2 ? CostScale::relative : CostScale::absolute;
-    ts.cost.target = {0.01 * U(rng), 0.01, 0.02 + 0.2 * U(rng), 0.01 + 0.2 * U(rng)};
-    EvaluationOptions eo;
-    eo.cost = ts.cost;
+    const TunerSettings ts = random_tuner_settings(rng, i);
     // The samples as they are, as stream() reads them (the responses carry some noise, which
     // evaluate_response would denoise; the noisy reading is ReadsANoisyResponseThroughTheNoise's).
-    eo.noise_threshold = std::numeric_limits<double>::infinity();
-    const StepEvaluation ev = evaluate_response({r.t, r.y, r.u, 0.0, r.amplitude, window, false}, eo);
+    const StepEvaluation ev = evaluate(r, ts, std::numeric_limits<double>::infinity());
     const PidGains g{std::exp(6 * U(rng) - 3), std::exp(6 * U(rng) - 3), std::exp(6 * U(rng) - 4),
                      100.0};
     FeatureContext fc{ts.cost.target, window, r.amplitude};
@@ -275,13 +286,8 @@ TEST(RuntimeLearning, CostStdMatchesTheTuner) {
     std::normal_distribution<double> noise(0.0, 0.02 * std::abs(r.amplitude));
     for (double& y : r.y) y += noise(rng);
     const double window = r.t.back();
-    TunerSettings ts;
-    ts.indicators = i % 2 ? IndicatorSet::standard : IndicatorSet::paper;
-    ts.cost.scale = i % 4 >= 2 ? CostScale::relative : CostScale::absolute;
-    ts.cost.target = {0.01 * U(rng), 0.01, 0.02 + 0.2 * U(rng), 0.01 + 0.2 * U(rng)};
-    EvaluationOptions eo;
-    eo.cost = ts.cost;
-    const StepEvaluation ev = evaluate_response({r.t, r.y, r.u, 0.0, r.amplitude, window, false}, eo);
+    const TunerSettings ts = random_tuner_settings(rng, i);
+    const StepEvaluation ev = evaluate(r, ts, kNoiseThreshold);
     denoised += ev.denoised;
     rt::WindowIndicators<double> w = stream<double>(r);
     const double nan = std::numeric_limits<double>::quiet_NaN();

@@ -45,6 +45,9 @@ std::string optional_percent(double v) {
 
 //! The plant process's transcript in the report folder.
 const std::string kTranscript = "plant-transcript.jsonl";
+//! The open-loop probe of a plant process run with no case file: its own peer session.
+const std::string kProbeTranscript = "probe-transcript.jsonl";
+const std::string kDerivedCase = "case.toml";
 
 struct TuneOptions {
   std::string case_file;  //!< "-": read from stdin
@@ -137,13 +140,18 @@ ReportOptions report_options(const TuningCase& tc, const CaseRun& run) {
 //! After a failed run through a plant process: --out holds the transcript alone, the record of
 //! what ran on the rig, and the error says where it is.
 [[noreturn]] void keep_transcript(StagedFolder& report, const std::string& out, const std::exception& e) {
+  std::string where;
+  for (const auto& [name, what] : {std::pair{kTranscript, "the plant transcript"},
+                                   std::pair{kProbeTranscript, "the probe's transcript"}})
+    if (std::filesystem::exists(report.path() / name))
+      where += (where.empty() ? "" : ", ") + std::string(what) + " is in " +
+               (std::filesystem::path(out) / name).string();
   try {
-    report.commit_only({kTranscript});
+    report.commit_only({kTranscript, kProbeTranscript, kDerivedCase});
   } catch (const std::exception& commit_error) {
     throw std::runtime_error(std::string(e.what()) + " (and the transcript was lost: " + commit_error.what() + ")");
   }
-  throw std::runtime_error(std::string(e.what()) + " (the plant transcript is in " +
-                           (std::filesystem::path(out) / kTranscript).string() + ")");
+  throw std::runtime_error(std::string(e.what()) + " (" + where + ")");
 }
 
 //! Ms from the verified response and the margins on the model identified from it.
@@ -195,6 +203,9 @@ struct LoadedCase {
   std::optional<PlantCase> plant_case;  //!< --plant: the probe and the derived TOML
 };
 
+//! --plant-process with no case file: the case comes from probing the process.
+bool probes_process(const TuneOptions& o) { return o.plant_process && o.case_file.empty() && !o.plant; }
+
 //! A case file is a few hundred bytes; stdin is read up to this and no further.
 constexpr std::size_t kMaxStdinCase = 1 << 20;
 
@@ -230,26 +241,34 @@ void check_case_source(const TuneOptions& o) {
     throw UsageError("--plant derives the case from the plant: give a case file or --plant, not both");
   if (o.plant && o.plant_process)
     throw UsageError("--plant simulates its transfer function and --plant-process runs a program: give one");
-  if (o.plant) return;
+  if (probes_process(o) && !o.resume.empty())
+    throw UsageError("--resume needs the interrupted run's case: its folder's case.toml (uslc tune "
+                     "DIR/case.toml --plant-process ... --resume DIR)");
+  if (o.plant || probes_process(o)) return;
   if (o.case_file.empty())
-    throw UsageError(o.plant_process
-                         ? "--plant-process needs a case file (a process cannot be probed without "
-                           "one yet): give CASE, e.g. cases/g1-paper.toml"
-                         : "give a case file (CASE, or - to read it from stdin) or --plant TF");
+    throw UsageError("give a case file (CASE, or - to read it from stdin), --plant TF or --plant-process CMD");
   const std::vector<std::string> given = plant_flags_given(o);
   if (!given.empty())
-    throw UsageError(given.front() + " needs --plant (a case file states its own targets, limits "
-                                     "and experiment)");
+    throw UsageError(given.front() + " needs --plant or --plant-process without a case file (a case "
+                                     "file states its own targets, limits and experiment)");
 }
 
-LoadedCase load_tuning_case(const TuneOptions& o) {
+//! The probe's peer log goes to the staged report, line by line (kept if anything fails).
+LoadedCase load_tuning_case(const TuneOptions& o, const StagedFolder* report) {
   check_case_source(o);
-  if (o.plant) {
+  if (o.plant || probes_process(o)) {
     PlantFlags f = o.plant_flags;
-    f.transfer_function = *o.plant;
-    PlantCase pc = derive_plant_case(f);
-    TuningCase tc = pc.tuning_case;
-    return {std::move(tc), {}, std::move(pc)};
+    std::optional<PlantCase> pc;
+    if (o.plant) {
+      f.transfer_function = *o.plant;
+      pc = derive_plant_case(f);
+    } else {
+      ProcessOptions peer = plant_process_options(o, nullptr);
+      if (report) peer.log = report->path() / kProbeTranscript;
+      pc = derive_process_case(f, std::move(peer));
+    }
+    TuningCase tc = pc->tuning_case;
+    return {std::move(tc), {}, std::move(*pc)};
   }
   if (o.case_file == "-") return {case_from_stdin(), {}, std::nullopt};
   const std::filesystem::path path = find_data_file(o.case_file);
@@ -277,9 +296,31 @@ void print_result(const LoadedCase& loaded, const CaseRun& run, const TuneOption
   if (!o.out.empty()) std::cout << "  report: " << o.out << "/index.html\n";
 }
 
+//! The report folder, checked and its temporary sibling made before the first experiment (on a
+//! rig, experiments cost); it replaces --out whole at the end, or is removed.
+void stage_report(std::optional<StagedFolder>& report, const TuneOptions& o,
+                  const std::filesystem::path& case_path, const std::filesystem::path& policy_path) {
+  if (o.out.empty() || report) return;
+  refuse_inputs_inside(o.out, {{"the case file", case_path}, {"the policy", policy_path}});
+  // An earlier report, or the transcripts a failed plant run left.
+  report.emplace(o.out, "--out", std::vector<std::string>{"report.json", kTranscript, kProbeTranscript});
+}
+
 int run_tune(const TuneOptions& o) {
   install_interrupt_handlers();
-  const LoadedCase loaded = load_tuning_case(o);
+  // A process probed for its case gets its report folder first: the probe runs on the rig.
+  std::optional<StagedFolder> report;
+  if (probes_process(o) && !o.print_case)
+    stage_report(report, o, {},
+                 find_data_file(o.policy.empty() ? CaseLearning{}.policy : std::filesystem::path(o.policy)));
+  std::optional<LoadedCase> loading;
+  try {
+    loading.emplace(load_tuning_case(o, report ? &*report : nullptr));
+  } catch (const std::exception& e) {
+    if (report && std::filesystem::exists(report->path() / kProbeTranscript)) keep_transcript(*report, o.out, e);
+    throw;
+  }
+  const LoadedCase& loaded = *loading;
   if (o.print_case) {
     std::cout << loaded.plant_case->toml;
     return 0;
@@ -299,14 +340,10 @@ int run_tune(const TuneOptions& o) {
   if (ro_case.method.value_or(tc.learning.method) == LearningMethod::uslc)
     ro_case.policy_path =
         find_data_file(o.policy.empty() ? tc.learning.policy : std::filesystem::path(o.policy));
-  // The report folder is checked and its temporary sibling made before the first experiment
-  // (on a rig, experiments cost); it replaces --out whole at the end, or is removed.
-  std::optional<StagedFolder> report;
-  if (!o.out.empty()) {
-    refuse_inputs_inside(o.out, {{"the case file", case_path}, {"the policy", ro_case.policy_path}});
-    // An earlier report, or the transcript a failed plant run left.
-    report.emplace(o.out, "--out", std::vector<std::string>{"report.json", kTranscript});
-  }
+  stage_report(report, o, case_path, ro_case.policy_path);
+  // The derived case beside its report from the start, kept with the transcripts on failure:
+  // what --resume needs.
+  if (report && loaded.plant_case) write_file_atomically(report->path() / kDerivedCase, loaded.plant_case->toml);
   ro_case.on_cycle = [quiet = o.quiet](const CycleRecord& c) {
     if (!quiet) print_cycle(c);
     throw_if_interrupted();
@@ -328,13 +365,13 @@ int run_tune(const TuneOptions& o) {
     run.emplace(run_case(tc, ro_case));
     if (report) {
       write_tuning_report_files(report->path(), run->result, report_options(tc, *run));
-      // The derived case beside its report, to rerun or edit.
-      if (loaded.plant_case) write_file_atomically(report->path() / "case.toml", loaded.plant_case->toml);
       throw_if_interrupted();
       report->commit();
     }
   } catch (const std::exception& e) {
-    if (report && ro_case.plant_process && std::filesystem::exists(report->path() / kTranscript))
+    if (report && ro_case.plant_process &&
+        (std::filesystem::exists(report->path() / kTranscript) ||
+         std::filesystem::exists(report->path() / kProbeTranscript)))
       keep_transcript(*report, o.out, e);
     throw;
   }
@@ -373,7 +410,7 @@ void add_plant_options(CLI::App& cmd, TuneOptions& o) {
                  "With --plant --mode discrete: the controller's sample time [s] (default T/100)")
       ->check(above(0.0));
   cmd.add_flag("--print-case", o.print_case,
-               "With --plant: print the derived case as TOML (to save and edit) and exit 0 without tuning");
+               "With --plant (or --plant-process without a case): print the derived case as TOML (to save and edit) and exit 0 without tuning");
 }
 
 Action add_tune_command(CLI::App& app) {
@@ -398,7 +435,9 @@ Action add_tune_command(CLI::App& app) {
   cmd->add_option("--policy", opt->policy, "Policy model file (default: the case's, models/uslc-policy.json)");
   cmd->add_option("--plant-process", opt->plant_process,
                   "Run the experiments in this program (JSON lines, docs/PROTOCOL.md) instead of "
-                  "simulating the case's plant; arguments separated by spaces");
+                  "simulating the case's plant; arguments separated by spaces. Without a case "
+                  "file, its case is derived as --plant's, from open-loop steps run in it (the "
+                  "--plant flags apply)");
   cmd->add_option("--plant-timeout", opt->plant_timeout,
                   "Longest wait for the plant process to answer one experiment [s]")
       ->check(above(0.0));

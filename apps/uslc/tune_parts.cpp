@@ -86,10 +86,36 @@ void apply_flags(const PlantFlags& f, const OpenLoopProbe& p, TuningCase& c) {
 
 std::string g4(double v) { return std::isnan(v) ? std::string("-") : fmt::format("{:.4g}", v); }
 
+
+//! The case from a probe: the rule, the flags, read back from its own text (what runs is
+//! exactly what --print-case prints, checked as a case file is). `source` names the plant in
+//! messages; `note` ends the description.
+PlantCase case_of_probe(const PlantFlags& f, OpenLoopProbe probe, const std::string& plant,
+                        const std::string& source, const std::string& note) {
+  PlantCase out;
+  out.probe = std::move(probe);
+  TuningCase c;
+  try {
+    c = case_for_plant(plant, out.probe, spec_named(f.spec), f.amplitude.value_or(1.0));
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(source + ": " + e.what());
+  }
+  c.description += note;
+  check_reachable(f, out.probe);
+  apply_flags(f, out.probe, c);
+  out.toml = case_toml(c);
+  try {
+    out.tuning_case = parse_case(out.toml, source);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  return out;
+}
+
 }  // namespace
 
 PlantCase derive_plant_case(const PlantFlags& f) {
-  const TuningSpec spec = spec_named(f.spec);
+  spec_named(f.spec);
   check_flags(f);
   TransferFunction tf;
   try {
@@ -97,25 +123,47 @@ PlantCase derive_plant_case(const PlantFlags& f) {
   } catch (const std::invalid_argument& e) {
     throw UsageError("--plant: " + std::string(e.what()));
   }
-  PlantCase out;
-  out.probe = probe_plant(f, tf);
-  TuningCase c;
+  return case_of_probe(f, probe_plant(f, tf), f.transfer_function,
+                       "--plant " + shown_input(f.transfer_function), "");
+}
+
+PlantCase derive_process_case(const PlantFlags& f, ProcessOptions peer) {
+  spec_named(f.spec);
+  check_flags(f);
+  const double a = f.amplitude.value_or(1.0);
+  ExperimentSettings x;  // each probe step sets its own window and sampling
+  x.open_loop = true;
+  x.amplitude = a;
+  PidSettings none;  // zero gains: the request's shape, and where the peer is left at bye
+  if (f.u_min) none.u_min = *f.u_min;
+  if (f.u_max) none.u_max = *f.u_max;
+  ProcessEnvironment env(std::move(peer), none, x);
+  bool peer_failed = false;
+  const OpenLoopRunner run = [&](const ExperimentSettings& s) {
+    try {
+      return env.run_open_loop_step(s.amplitude, s.duration, s.sample_time);
+    } catch (...) {
+      peer_failed = true;
+      throw;
+    }
+  };
+  OpenLoopProbeOptions po;
+  po.amplitude = a;
+  OpenLoopProbe probe;
   try {
-    c = case_for_plant(f.transfer_function, out.probe, spec, f.amplitude.value_or(1.0));
-  } catch (const std::invalid_argument& e) {
-    throw UsageError("--plant " + shown_input(f.transfer_function) + ": " + e.what());
+    probe = probe_open_loop(run, po);
+  } catch (const std::runtime_error& e) {
+    if (peer_failed) throw;
+    throw UsageError("--plant-process: " + std::string(e.what()));
   }
-  check_reachable(f, out.probe);
-  apply_flags(f, out.probe, c);
-  // Read back from its own text: what runs is exactly what --print-case prints, checked as a
-  // case file is.
-  out.toml = case_toml(c);
-  try {
-    out.tuning_case = parse_case(out.toml, "--plant");
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(e.what());
-  }
-  return out;
+  env.close();
+  const std::optional<TransferFunction> model = probe_model(probe);
+  if (!model)
+    throw UsageError("--plant-process: no model fits the probe's open-loop step (the report needs "
+                     "a nominal model): give a case file");
+  return case_of_probe(f, std::move(probe), model->to_string(), "--plant-process",
+                       "; [plant] is the model fitted to that step, for the report only: the "
+                       "experiments run in the plant process");
 }
 
 void print_engineer_summary(const CaseRun& run, const SummaryMargins& sm) {

@@ -10,6 +10,7 @@
 #include "uslc/analysis/open_loop_probe.hpp"
 #include "uslc/methods/case_runner.hpp"
 #include "uslc/methods/summary_margins.hpp"
+#include "uslc/tuning/process_environment.hpp"
 
 namespace uslc::cli {
 
@@ -36,6 +37,13 @@ struct PlantCase {
 //! loop unstable, never moved, negative gain) or a setpoint the limits cannot hold at rest is a
 //! UsageError saying why and what to do.
 PlantCase derive_plant_case(const PlantFlags& flags);
+
+//! The same for a plant process with no case file (`uslc tune --plant-process CMD`): the probe's
+//! open-loop steps run in the peer (protocol 2's experiment type, no controller; the peer is left
+//! at input 0, zero gains), and the case's [plant] is the model fitted to the probe's step, the
+//! report's nominal model only: the tune runs in the process too. The peer's failures propagate
+//! as they are; what the probe refuses is a UsageError, as for --plant.
+PlantCase derive_process_case(const PlantFlags& flags, ProcessOptions peer);
 
 //! The summary lines (4 significant digits): the learned gains in parallel and standard form,
 //! each named, then the margins and the model they are on (summary_margins,

@@ -74,13 +74,10 @@ namespace {
 constexpr double kStartMs = 2.0;
 
 PidGains safe_start(const OpenLoopProbe& probe, PidGains g) {
-  const StepResponse* responses[] = {&probe.response};
-  IdentificationOptions o;
-  o.time_scale = probe.time_scale;
-  const std::optional<IdentifiedModel> fit = identify_model(responses, o);
-  if (!fit) return g;
+  const std::optional<TransferFunction> model = probe_model(probe);
+  if (!model) return g;
   for (int halvings = 0; halvings < 20; ++halvings) {
-    const LoopMargins m = loop_margins(fit->model, g);
+    const LoopMargins m = loop_margins(*model, g);
     if (m.stable && m.ms <= kStartMs) break;
     g.ki *= 0.5;
     if (halvings >= 10) g.kp *= 0.5, g.kd *= 0.5;
@@ -89,6 +86,15 @@ PidGains safe_start(const OpenLoopProbe& probe, PidGains g) {
 }
 
 }  // namespace
+
+std::optional<TransferFunction> probe_model(const OpenLoopProbe& probe) {
+  const StepResponse* responses[] = {&probe.response};
+  IdentificationOptions o;
+  o.time_scale = probe.time_scale;
+  const std::optional<IdentifiedModel> fit = identify_model(responses, o);
+  if (!fit) return std::nullopt;
+  return fit->model;
+}
 
 TuningCase case_for_plant(const std::string& transfer_function, const OpenLoopProbe& probe,
                           TuningSpec spec, double amplitude) {

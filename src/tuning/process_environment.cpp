@@ -701,17 +701,22 @@ StepResponse ProcessEnvironment::run_window(const PidGains& gains, double durati
   }
 }
 
-StepResponse ProcessEnvironment::run_open_loop_step(double amplitude, double duration) {
+StepResponse ProcessEnvironment::run_open_loop_step(double amplitude, double duration,
+                                                   double sample_time) {
   if (!std::isfinite(amplitude) || amplitude == 0.0)
     throw std::invalid_argument("open-loop step: the amplitude must be finite and not 0, got " +
                                 shown_number(amplitude));
   if (!(duration > settings_.t0) || !std::isfinite(duration))
     throw std::invalid_argument("open-loop step: the duration must be finite and after t0, got " +
                                 shown_number(duration));
+  if (!std::isfinite(sample_time) || sample_time < 0.0)
+    throw std::invalid_argument("open-loop step: the sample time must be finite and >= 0, got " +
+                                shown_number(sample_time));
   const ExperimentSettings kept = settings_;
   settings_.open_loop = true;
   settings_.amplitude = amplitude;
   settings_.duration = duration;
+  if (sample_time > 0.0) settings_.sample_time = sample_time;
   try {
     StepResponse r = run(controller_.gains);  // the gains go along, unused: the request's shape
     settings_ = kept;

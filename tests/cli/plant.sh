@@ -139,8 +139,8 @@ refused "--u-min > --u-max" "must be below --u-max" tune --plant "$lag" --u-min 
 refused "unknown spec" "unknown spec 'wild'" tune --plant "$lag" --spec wild
 refused "--ts without discrete" "needs --mode discrete" tune --plant "$lag" --ts 0.01
 refused "--ts too coarse" "ts <= T/10" tune --plant "$lag" --mode discrete --ts 5
-refused "--spec with a case file" "--spec needs --plant" tune cases/g1-paper.toml --spec fast
-refused "no case, no plant" "or --plant TF" tune
+refused "--spec with a case file" "--spec needs --plant or --plant-process without a case file" tune cases/g1-paper.toml --spec fast
+refused "no case, no plant" "--plant TF or --plant-process CMD" tune
 refused "amplitude outside the limits" "outside \[--u-min, --u-max\]" tune --plant "$lag" --amplitude 2 --u-max 1
 refused "setpoint the limits cannot hold" "needs u = 1.8 at rest" tune --plant "0.5/(s+1)" --amplitude 0.9 --u-max 1
 refused "plant that does not parse" "^uslc: error: --plant:" tune --plant 's+('

@@ -74,4 +74,47 @@ check "morphing with a plant process: message" grep -q "needs a simulated plant"
 "$uslc" tune "$work/g1.toml" --quiet --plant-process "   " > /dev/null 2> "$work/empty.err"
 check "empty plant process: exit 2" test $? -eq 2
 
+# --plant-process without a case file: the case is derived from open-loop steps run in the peer,
+# as --plant derives it from the same steps simulated: the same case (but for its nominal [plant],
+# the model fitted to that step), the same run, the report with both transcripts and case.toml.
+sopdt='exp(-s)/(1+5*s)^2'
+"$uslc" tune --plant "$sopdt" --print-case > "$work/sim-case.toml" 2> /dev/null
+"$uslc" tune --plant-process "$plant --plant $sopdt" --print-case > "$work/pp-case.toml" 2> "$work/ppc.err"
+check "process probe: --print-case exits 0" test $? -eq 0
+check "process probe: the case of --plant, [plant] the fitted model" $py - "$work/sim-case.toml" "$work/pp-case.toml" <<'PY'
+import sys, tomllib
+a, b = (tomllib.load(open(f, "rb")) for f in sys.argv[1:3])
+for table in ("controller", "experiment", "target", "learning"):
+    assert a[table] == b[table], (table, a[table], b[table])
+assert "model fitted to that step" in b["description"], b["description"]
+assert b["plant"]["transfer_function"].startswith("exp(-1.000"), b["plant"]
+PY
+"$uslc" tune --plant "$sopdt" --json --quiet > "$work/sim-plant.json" 2> /dev/null
+rc_sim=$?
+"$uslc" tune --plant-process "$plant --plant $sopdt" --json --quiet --out "$work/probe" > "$work/pp-plant.json" 2> "$work/ppp.err"
+check "process probe: the exit code of --plant" test $? -eq $rc_sim
+check "process probe: the run of --plant" $py - "$work/sim-plant.json" "$work/pp-plant.json" <<'PY'
+import json, sys
+a, b = (json.load(open(f)) for f in sys.argv[1:3])
+assert a["history"] == b["history"] and a["best"] == b["best"], "different runs"
+assert a["probe"] == b["probe"] and a["experiments_with_probe"] == b["experiments_with_probe"]
+PY
+check "process probe: report, case and both transcripts" test -s "$work/probe/index.html" -a \
+  -s "$work/probe/case.toml" -a -s "$work/probe/probe-transcript.jsonl" -a -s "$work/probe/plant-transcript.jsonl"
+"$uslc" tune --plant-process "$plant --plant $sopdt --crash-after 2" --quiet --out "$work/probe-crash" \
+  > /dev/null 2> "$work/probe-crash.err"
+check "process probe: a peer crash in the probe exits 2" test $? -eq 2
+check "process probe: says where the probe's transcript is" grep -q "the probe's transcript is in" "$work/probe-crash.err"
+check "process probe: that transcript is kept" test -s "$work/probe-crash/probe-transcript.jsonl"
+"$uslc" tune --plant-process "$plant --plant $sopdt --crash-after 6" --quiet --out "$work/tune-crash" \
+  > /dev/null 2> "$work/tune-crash.err"
+check "process probe: a crash in the tune keeps both transcripts and the case" test -s \
+  "$work/tune-crash/probe-transcript.jsonl" -a -s "$work/tune-crash/plant-transcript.jsonl" -a -s "$work/tune-crash/case.toml"
+"$uslc" tune --plant-process "$plant" --resume "$work/tune-crash" > /dev/null 2> "$work/resume.err"
+check "process probe: --resume without the case: exit 2" test $? -eq 2
+check "process probe: --resume names the case to give" grep -q "case.toml" "$work/resume.err"
+"$uslc" tune --plant-process "$plant --plant 1/(s-1)" --quiet > /dev/null 2> "$work/unstable.err"
+check "process probe: an open-loop unstable plant is refused (exit 2)" test $? -eq 2
+check "process probe: says why" grep -q "open-loop unstable plant needs a closed-loop start" "$work/unstable.err"
+
 finish "plant-process CLI"

@@ -37,6 +37,11 @@ std::optional<TuningSpec> parse_tuning_spec(std::string_view name);
 TuningCase case_for_plant(const std::string& transfer_function, const OpenLoopProbe& probe,
                           TuningSpec spec, double amplitude = 1.0);
 
+//! The low-order model fitted to the probe's own step (identify_model): what the derived start
+//! is checked on, and the [plant] of a case derived from a plant process (the report's nominal
+//! model; the experiments run in the process). nullopt without a usable step or fit.
+std::optional<TransferFunction> probe_model(const OpenLoopProbe& probe);
+
 //! The case as a TOML case file (docs/CASES.md) that parse_case reads back to the same case:
 //! what `--print-case` prints, to be saved and edited. Of the keys the rule leaves at their
 //! defaults, it writes those `uslc tune --plant`'s flags set: [controller] mode, u_min, u_max.

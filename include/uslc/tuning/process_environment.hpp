@@ -121,9 +121,11 @@ class ProcessEnvironment : public Environment {
   //! settings.open_loop true, the plant's input stepping from 0 to `amplitude` at t0, no
   //! controller, over `duration` [s]; the first experiment of a plant nobody has a model of. Under
   //! protocol 2 it carries the bounds set (set_abort_limits) and the peer stops where y or u
-  //! crosses one. Counts as an experiment. Throws std::invalid_argument for an amplitude that is
-  //! zero or not finite or a duration not after t0.
-  StepResponse run_open_loop_step(double amplitude, double duration);
+  //! crosses one. Counts as an experiment. sample_time > 0 samples it so (the open-loop probe's
+  //! windows grow, each at 2,000 samples); 0 keeps the environment's. Throws
+  //! std::invalid_argument for an amplitude that is zero or not finite, a duration not after t0
+  //! or a sample time not finite or < 0.
+  StepResponse run_open_loop_step(double amplitude, double duration, double sample_time = 0.0);
   //! Protocol 2: later requests carry these bounds and the peer stops there (the reply says
   //! "aborted"). Protocol 1: ignored; the tuner marks an experiment past a bound unsafe.
   void set_abort_limits(const SafetyLimits& limits) override { abort_limits_ = limits; }

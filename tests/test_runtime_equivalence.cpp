@@ -217,6 +217,13 @@ TEST(RuntimeAnalyzer, ReadsANoisyResponseThroughTheNoise) {
     EXPECT_NEAR(n.paper_rise_std, box / slope, 0.3 * box / slope) << sigma;
     EXPECT_NEAR(n.paper_error_std, sigma / std::sqrt(reading.tail_samples), 1e-12) << sigma;
     EXPECT_NEAR(n.paper_overshoot_std, std::hypot(box, n.paper_error_std) / std::abs(1 - n.paper_error), 1e-12) << sigma;
+    // In float (the Cortex-M's), the same reading to float's accuracy.
+    rt::NoiseReading<float> fr{static_cast<float>(sigma), reading.half_width, reading.tail_samples, 3.0f};
+    const rt::WindowIndicators<float> f = stream<float>(noisy, fr);
+    EXPECT_NEAR(f.paper_overshoot, n.paper_overshoot, 1e-4) << sigma;
+    EXPECT_NEAR(f.paper_rise, n.paper_rise, 1e-4) << sigma;
+    EXPECT_NEAR(f.paper_rise_std, n.paper_rise_std, 0.01 * n.paper_rise_std) << sigma;
+    EXPECT_NEAR(f.paper_error_std, n.paper_error_std, 1e-6) << sigma;
     EXPECT_EQ(c.paper_rise_std, 0.0);
     EXPECT_EQ(c.paper_overshoot_std, 0.0);
     EXPECT_NEAR(n.paper_settle95, c.paper_settle95, 3 * box / 5.0) << sigma;

@@ -356,17 +356,19 @@ class StreamingStepAnalyzer {
     int h = noise_.half_width;
     if (h > j) h = j;
     if (h > n_ - 1 - j) h = n_ - 1 - j;
+    // box_moment_ = sum (i - lo) y_i: its terms stay of the box's size (floats keep it exact
+    // enough), and moving lo on takes the box's sum off it.
     while (hi_ < j + h) {
       ++hi_;
       box_sum_ += y_[hi_];
-      box_moment_ += Scalar(hi_) * y_[hi_];
+      box_moment_ += Scalar(hi_ - lo_) * y_[hi_];
       if (has_u_) u_box_sum_ += u_[hi_];
     }
     while (lo_ < j - h) {
       box_sum_ -= y_[lo_];
-      box_moment_ -= Scalar(lo_) * y_[lo_];
       if (has_u_) u_box_sum_ -= u_[lo_];
       ++lo_;
+      box_moment_ -= box_sum_;
     }
     return box_sum_ / Scalar(hi_ - lo_ + 1);
   }
@@ -383,7 +385,8 @@ class StreamingStepAnalyzer {
     if (hi_ > lo_) {
       const Scalar h = Scalar(hi_ - lo_) / 2;
       const Scalar spread = h * (h + 1) * (2 * h + 1) / 3;
-      slope = (box_moment_ - Scalar(j) * box_sum_) / spread / ((t_[hi_] - t_[lo_]) / Scalar(hi_ - lo_));
+      const Scalar dt = (t_[hi_] - t_[lo_]) / Scalar(hi_ - lo_);
+      slope = (box_moment_ - Scalar(j - lo_) * box_sum_) / spread / dt;
     } else if (n_ > 1) {
       const int a = j > 0 ? j - 1 : j, b = j + 1 < n_ ? j + 1 : j;
       slope = (y_[b] - y_[a]) / (t_[b] - t_[a]);

@@ -306,60 +306,74 @@ void stage_report(std::optional<StagedFolder>& report, const TuneOptions& o,
   report.emplace(o.out, "--out", std::vector<std::string>{"report.json", kTranscript, kProbeTranscript});
 }
 
-int run_tune(const TuneOptions& o) {
-  install_interrupt_handlers();
-  // A process probed for its case gets its report folder first: the probe runs on the rig.
-  std::optional<StagedFolder> report;
-  if (probes_process(o) && !o.print_case)
-    stage_report(report, o, {},
-                 find_data_file(o.policy.empty() ? CaseLearning{}.policy : std::filesystem::path(o.policy)));
-  std::optional<LoadedCase> loading;
+std::optional<LearningMethod> method_of(const TuneOptions& o) {
+  if (o.method.empty()) return std::nullopt;
+  const std::optional<LearningMethod> m = learning_method_named(o.method);
+  if (!m) throw UsageError("--method: unknown method '" + shown_input(o.method) + "'");
+  return m;
+}
+
+//! The policy file the run reads (uslc only; empty for a baseline).
+std::filesystem::path policy_of(const TuneOptions& o, const TuningCase& tc) {
+  if (method_of(o).value_or(tc.learning.method) != LearningMethod::uslc) return {};
+  return find_data_file(o.policy.empty() ? tc.learning.policy : std::filesystem::path(o.policy));
+}
+
+//! The case; a process probed for it gets its report folder first (the probe runs on the rig),
+//! and the probe's transcript is kept if anything fails.
+LoadedCase load_staged_case(const TuneOptions& o, std::optional<StagedFolder>& report) {
+  if (probes_process(o) && !o.print_case) stage_report(report, o, {}, policy_of(o, TuningCase{}));
   try {
-    loading.emplace(load_tuning_case(o, report ? &*report : nullptr));
+    return load_tuning_case(o, report ? &*report : nullptr);
   } catch (const std::exception& e) {
     if (report && std::filesystem::exists(report->path() / kProbeTranscript)) keep_transcript(*report, o.out, e);
     throw;
   }
-  const LoadedCase& loaded = *loading;
-  if (o.print_case) {
-    std::cout << loaded.plant_case->toml;
-    return 0;
-  }
-  const std::filesystem::path& case_path = loaded.path;
-  TuningCase tc = loaded.tuning_case;
-  if (o.noise) tc.experiment.noise_std = *o.noise * std::abs(tc.experiment.amplitude);
-  apply_sensor_flags(tc.experiment, o.sensor);
-  RunCaseOptions ro_case;
-  ro_case.seed = o.seed;
-  ro_case.noise_seed = o.noise_seed;
-  if (!o.method.empty()) {
-    ro_case.method = learning_method_named(o.method);
-    if (!ro_case.method)
-      throw UsageError("--method: unknown method '" + shown_input(o.method) + "'");
-  }
-  if (ro_case.method.value_or(tc.learning.method) == LearningMethod::uslc)
-    ro_case.policy_path =
-        find_data_file(o.policy.empty() ? tc.learning.policy : std::filesystem::path(o.policy));
-  stage_report(report, o, case_path, ro_case.policy_path);
-  // The derived case beside its report from the start, kept with the transcripts on failure:
-  // what --resume needs.
-  if (report && loaded.plant_case) write_file_atomically(report->path() / kDerivedCase, loaded.plant_case->toml);
-  ro_case.on_cycle = [quiet = o.quiet](const CycleRecord& c) {
+}
+
+//! The run's options from the flags: method, policy, peer, resume, the per-cycle lines.
+RunCaseOptions run_options(const TuneOptions& o, const TuningCase& tc, const StagedFolder* report) {
+  RunCaseOptions ro;
+  ro.seed = o.seed;
+  ro.noise_seed = o.noise_seed;
+  ro.method = method_of(o);
+  ro.policy_path = policy_of(o, tc);
+  ro.on_cycle = [quiet = o.quiet](const CycleRecord& c) {
     if (!quiet) print_cycle(c);
     throw_if_interrupted();
   };
   if (!o.quiet)
-    ro_case.on_plant_change = [](const Plant& p) { std::cerr << "plant changed: " << p.describe() << "\n"; };
-  if (o.plant_process) ro_case.plant_process = plant_process_options(o, report ? &*report : nullptr);
+    ro.on_plant_change = [](const Plant& p) { std::cerr << "plant changed: " << p.describe() << "\n"; };
+  if (o.plant_process) ro.plant_process = plant_process_options(o, report);
   // The old transcript is read whole before the run, so --out may be the folder it is in.
   if (!o.resume.empty()) {
     if (!o.plant_process) throw UsageError("--resume needs --plant-process (a simulated run repeats exactly: run it again)");
-    ro_case.resume = std::filesystem::path(o.resume) / kTranscript;
-    ro_case.on_resumed_cycle = [quiet = o.quiet](const CycleRecord& c, bool replayed) {
+    ro.resume = std::filesystem::path(o.resume) / kTranscript;
+    ro.on_resumed_cycle = [quiet = o.quiet](const CycleRecord& c, bool replayed) {
       if (!quiet) print_cycle(c, replayed);
       throw_if_interrupted();
     };
   }
+  return ro;
+}
+
+int run_tune(const TuneOptions& o) {
+  install_interrupt_handlers();
+  std::optional<StagedFolder> report;
+  const LoadedCase loaded = load_staged_case(o, report);
+  if (o.print_case) {
+    std::cout << loaded.plant_case->toml;
+    return 0;
+  }
+  TuningCase tc = loaded.tuning_case;
+  if (o.noise) tc.experiment.noise_std = *o.noise * std::abs(tc.experiment.amplitude);
+  apply_sensor_flags(tc.experiment, o.sensor);
+  // The report folder is checked and staged before the first experiment of the run.
+  stage_report(report, o, loaded.path, policy_of(o, tc));
+  // The derived case beside its report from the start, kept with the transcripts on failure:
+  // what --resume needs.
+  if (report && loaded.plant_case) write_file_atomically(report->path() / kDerivedCase, loaded.plant_case->toml);
+  const RunCaseOptions ro_case = run_options(o, tc, report ? &*report : nullptr);
   std::optional<CaseRun> run;
   try {
     run.emplace(run_case(tc, ro_case));

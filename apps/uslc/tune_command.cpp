@@ -229,6 +229,7 @@ std::vector<std::string> plant_flags_given(const TuneOptions& o) {
       {"--spec", f.spec.has_value()},           {"--max-overshoot", f.max_overshoot_percent.has_value()},
       {"--max-sensitivity", f.max_sensitivity.has_value()}, {"--u-min", f.u_min.has_value()},
       {"--u-max", f.u_max.has_value()},         {"--amplitude", f.amplitude.has_value()},
+      {"--y-min", f.y_min.has_value()},         {"--y-max", f.y_max.has_value()},
       {"--mode", f.mode.has_value()},           {"--ts", f.ts.has_value()},
       {"--print-case", o.print_case}};
   for (const auto& [name, set] : flags)
@@ -415,6 +416,11 @@ void add_plant_options(CLI::App& cmd, TuneOptions& o) {
       ->check(above(1.0));
   cmd.add_option("--u-min", f.u_min, "With --plant: the controller output's lower limit (default: none)");
   cmd.add_option("--u-max", f.u_max, "With --plant: its upper limit (default: none)");
+  cmd.add_option("--y-min", f.y_min,
+                 "With --plant: the output's lower bound (below 0, the plant at rest): the probe "
+                 "stops there, and learning's [safety] y_min (default: none)");
+  cmd.add_option("--y-max", f.y_max,
+                 "With --plant: its upper bound (above the setpoint; [safety] y_max; default: none)");
   cmd.add_option("--amplitude", f.amplitude,
                  "With --plant: the setpoint step and the open-loop probe's input step (default 1)")
       ->check(above(0.0));

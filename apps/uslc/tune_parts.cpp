@@ -41,11 +41,25 @@ void check_flags(const PlantFlags& f) {
                      "--u-max]; lower --amplitude");
   if (f.ts && !discrete(f))
     throw UsageError("--ts is the discrete controller's sample time: it needs --mode discrete");
+  for (const auto& [name, v] : {std::pair{"--y-min", f.y_min}, std::pair{"--y-max", f.y_max}})
+    if (v && !std::isfinite(*v)) throw UsageError(std::string(name) + " must be a finite number");
+  const double lo = f.y_min.value_or(-INFINITY), hi = f.y_max.value_or(INFINITY);
+  if (!(lo < 0.0 && hi > 0.0) || !(lo < a && a < hi))
+    throw UsageError("the output bounds [--y-min, --y-max] must hold the plant at rest (0) and the "
+                     "setpoint (--amplitude " + shown_number(a) + ") inside them");
+}
+
+//! The probe's stops: the output bounds.
+SafetyLimits probe_limits(const PlantFlags& f) {
+  SafetyLimits l;
+  l.y_min = f.y_min.value_or(l.y_min);
+  l.y_max = f.y_max.value_or(l.y_max);
+  return l;
 }
 
 OpenLoopProbe probe_plant(const PlantFlags& f, const TransferFunction& tf) {
   try {
-    return probe_transfer_function(tf, f.amplitude.value_or(1.0));
+    return probe_transfer_function(tf, f.amplitude.value_or(1.0), probe_limits(f));
   } catch (const std::runtime_error& e) {
     throw UsageError("--plant " + shown_input(f.transfer_function) + ": " + e.what());
   }
@@ -74,6 +88,8 @@ void apply_flags(const PlantFlags& f, const OpenLoopProbe& p, TuningCase& c) {
   }
   if (f.u_min) c.controller.u_min = *f.u_min;
   if (f.u_max) c.controller.u_max = *f.u_max;
+  if (f.y_min) c.safety.y_min = *f.y_min;
+  if (f.y_max) c.safety.y_max = *f.y_max;
   if (!discrete(f)) return;
   c.controller.mode = ControllerMode::discrete;
   if (!f.ts) return;  // the rule's sample time, T/100
@@ -138,6 +154,7 @@ PlantCase derive_process_case(const PlantFlags& f, ProcessOptions peer) {
   if (f.u_min) none.u_min = *f.u_min;
   if (f.u_max) none.u_max = *f.u_max;
   ProcessEnvironment env(std::move(peer), none, x);
+  env.set_abort_limits(probe_limits(f));
   bool peer_failed = false;
   const OpenLoopRunner run = [&](const ExperimentSettings& s) {
     try {

@@ -21,6 +21,7 @@ struct PlantFlags {
   std::optional<double> max_overshoot_percent;
   std::optional<double> max_sensitivity;
   std::optional<double> u_min, u_max;
+  std::optional<double> y_min, y_max;  //!< output bounds: the probe stops there, and [safety]
   std::optional<double> amplitude;
   std::optional<std::string> mode;
   std::optional<double> ts;

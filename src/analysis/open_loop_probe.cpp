@@ -94,6 +94,10 @@ OpenLoopProbe probe_open_loop(const OpenLoopRunner& run, const OpenLoopProbeOpti
   std::optional<OpenLoopProbe> ramp;  // a ramp seen on the last window, not yet confirmed
   for (int k = 1; k <= o.max_experiments; ++k, window *= 4.0) {
     const StepResponse r = run(window_settings(o, window));
+    if (r.aborted)
+      throw std::runtime_error("the open-loop step crossed an output bound after " +
+                               shown_number(r.t.empty() ? 0.0 : r.t.back()) +
+                               " s, before it settled: lower the amplitude or widen the bounds");
     last = classify(r);
     if (last == Shape::ramp) {
       // A slow unstable pole looks like a ramp over a short tail (G2B's, at +0.022 rad/s, on

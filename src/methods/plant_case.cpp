@@ -4,6 +4,7 @@
 #include "uslc/analysis/loop_margins.hpp"
 #include "uslc/experiment/step_experiment.hpp"
 #include "uslc/plant/plant.hpp"
+#include "uslc/tuning/environment.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -154,6 +155,11 @@ std::string case_toml(const TuningCase& c) {
          "\novershoot = " + number(v.overshoot) + "\nerror = " + number(v.error) +
          "\nrise_time = " + number(v.rise_time) + "\nsettling_time = " + number(v.settling_time) +
          "\n";
+  if (std::isfinite(c.safety.y_min) || std::isfinite(c.safety.y_max)) {
+    out += "\n[safety]\n";
+    if (std::isfinite(c.safety.y_min)) out += "y_min = " + number(c.safety.y_min) + "\n";
+    if (std::isfinite(c.safety.y_max)) out += "y_max = " + number(c.safety.y_max) + "\n";
+  }
   out += "\n[learning]\nmethod = " + toml_string(to_string(c.learning.method)) +
          "\ncycles = " + std::to_string(c.learning.cycles) +
          "\nmax_sensitivity = " + number(c.learning.max_sensitivity) + "\n";
@@ -162,12 +168,18 @@ std::string case_toml(const TuningCase& c) {
   return out;
 }
 
-OpenLoopProbe probe_transfer_function(const TransferFunction& tf, double amplitude) {
+OpenLoopProbe probe_transfer_function(const TransferFunction& tf, double amplitude,
+                                      const SafetyLimits& limits) {
   const Plant plant(tf);
   OpenLoopProbeOptions o;
   o.amplitude = amplitude;
   return probe_open_loop(
-      [&plant](const ExperimentSettings& s) { return run_step_experiment(plant, PidSettings{}, s); }, o);
+      [&](const ExperimentSettings& s) {
+        StepResponse r = run_step_experiment(plant, PidSettings{}, s);
+        abort_at_bound(r, limits, plant, PidSettings{}, s);
+        return r;
+      },
+      o);
 }
 
 }  // namespace uslc

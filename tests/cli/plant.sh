@@ -145,6 +145,17 @@ refused "amplitude outside the limits" "outside \[--u-min, --u-max\]" tune --pla
 refused "setpoint the limits cannot hold" "needs u = 1.8 at rest" tune --plant "0.5/(s+1)" --amplitude 0.9 --u-max 1
 refused "plant that does not parse" "^uslc: error: --plant:" tune --plant 's+('
 refused "--plant with --plant-process" "give one" tune --plant "$lag" --plant-process "cat"
+refused "bounds that do not hold rest and setpoint" "must hold the plant at rest (0) and the setpoint" \
+  tune --plant "$lag" --y-max 0.5
+refused "a probe step past the output bound" "crossed an output bound after 4.016 s" \
+  tune --plant "1/s" --y-max 2 --amplitude 0.5
+refused "--y-max with a case file" "--y-max needs --plant" tune cases/g1-paper.toml --y-max 3
+"$uslc" tune --plant "$lag" --y-min -0.2 --y-max 1.5 --print-case > "$work/bounds.toml" 2> "$work/err"
+check "--y-min, --y-max: the case's [safety] bounds" $py -c '
+import sys, tomllib
+c = tomllib.load(open(sys.argv[1], "rb"))
+assert c["safety"] == {"y_min": -0.2, "y_max": 1.5}, c.get("safety")
+' "$work/bounds.toml"
 
 # The flags land in the derived case.
 "$uslc" tune --plant "$lag" --spec robust --max-overshoot 1 --max-sensitivity 1.3 --u-min -5 --u-max 5 \

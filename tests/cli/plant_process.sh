@@ -116,5 +116,8 @@ check "process probe: --resume names the case to give" grep -q "case.toml" "$wor
 "$uslc" tune --plant-process "$plant --plant 1/(s-1)" --quiet > /dev/null 2> "$work/unstable.err"
 check "process probe: an open-loop unstable plant is refused (exit 2)" test $? -eq 2
 check "process probe: says why" grep -q "open-loop unstable plant needs a closed-loop start" "$work/unstable.err"
+"$uslc" tune --plant-process "$plant --plant 1/s" --y-max 2 --amplitude 0.5 --quiet > /dev/null 2> "$work/bound.err"
+check "process probe: the peer stops a step at --y-max, and the probe refuses (exit 2)" test $? -eq 2
+check "process probe: says where" grep -q "crossed an output bound after 4.016 s" "$work/bound.err"
 
 finish "plant-process CLI"

@@ -49,7 +49,7 @@ using OpenLoopRunner = std::function<StepResponse(const ExperimentSettings&)>;
 //! once more on a window of 15 T when the last one was much longer than that (the samples
 //! resolve the response). Throws std::runtime_error saying why when no window up to the last
 //! shows either: the response diverged or grows ever faster (open-loop unstable), or it never
-//! moved.
+//! moved; and when a step was stopped at an output bound (`aborted`: the runner's bounds).
 OpenLoopProbe probe_open_loop(const OpenLoopRunner& run, const OpenLoopProbeOptions& options);
 
 }  // namespace uslc

@@ -14,6 +14,7 @@
 
 #include "uslc/analysis/open_loop_probe.hpp"
 #include "uslc/tuning/case_file.hpp"
+#include "uslc/tuning/safety.hpp"
 
 namespace uslc {
 
@@ -49,6 +50,9 @@ std::string case_toml(const TuningCase& tuning_case);
 
 //! The open-loop probe of a transfer function, simulated: steps of `amplitude` on its input.
 //! Throws std::runtime_error for what the probe refuses (open-loop unstable, never moved).
-OpenLoopProbe probe_transfer_function(const TransferFunction& plant, double amplitude = 1.0);
+//! Output bounds (limits.y_min, y_max) stop a step where it crosses them, as a rig told them
+//! would (abort_at_bound), and the probe then refuses.
+OpenLoopProbe probe_transfer_function(const TransferFunction& plant, double amplitude = 1.0,
+                                      const SafetyLimits& limits = {});
 
 }  // namespace uslc

@@ -20,10 +20,12 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include "bench_tuning.hpp"
 #include "commands.hpp"
 #include "interrupt.hpp"
 #include "uslc/experiment/batch.hpp"
@@ -44,25 +46,6 @@ using nlohmann::json;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-struct BenchTuningOptions {
-  bool json = false;
-  std::string out;
-  std::string plants;  // comma-separated name substrings
-  bool quick = false;
-  int budget = 0;                 // 0: 100, or 20 with --quick
-  int reference_evaluations = 0;  // 0: 300, or 60 with --quick
-  int threads = 0;
-  std::string policy = "models/uslc-policy.json";
-  std::string methods;                    // comma-separated subset
-  std::string refinement;                 // uslc's refinement instead of the cases' (an ablation)
-  std::optional<double> second_start;     // uslc's second-descent Kd factor (an ablation)
-  std::optional<double> second_start_pi;  // and its Kp/Ki factor
-  std::optional<int> descents;            // uslc's descents in all
-  std::optional<int> model_proposals;     // uslc's model proposals in a row at most
-  int peer_restarts = -1;  // Nelder-Mead's and BOBYQA's restarts (-1: until the budget is spent)
-  std::string reference;   // an earlier run's JSON: its model optimisations instead of new ones
-};
-
 //! A plant of the batch: what the report names it by, and what the library decides of it.
 struct PlantRun {
   std::string name, family, description, source;
@@ -77,25 +60,13 @@ std::vector<std::string> split(const std::string& text) {
   return out;
 }
 
-//! The batch: cases/ah/*.toml (family = the second token of the name) and the paper's cases.
+//! The batch with what the report names each plant by.
 std::vector<PlantRun> load_batch(const BenchTuningOptions& o) {
-  std::vector<fs::path> files;
-  const fs::path ah = find_data_file("cases/ah");
-  for (const auto& e : fs::directory_iterator(ah))
-    if (e.path().extension() == ".toml") files.push_back(e.path());
-  std::sort(files.begin(), files.end());
-  for (const char* paper : {"cases/g1-paper.toml", "cases/g2a.toml", "cases/g2b.toml"})
-    files.push_back(find_data_file(paper));
-  const auto filters = split(o.plants);
   std::vector<PlantRun> out;
-  for (const auto& f : files) {
+  for (auto& [file, tuning_case] : load_batch_cases(o.plants)) {
     PlantRun p;
-    p.bench.tuning_case = load_case(f);
+    p.bench.tuning_case = std::move(tuning_case);
     p.name = p.bench.tuning_case.name;
-    if (!filters.empty() && std::none_of(filters.begin(), filters.end(), [&](const std::string& s) {
-          return p.name.find(s) != std::string::npos;
-        }))
-      continue;
     if (p.name.rfind("ah-", 0) == 0) {
       const auto dash = p.name.find('-', 3);
       p.family = p.name.substr(3, dash == std::string::npos ? std::string::npos : dash - 3);
@@ -103,12 +74,10 @@ std::vector<PlantRun> load_batch(const BenchTuningOptions& o) {
       p.family = "paper";
     }
     p.description = p.bench.tuning_case.description;
-    p.source = fs::relative(f, fs::path(find_data_file("cases")).parent_path()).string();
+    p.source = fs::relative(file, fs::path(find_data_file("cases")).parent_path()).string();
     p.bench.time_scale = bench_time_scale(p.bench.tuning_case);
     out.push_back(std::move(p));
   }
-  if (out.empty())
-    throw UsageError("--plants: no plant of the batch matches '" + shown_input(o.plants) + "'");
   return out;
 }
 
@@ -299,21 +268,6 @@ std::map<std::string, ModelReference> load_references(const std::string& path) {
   return out;
 }
 
-//! --methods (every method of the library's table if empty), by name.
-std::vector<LearningMethod> chosen_methods(const std::string& list) {
-  std::vector<LearningMethod> methods;
-  if (list.empty()) {
-    for (const auto& [name, method] : kLearningMethodNames) methods.push_back(method);
-    return methods;
-  }
-  for (const auto& name : split(list)) {
-    const auto m = learning_method_named(name);
-    if (!m) throw UsageError("--methods: unknown method '" + shown_input(name) + "'");
-    methods.push_back(*m);
-  }
-  return methods;
-}
-
 std::optional<CaseRefinement> chosen_refinement(const std::string& name) {
   if (name.empty()) return std::nullopt;
   const auto r = refinement_named(name);
@@ -340,10 +294,7 @@ void run_methods(std::vector<PlantRun>& plants, const std::vector<LearningMethod
         ro.black_box_restarts = o.peer_restarts;
         ro.adjust_tuner = [budget, &o](TunerSettings& t) {
           use_full_budget(t, budget);
-          if (o.second_start) t.descents.kd_factor = *o.second_start;
-          if (o.second_start_pi) t.descents.pi_factor = *o.second_start_pi;
-          if (o.descents) t.descents.count = *o.descents;
-          if (o.model_proposals) t.model.proposals = *o.model_proposals;
+          apply_uslc_ablations(t, o);
         };
         TuningCase tc = p.bench.tuning_case;
         tc.learning.cycles = budget;
@@ -465,7 +416,9 @@ int bench_tuning(const BenchTuningOptions& o) {
   const int budget = o.budget > 0 ? o.budget : (o.quick ? 20 : 100);
   const int ref_evals =
       o.reference_evaluations > 0 ? o.reference_evaluations : (o.quick ? 60 : 300);
-  const std::vector<LearningMethod> methods = chosen_methods(o.methods);
+  std::vector<LearningMethod> every;
+  for (const auto& [name, method] : kLearningMethodNames) every.push_back(method);
+  const std::vector<LearningMethod> methods = chosen_methods(o.methods, every);
   chosen_refinement(o.refinement);  // a bad name is refused before the first experiment
   std::vector<PlantRun> plants = load_batch(o);
   std::optional<Policy> policy;
@@ -507,6 +460,53 @@ int bench_tuning(const BenchTuningOptions& o) {
 
 }  // namespace
 
+std::vector<std::pair<fs::path, TuningCase>> load_batch_cases(const std::string& plants) {
+  std::vector<fs::path> files;
+  const fs::path ah = find_data_file("cases/ah");
+  for (const auto& e : fs::directory_iterator(ah))
+    if (e.path().extension() == ".toml") files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  for (const char* paper : {"cases/g1-paper.toml", "cases/g2a.toml", "cases/g2b.toml"})
+    files.push_back(find_data_file(paper));
+  std::vector<std::pair<fs::path, TuningCase>> all;
+  for (const auto& f : files) all.emplace_back(f, load_case(f));
+  // An entry that is a whole name selects that plant alone (ah-resonant-w1, not also -w10).
+  std::set<std::string> names;
+  for (const auto& c : all) names.insert(c.second.name);
+  const auto selects = [&](const std::string& entry, const std::string& name) {
+    return names.count(entry) ? name == entry : name.find(entry) != std::string::npos;
+  };
+  const auto filters = split(plants);
+  std::vector<std::pair<fs::path, TuningCase>> out;
+  for (auto& c : all)
+    if (filters.empty() || std::any_of(filters.begin(), filters.end(), [&](const std::string& s) {
+          return selects(s, c.second.name);
+        }))
+      out.push_back(std::move(c));
+  if (out.empty())
+    throw UsageError("--plants: no plant of the batch matches '" + shown_input(plants) + "'");
+  return out;
+}
+
+std::vector<LearningMethod> chosen_methods(const std::string& list,
+                                           const std::vector<LearningMethod>& fallback) {
+  if (list.empty()) return fallback;
+  std::vector<LearningMethod> methods;
+  for (const auto& name : split(list)) {
+    const auto m = learning_method_named(name);
+    if (!m) throw UsageError("--methods: unknown method '" + shown_input(name) + "'");
+    methods.push_back(*m);
+  }
+  return methods;
+}
+
+void apply_uslc_ablations(TunerSettings& t, const BenchTuningOptions& o) {
+  if (o.second_start) t.descents.kd_factor = *o.second_start;
+  if (o.second_start_pi) t.descents.pi_factor = *o.second_start_pi;
+  if (o.descents) t.descents.count = *o.descents;
+  if (o.model_proposals) t.model.proposals = *o.model_proposals;
+}
+
 Action add_bench_tuning_command(CLI::App& bench) {
   auto opt = std::make_shared<BenchTuningOptions>();
   CLI::App* cmd = bench.add_subcommand(
@@ -514,7 +514,8 @@ Action add_bench_tuning_command(CLI::App& bench) {
   cmd->add_flag("--json", opt->json, "Print one JSON object");
   cmd->add_option("--out", opt->out, "Write bench-tuning.json and one figure per family here");
   cmd->add_option("--plants", opt->plants,
-                  "Only plants whose name contains one of these (comma-separated)");
+                  "Only these plants (comma-separated): an entry that is a plant's whole name "
+                  "selects it alone, any other every plant whose name contains it");
   cmd->add_flag("--quick", opt->quick, "Budget 20 experiments and a short model optimisation (CI)");
   cmd->add_option("--budget", opt->budget,
                   "Experiments per method and plant (default 100, 20 with --quick)")
@@ -549,7 +550,32 @@ Action add_bench_tuning_command(CLI::App& bench) {
   cmd->add_option(
       "--reference", opt->reference,
       "Score against the model optimisations of an earlier run (its JSON) instead of running them");
-  return [cmd, opt] { return cmd->parsed() ? bench_tuning(*opt) : 2; };
+  cmd->add_option("--noise", opt->sensor.noise,
+                  "Under measurement noise instead: each method (default uslc alone) tunes each "
+                  "plant clean and with noise of this std (a fraction of the step; 0.01: 1 %) "
+                  "per noise seed, with the case's own budget and stops; the gains learned are "
+                  "scored on the clean plant against the clean run's")
+      ->check(in_range(0.0, 10.0));
+  cmd->add_option("--noise-seeds", opt->noise_seeds, "With --noise: noise seeds 1..N (default 5)")
+      ->check(whole_in_range(1, 1000));
+  cmd->add_option("--noise-time-fraction", opt->sensor.noise_time,
+                  "With --noise: coloured noise, first order, its time constant this fraction of "
+                  "each case's window (default 0: white)")
+      ->check(in_range(0.0, 10.0));
+  cmd->add_option("--drift", opt->sensor.drift,
+                  "Under a sensor drift instead (as --noise): the output drifts by this fraction "
+                  "of the step over each case's window")
+      ->check(in_range(-1e6, 1e6));
+  cmd->add_option("--quantum", opt->sensor.quantum,
+                  "Under a sensor resolution instead (as --noise): samples rounded to multiples "
+                  "of this fraction of the step")
+      ->check(in_range(0.0, 1.0));
+  return [cmd, opt] {
+    if (!cmd->parsed()) return 2;
+    if (opt->sensor.noise_time > 0.0 && !(opt->sensor.noise > 0.0))
+      throw UsageError("--noise-time-fraction colours the noise of --noise, which is not set");
+    return opt->sensor.any() ? bench_tuning_noise(*opt) : bench_tuning(*opt);
+  };
 }
 
 }  // namespace uslc::cli

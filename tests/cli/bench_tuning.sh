@@ -132,4 +132,46 @@ expect_error "reference missing" "cannot read" bench tuning --plants lags-n2 --r
 expect_error "descents 0" "descents" bench tuning --plants lags-n2 --descents 0
 expect_error "model proposals -1" "model-proposals" bench tuning --plants lags-n2 --model-proposals -1
 
+# --noise: uslc tunes clean and per noise seed with the case's own settings; each run's gains are
+# scored on the clean plant. The ratios are checked against uslc tune and uslc step run here.
+"$uslc" bench tuning --plants ah-resonant-w1,g2a --noise 0.01 --noise-seeds 2 --json \
+  --out "$work/noise" > "$work/noise.json" 2> /dev/null
+check "bench tuning --noise exits 0" test $? -eq 0
+check "bench tuning --noise writes its JSON" cmp -s "$work/noise/bench-tuning-noise.json" <($py -c \
+  'import json,sys; print(json.dumps(json.load(open(sys.argv[1])), indent=1))' "$work/noise.json")
+check "bench tuning --noise: a whole name selects one plant; ratios as tune and step give them" \
+  $py - "$work/noise.json" "$uslc" <<'PY'
+import json, statistics, subprocess, sys
+j, uslc = json.load(open(sys.argv[1])), sys.argv[2]
+assert [p["name"] for p in j["plants"]] == ["ah-resonant-w1", "g2a"], j["plants"]
+assert j["settings"]["noise_seeds"] == [1, 2] and j["settings"]["noise"] == 0.01
+o = j["plants"][1]["outcome"]
+def run(*a):
+    return json.loads(subprocess.run([uslc, *a, "--json"], capture_output=True, text=True, check=True).stdout)
+def step(g, window):
+    return run("step", "--case", "cases/g2a.toml", "--pid", f"{g['kp']!r},{g['ki']!r},{g['kd']!r},{g['n']!r}",
+               "--duration", repr(window))["cost"]
+clean = run("tune", "cases/g2a.toml", "--quiet")
+assert o["clean"]["window"] == clean["window"] and o["clean"]["experiments"] == clean["experiments"]
+j0 = step(clean["best"]["gains"], clean["window"])
+assert abs(o["clean"]["cost"] - j0) <= 1e-12 * j0, (o["clean"]["cost"], j0)
+ratios = []
+for r in o["runs"]:
+    t = run("tune", "cases/g2a.toml", "--quiet", "--noise", "0.01", "--noise-seed", str(r["noise_seed"]))
+    assert r["experiments"] == t["experiments"], r
+    ratios.append(step(t["best"]["gains"], clean["window"]) / j0)
+    assert abs(r["ratio"] - ratios[-1]) <= 1e-9 * ratios[-1], (r["ratio"], ratios[-1])
+assert abs(o["median_ratio"] - statistics.median(ratios)) <= 1e-9 * o["median_ratio"]
+s = j["summary"]["uslc"]
+meds = sorted(p["outcome"]["median_ratio"] for p in j["plants"])
+assert s["plants"] == 2 and abs(s["median_ratio"] - sum(meds) / 2) <= 1e-12 * s["median_ratio"], s
+assert s["worst_ratio"] == meds[-1], s
+PY
+"$uslc" bench tuning --plants g2a --quantum 0.01 --noise-seeds 3 --json > "$work/q.json" 2> /dev/null
+check "bench tuning --quantum: one run (nothing random)" $py -c \
+  'import json,sys; j=json.load(open(sys.argv[1])); assert j["settings"]["noise_seeds"] == [1] and len(j["plants"][0]["outcome"]["runs"]) == 1' "$work/q.json"
+expect_error "noise with --reference" "clean run" bench tuning --plants g2a --noise 0.01 --reference "$work/out/bench-tuning.json"
+expect_error "noise-time-fraction alone" "not set" bench tuning --plants g2a --noise-time-fraction 0.01
+expect_error "noise negative" "noise" bench tuning --plants g2a --noise -0.01
+
 finish "bench tuning CLI"

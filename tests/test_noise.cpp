@@ -7,7 +7,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <random>
+#include <stdexcept>
 #include <vector>
 
 #include "support/analytic.hpp"
@@ -86,11 +88,39 @@ TEST(Denoise, IsExactOnItsPolynomialsAndLeavesCleanOrBrokenDataAlone) {
   EXPECT_EQ(b[99], q[99]);
 }
 
+TEST(LocalQuadratic, IsExactOnAParabolaAndCrossesWhereItDoes) {
+  // y = 2 + 0.5 x - 0.01 x^2 about k = 100 (x = j - 100): exact whatever width ICI chooses.
+  std::vector<double> y(300);
+  for (std::size_t j = 0; j < y.size(); ++j) {
+    const double x = double(j) - 100.0;
+    y[j] = 2.0 + 0.5 * x - 0.01 * x * x;
+  }
+  const uslc::LocalQuadratic q = uslc::local_quadratic(y, 100, {.noise_std = 0.01});
+  EXPECT_NEAR(q.a, 2.0, 1e-9);
+  EXPECT_NEAR(q.b, 0.5, 1e-10);
+  EXPECT_NEAR(q.c, -0.01, 1e-12);
+  EXPECT_LE(q.from, -1.0);
+  EXPECT_GE(q.to, 1.0);
+  // 2 + 0.5 x - 0.01 x^2 = 2.24: x^2 - 50 x + 24 = 0, roots 0.4842 and 49.516 (nearest: the first).
+  const std::optional<double> x = q.crossing(2.24);
+  ASSERT_TRUE(x);
+  EXPECT_NEAR(*x, 25.0 - std::sqrt(625.0 - 24.0), 1e-9);
+  EXPECT_FALSE(q.crossing(1e6));  // above the vertex (8.25): never crossed
+  const uslc::LocalQuadratic flat{1.0, 0.0, 0.0, 0.0, -5.0, 5.0};
+  EXPECT_FALSE(flat.crossing(2.0));
+  const uslc::LocalQuadratic line{1.0, 0.1, 0.0, 0.0, -5.0, 5.0};
+  EXPECT_NEAR(*line.crossing(1.3), 3.0, 1e-12);
+  EXPECT_FALSE(line.crossing(2.0));  // at x = 10, outside its window
+  EXPECT_THROW(uslc::local_quadratic(y, 300, {.noise_std = 0.01}), std::invalid_argument);
+  EXPECT_THROW(uslc::local_quadratic(y, 10, {.noise_std = 0.0}), std::invalid_argument);
+}
+
 TEST(Denoise, RemovesMostOfTheNoiseAndKeepsThePeak) {
   const Response clean;
   const double sigma = 0.01;
   for (unsigned seed = 1; seed <= 10; ++seed) {
-    const std::vector<double> d = uslc::denoise(with_noise(clean.y, sigma, seed), {.noise_std = sigma}).y;
+    const std::vector<double> d =
+        uslc::denoise(with_noise(clean.y, sigma, seed), {.noise_std = sigma}).y;
     double sq = 0.0;
     for (std::size_t k = 0; k < d.size(); ++k) sq += (d[k] - clean.y[k]) * (d[k] - clean.y[k]);
     // Smoothing over tens to hundreds of samples: the rms error 0.3 sigma or less (measured
@@ -125,7 +155,8 @@ TEST(EvaluateResponse, IndicatorsUnderNoiseStayNearTheNoiseFreeOnes) {
       const uslc::StepEvaluation e = evaluate(clean.t, noisy);
       EXPECT_TRUE(e.denoised);
       EXPECT_NEAR(e.noise_std, sigma, 0.08 * sigma);
-      // The local line flattens the peak: low by up to 0.7 sigma (measured, 1 % and 3 %).
+      // The peak is one quadratic's vertex: within 0.75 sigma (its noise; the local line, before
+      // it, was low by up to 0.7 sigma).
       EXPECT_NEAR(e.paper.overshoot, truth.paper.overshoot, 0.75 * sigma);
       EXPECT_NEAR(e.paper.error, truth.paper.error, 0.25 * sigma);
       ASSERT_TRUE(e.paper.rise_time && e.paper.settling_time);
@@ -177,6 +208,45 @@ TEST(EvaluateResponse, AMonotoneResponseShowsNoOvershootUnderNoise) {
     const uslc::StepEvaluation e = evaluate(t, with_noise(y, 0.03, seed));
     EXPECT_LT(e.paper.overshoot, 0.3 * 0.03) << seed;  // the raw samples: about 3 sigma
     EXPECT_FALSE(e.paper.rise_time) << seed;
+  }
+}
+
+}  // namespace
+
+namespace {
+
+// The reads of a hump are unbiased: the mean over seeds of each indicator's error is a small
+// part of its spread. A line's local mean read the peak of a 2.5 % overshoot 0.4 % of the step
+// low and the crossings late (what made the tuner learn loops livelier than it read them).
+TEST(EvaluateResponse, AHumpIsReadWithoutBias) {
+  for (const double zeta : {0.5, 0.76}) {  // 16 % and 2.5 % overshoot
+    const std::vector<double> t = time_grid(0.01, 10.0);
+    std::vector<double> y;
+    for (const double x : t) y.push_back(second_order(zeta, 2.0, x));
+    const uslc::StepEvaluation truth = evaluate(t, y);
+    for (const double sigma : {0.01, 0.03}) {
+      double os = 0.0, rise = 0.0, settle = 0.0, os_sq = 0.0, rise_sq = 0.0;
+      constexpr int kSeeds = 40;
+      for (unsigned seed = 1; seed <= kSeeds; ++seed) {
+        const uslc::StepEvaluation e = evaluate(t, with_noise(y, sigma, seed));
+        ASSERT_TRUE(e.paper.rise_time && e.paper.settling_time) << seed;
+        os += e.paper.overshoot - truth.paper.overshoot;
+        os_sq += std::pow(e.paper.overshoot - truth.paper.overshoot, 2);
+        rise += *e.paper.rise_time - *truth.paper.rise_time;
+        rise_sq += std::pow(*e.paper.rise_time - *truth.paper.rise_time, 2);
+        settle += *e.paper.settling_time - *truth.paper.settling_time;
+      }
+      SCOPED_TRACE("zeta " + std::to_string(zeta) + " sigma " + std::to_string(sigma));
+      // The peak: the mean error within 3 standard errors of a mean of 40 (0.5 rms; measured
+      // 0.08 to 0.13 rms; the line's was 0.96 rms, 0.0034 to 0.0057 low at 1 %).
+      EXPECT_LT(std::abs(os / kSeeds), 0.5 * std::sqrt(os_sq / kSeeds));
+      // The crossings stay a little late (measured 0.4 to 1.6 % of the time at 1 %, up to 4.8 %
+      // at 3 %; the line's 1.3 to 2.9 % and up to 9.1 %).
+      const double tolerance = sigma < 0.02 ? 0.02 : 0.06;
+      EXPECT_LT(std::abs(rise / kSeeds), tolerance * *truth.paper.rise_time);
+      EXPECT_LT(std::abs(settle / kSeeds), tolerance * *truth.paper.settling_time);
+      EXPECT_LT(std::sqrt(rise_sq / kSeeds), 0.1 * *truth.paper.rise_time);
+    }
   }
 }
 

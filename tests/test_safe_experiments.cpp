@@ -189,10 +189,11 @@ TEST(Verification, ReportsMsFromTheResponseAndTheMarginsOnAnIdentifiedModel) {
       EXPECT_NEAR(v.margins->gain_margin, truth.gain_margin, 0.03 * truth.gain_margin);
     else
       EXPECT_GT(v.margins->gain_margin, 10.0);
-    std::printf("%s: Ms %.4f (response %.4f, identified %.4f), GM %.4f (identified %.4f), PM %.3f (identified %.3f)\n",
-                loop.plant, truth.ms, v.evaluation.sensitivity->peak, v.margins->ms,
-                truth.gain_margin, v.margins->gain_margin, truth.phase_margin,
-                v.margins->phase_margin);
+    std::printf(
+        "%s: Ms %.4f (response %.4f, identified %.4f), GM %.4f (identified %.4f), PM %.3f "
+        "(identified %.3f)\n",
+        loop.plant, truth.ms, v.evaluation.sensitivity->peak, v.margins->ms, truth.gain_margin,
+        v.margins->gain_margin, truth.phase_margin, v.margins->phase_margin);
   }
 }
 
@@ -326,21 +327,20 @@ TEST(WindowGrowth, ASettledLoopNeverGrowsIt) {
   // Off, or without a verification, the window never grows either.
   auto short_env = first_order_environment(2.0);
   t.verification.grow_learning_window = false;
-  EXPECT_EQ(tune(short_env, constant(0, 0, 0), LabelSpace::log_gain, {2, 2, 0, 100}, t)
-                .window_growths,
-            0);
+  EXPECT_EQ(
+      tune(short_env, constant(0, 0, 0), LabelSpace::log_gain, {2, 2, 0, 100}, t).window_growths,
+      0);
   t.verification.grow_learning_window = true, t.verification.enabled = false;
-  EXPECT_EQ(tune(short_env, constant(0, 0, 0), LabelSpace::log_gain, {2, 2, 0, 100}, t)
-                .window_growths,
-            0);
+  EXPECT_EQ(
+      tune(short_env, constant(0, 0, 0), LabelSpace::log_gain, {2, 2, 0, 100}, t).window_growths,
+      0);
 }
 
 TEST(WindowGrowth, G1LearnsTheTailAndItsVerifiedOvershootFalls) {
   // G1 from (90, 3, 1) with the shipped policy: learned on its 2 s window alone, the loop crawls
   // to 1.0 at the window's end and overshoots on the long verification window; learning on the
   // grown window sees that tail.
-  const TuningCase tc =
-      load_case(std::filesystem::path(USLC_SOURCE_DIR) / "cases/g1-paper.toml");
+  const TuningCase tc = load_case(std::filesystem::path(USLC_SOURCE_DIR) / "cases/g1-paper.toml");
   RunCaseOptions o;
   o.policy_path = std::filesystem::path(USLC_SOURCE_DIR) / "models/uslc-policy.json";
   double overshoot[2] = {};
@@ -388,15 +388,16 @@ namespace {
 
 // Issue 20: measurement noise alone (1 % and 3 % of the step) neither aborts an experiment
 // nor breaks a constraint that the noise-free experiment keeps: the bounds from the initial
-// loop, and an overshoot bound 2 % above the loop's own (the overshoot is read denoised).
+// loop, and an overshoot bound 2 % above the loop's own (the overshoot is read denoised, and
+// breaks a bound only by more than 3 of its standard errors).
 TEST(Safety, NoiseAloneNeitherAbortsNorBreaksAConstraint) {
   auto clean = g1_environment();
   const PidGains initial{90, 3, 1, 100};
   const StepResponse first = clean.run(initial);
   const TunerSettings tuning = settings(1);  // the evaluator keeps a reference to it
   const Evaluator reader(clean, tuning);
-  const SafetyLimits defaults = resolve_safety({}, first, reader.evaluate(first, initial).evaluation,
-                                               clean.controller(), clean.settings());
+  const SafetyLimits defaults = resolve_safety(
+      {}, first, reader.evaluate(first, initial).evaluation, clean.controller(), clean.settings());
   for (const PidGains& gains : {initial, PidGains{45, 6, 2, 100}, PidGains{6, 15, 6, 100}}) {
     SafetyLimits limits = defaults;
     const StepEvaluation quiet = reader.evaluate(clean.run(gains), gains).evaluation;
@@ -413,6 +414,12 @@ TEST(Safety, NoiseAloneNeitherAbortsNorBreaksAConstraint) {
         EXPECT_FALSE(r.aborted) << gains.kp << " noise " << noise << " seed " << seed;
         EXPECT_EQ(safety_violation(r, e, limits), "")
             << gains.kp << " noise " << noise << " seed " << seed;
+        // And the noise hides no real breach: a limit 5 noise std below the loop's overshoot.
+        SafetyLimits tight = limits;
+        tight.max_overshoot = quiet.standard.overshoot / 100.0 - 5.0 * noise;
+        EXPECT_NE(safety_violation(r, e, tight), "")
+            << gains.kp << " noise " << noise << " seed " << seed << " overshoot "
+            << quiet.standard.overshoot;
       }
     }
   }

@@ -1,12 +1,12 @@
 #include "uslc/tuning/safety.hpp"
 
-#include "uslc/safety/experiment_bounds.hpp"
-#include "uslc/support/shown_input.hpp"
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
+
+#include "uslc/safety/experiment_bounds.hpp"
+#include "uslc/support/shown_input.hpp"
 
 namespace uslc {
 namespace {
@@ -43,7 +43,8 @@ SafetyLimits resolve_safety(const SafetyConstraints& c, const StepResponse& init
   c.validate();
   SafetyLimits l;
   const double initial_overshoot = e.standard.overshoot / 100.0;
-  l.max_overshoot = c.max_overshoot > 0.0 ? c.max_overshoot : default_max_overshoot(initial_overshoot);
+  l.max_overshoot =
+      c.max_overshoot > 0.0 ? c.max_overshoot : default_max_overshoot(initial_overshoot);
   l.y_min = c.y_min;
   l.y_max = c.y_max;
   l.persistence = c.persistence;
@@ -72,7 +73,8 @@ bool abort_at_crossing(StepResponse& r, const SafetyLimits& l) {
 }
 
 bool ends_past_a_bound(const StepResponse& r, const SafetyLimits& l) {
-  const std::size_t n = std::min(r.y.size(), r.u.size()), p = static_cast<std::size_t>(l.persistence);
+  const std::size_t n = std::min(r.y.size(), r.u.size()),
+                    p = static_cast<std::size_t>(l.persistence);
   if (n < p) return false;
   for (std::size_t k = n - p; k < n; ++k)
     if (!outside(r.y[k], r.u[k], l)) return false;
@@ -89,9 +91,12 @@ std::string safety_violation(const StepResponse& r, const StepEvaluation& e,
     return "y " + g4(y) + " outside [" + g4(l.y_min) + ", " + g4(l.y_max) +
            "] at t = " + g4(r.t[k]);
   }
-  const double os = e.standard.overshoot / 100.0;
-  if (std::isfinite(os) && os > l.max_overshoot)
-    return "overshoot " + g4(100.0 * os) + "% > " + g4(100.0 * l.max_overshoot) + "%";
+  // Under noise the overshoot is a reading with a standard error: only a lead beyond 3 of
+  // them breaks the limit (noise alone must not; 0 without noise).
+  const double os = e.standard.overshoot / 100.0, noise = 3.0 * e.paper_std.overshoot;
+  if (std::isfinite(os) && os - noise > l.max_overshoot)
+    return "overshoot " + g4(100.0 * os) + "% > " + g4(100.0 * l.max_overshoot) + "%" +
+           (noise > 0.0 ? " beyond its noise (3 standard errors: " + g4(100.0 * noise) + "%)" : "");
   return {};
 }
 

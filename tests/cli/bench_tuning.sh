@@ -147,7 +147,9 @@ assert [p["name"] for p in j["plants"]] == ["ah-resonant-w1", "g2a"], j["plants"
 assert j["settings"]["noise_seeds"] == [1, 2] and j["settings"]["noise"] == 0.01
 o = j["plants"][1]["outcome"]
 def run(*a):
-    return json.loads(subprocess.run([uslc, *a, "--json"], capture_output=True, text=True, check=True).stdout)
+    p = subprocess.run([uslc, *a, "--json"], capture_output=True, text=True)
+    assert p.returncode in (0, 3), (a, p.returncode, p.stderr)  # 3: not verified, still a result
+    return json.loads(p.stdout)
 def step(g, window):
     return run("step", "--case", "cases/g2a.toml", "--pid", f"{g['kp']!r},{g['ki']!r},{g['kd']!r},{g['n']!r}",
                "--duration", repr(window))["cost"]

@@ -2,6 +2,8 @@
 //! Measurement noise in a sampled response: its level estimated from the data, and the response
 //! with it removed, so that every indicator reads the response and not the noise (issue 20).
 
+#include <cstddef>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -19,9 +21,9 @@ inline constexpr double kNoiseThreshold = 1e-4;
 double estimate_noise_std(std::span<const double> y);
 
 struct DenoiseOptions {
-  double noise_std = 0.0;  //!< sigma [output units], e.g. estimate_noise_std(y)
-  double gamma = 3.0;      //!< ICI confidence factor: larger smooths more (2 lets noise break
-                           //!< the rule at narrow windows: peaks 3 sigma high)
+  double noise_std = 0.0;    //!< sigma [output units], e.g. estimate_noise_std(y)
+  double gamma = 3.0;        //!< ICI confidence factor: larger smooths more (2 lets noise break
+                             //!< the rule at narrow windows: peaks 3 sigma high)
   int max_half_width = 256;  //!< the widest window is 2 h + 1 samples (capped at a quarter of y)
   //! Of the local fits, 1 or 2. A quadratic keeps peaks and crossings sharper (1.4 ms against
   //! 2.4 ms on a 0.24 s rise at 1 % noise) but bulges past the knee where a monotone response
@@ -44,6 +46,23 @@ struct DenoisedSignal {
 //! which also makes the end value a mean over it). The index is the coordinate: samples are
 //! taken as evenly spaced. Non-finite samples or sigma <= 0: y is returned unchanged.
 DenoisedSignal denoise(std::span<const double> y, const DenoiseOptions& options);
+
+//! The quadratic a + b x + c x^2 (x = j - k, in samples) fitted about sample k of y on the
+//! half-width the ICI rule chooses for quadratics there (the median of the widths within 8
+//! samples): one fit, unbiased on a curve where a line's estimate is low by y'' h^2 / 6, and
+//! free of the bias that a maximum or a first crossing over many noisy samples has.
+struct LocalQuadratic {
+  double a = 0.0, b = 0.0, c = 0.0;
+  double std_error = 0.0;       //!< of a [output units]
+  double from = 0.0, to = 0.0;  //!< its window, x in [from, to]
+  //! Where it crosses the level inside its window, the root nearest x = 0; nullopt if it does
+  //! not.
+  std::optional<double> crossing(double level) const;
+};
+//! Throws std::invalid_argument unless y has 4 finite samples, options.noise_std > 0 and k is
+//! inside it.
+LocalQuadratic local_quadratic(std::span<const double> y, std::size_t k,
+                               const DenoiseOptions& options);
 
 //! Whether a denoised signal reaches a level in direction s (+1 or -1) beyond doubt: some
 //! sample from `from` on exceeds it by gamma standard errors. A signal that creeps up to the

@@ -62,7 +62,8 @@ bool abort_at_crossing(StepResponse& response, const SafetyLimits& limits);
 bool ends_past_a_bound(const StepResponse& response, const SafetyLimits& limits);
 
 //! Why a response breaks the limits ("diverged", "overshoot 45.2% > 30%", "|u| 2701 > 270 at
-//! t = 0.01"), or "" when it is safe.
+//! t = 0.01"), or "" when it is safe. A denoised overshoot breaks its limit only by more than
+//! 3 of its standard errors (StepEvaluation::paper_std).
 std::string safety_violation(const StepResponse& response, const StepEvaluation& evaluation,
                              const SafetyLimits& limits);
 

@@ -93,6 +93,21 @@ TEST(PlantCase, DerivedCaseIsTheBatchRule) {
   EXPECT_EQ(derived.target.scale, CostScale::relative);
 }
 
+// A lightly damped plant's window covers its open-loop ringing: G1 = 8/(s^2 + 0.878 s + 21.5)
+// has T = 0.042 s, but its poles -0.439 +- 4.62j decay as exp(-0.439 t), so the 2 % band holds
+// from about ln(50 * 1.004) / 0.439 = 8.9 s (the envelope's; the response itself settles a
+// little before it). 15 T (0.62 s) would hide what a loop leaves of that mode.
+TEST(PlantCase, ALightlyDampedPlantsWindowCoversItsRinging) {
+  const std::string tf = "8/(s^2+0.878*s+21.5)";
+  const OpenLoopProbe probe = probe_open_loop(simulated(tf), {});
+  const TuningCase derived = case_for_plant(tf, probe, TuningSpec::balanced);
+  EXPECT_LT(15.0 * probe.time_scale, 1.0);
+  EXPECT_GT(derived.experiment.duration, 7.5);
+  EXPECT_LT(derived.experiment.duration, std::log(50.0 * 1.0045) / 0.439 + 0.1);
+  // The samples still resolve the targets: the sample time is the rule's, 15 T / 1500.
+  EXPECT_NEAR(derived.experiment.sample_time, 15.0 * probe.time_scale / 1500.0, 1e-15);
+}
+
 // The initial gains of an integrating plant's case keep its loop stable, with a phase margin
 // of at least 45 deg (the batch's rule, Kp = 0.3/K and Ki = 2 Kp/T, is unstable on its own
 // ah-integrating: phase margin -7 deg).
@@ -115,8 +130,8 @@ TEST(PlantCase, IntegratingPlantsStartStable) {
 // 2, plus what the fit misses). A plant the rule already suits keeps the rule's gains
 // (DerivedCaseIsTheBatchRule).
 TEST(PlantCase, LightlyDampedPlantsStartStable) {
-  for (const std::string tf : {"1/((s+1)*(s^2+0.2*s+1))", "8/(s^2+0.878*s+21.5)",
-                               "1/(s^2+0.1*s+1)", "exp(-0.2*s)/((s+1)*(s^2+0.4*s+4))"}) {
+  for (const std::string tf : {"1/((s+1)*(s^2+0.2*s+1))", "8/(s^2+0.878*s+21.5)", "1/(s^2+0.1*s+1)",
+                               "exp(-0.2*s)/((s+1)*(s^2+0.4*s+4))"}) {
     const TransferFunction plant = parse_transfer_function(tf);
     const OpenLoopProbe probe = probe_open_loop(simulated(tf), {});
     const TuningCase c = case_for_plant(tf, probe, TuningSpec::balanced);

@@ -1,14 +1,16 @@
 #include "uslc/methods/plant_case.hpp"
 
-#include "uslc/analysis/identification.hpp"
-#include "uslc/analysis/loop_margins.hpp"
-#include "uslc/experiment/step_experiment.hpp"
-#include "uslc/plant/plant.hpp"
-#include "uslc/tuning/environment.hpp"
-
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
+
+#include "uslc/analysis/identification.hpp"
+#include "uslc/analysis/loop_margins.hpp"
+#include "uslc/experiment/step_experiment.hpp"
+#include "uslc/metrics/step_info.hpp"
+#include "uslc/plant/plant.hpp"
+#include "uslc/tuning/environment.hpp"
 
 namespace uslc {
 namespace {
@@ -42,18 +44,24 @@ std::string toml_string(std::string_view text) {
 
 SpecLimits spec_limits(TuningSpec spec) {
   switch (spec) {
-    case TuningSpec::robust: return {1.4, 0.02};
-    case TuningSpec::balanced: return {1.6, 0.05};
-    case TuningSpec::fast: return {2.0, 0.10};
+    case TuningSpec::robust:
+      return {1.4, 0.02};
+    case TuningSpec::balanced:
+      return {1.6, 0.05};
+    case TuningSpec::fast:
+      return {2.0, 0.10};
   }
   return {1.6, 0.05};
 }
 
 std::string_view to_string(TuningSpec spec) {
   switch (spec) {
-    case TuningSpec::robust: return "robust";
-    case TuningSpec::balanced: return "balanced";
-    case TuningSpec::fast: return "fast";
+    case TuningSpec::robust:
+      return "robust";
+    case TuningSpec::balanced:
+      return "balanced";
+    case TuningSpec::fast:
+      return "fast";
   }
   return "balanced";
 }
@@ -86,6 +94,16 @@ PidGains safe_start(const OpenLoopProbe& probe, PidGains g) {
   return g;
 }
 
+//! The 2 % settling time of the probe's step (0 for a ramp or where it is not defined). A
+//! lightly damped plant rings far longer than its residence time says (G1: T = 0.04 s, its
+//! mode decays over 9 s), and a window of 15 T hides what a loop leaves of that mode.
+double open_loop_settling_time(const OpenLoopProbe& probe) {
+  if (probe.integrating || probe.response.t.empty()) return 0.0;
+  const StepResponse& r = probe.response;
+  const double settle = standard_step_info(r.t, r.y, r.t0).settling_time;
+  return std::isfinite(settle) ? settle : 0.0;
+}
+
 }  // namespace
 
 std::optional<TransferFunction> probe_model(const OpenLoopProbe& probe) {
@@ -104,9 +122,8 @@ TuningCase case_for_plant(const std::string& transfer_function, const OpenLoopPr
     throw std::invalid_argument("the open-loop step gave no usable gain and time scale (K = " +
                                 number(k) + ", T = " + number(t) + " s)");
   if (k < 0.0)
-    throw std::invalid_argument(
-        "the plant's gain is negative (K = " + number(k) +
-        "): uslc tunes positive gains; negate the plant's input or output");
+    throw std::invalid_argument("the plant's gain is negative (K = " + number(k) +
+                                "): uslc tunes positive gains; negate the plant's input or output");
   TuningCase c;
   c.source = "--plant";
   c.name = "plant";
@@ -122,7 +139,7 @@ TuningCase case_for_plant(const std::string& transfer_function, const OpenLoopPr
   const double ki = probe.integrating ? kp / (8.0 * t) : 2.0 * kp / t;
   c.controller.gains = safe_start(probe, {kp, ki, 0.1 * kp * t, 20.0 / t});
   c.experiment.amplitude = amplitude;
-  c.experiment.duration = 15.0 * t;
+  c.experiment.duration = std::max(15.0 * t, open_loop_settling_time(probe));
   c.experiment.sample_time = 15.0 * t / 1500.0;
   c.target.indicators = IndicatorSet::paper;
   c.target.scale = CostScale::relative;
@@ -140,18 +157,18 @@ std::string case_toml(const TuningCase& c) {
   if (!c.description.empty()) out += "description = " + toml_string(c.description) + "\n";
   if (c.plant.transfer_function)
     out += "\n[plant]\ntransfer_function = " + toml_string(*c.plant.transfer_function) + "\n";
-  out += "\n[controller]\nkp = " + number(g.kp) + "\nki = " + number(g.ki) + "\nkd = " +
-         number(g.kd) + "\nn = " + number(g.n) + "\n";
+  out += "\n[controller]\nkp = " + number(g.kp) + "\nki = " + number(g.ki) +
+         "\nkd = " + number(g.kd) + "\nn = " + number(g.n) + "\n";
   // What the --plant flags may set beyond the rule: written only when set, so the rule's case
   // stays the batch's.
   if (c.controller.mode == ControllerMode::discrete) out += "mode = \"discrete\"\n";
   if (std::isfinite(c.controller.u_min)) out += "u_min = " + number(c.controller.u_min) + "\n";
   if (std::isfinite(c.controller.u_max)) out += "u_max = " + number(c.controller.u_max) + "\n";
-  out += "\n[experiment]\namplitude = " + number(c.experiment.amplitude) + "\nduration = " +
-         number(c.experiment.duration) + "\nsample_time = " + number(c.experiment.sample_time) +
-         "\n";
-  out += "\n[target]\nindicators = " + toml_string(to_string(c.target.indicators)) +
-         "\nscale = " + toml_string(c.target.scale == CostScale::relative ? "relative" : "absolute") +
+  out += "\n[experiment]\namplitude = " + number(c.experiment.amplitude) +
+         "\nduration = " + number(c.experiment.duration) +
+         "\nsample_time = " + number(c.experiment.sample_time) + "\n";
+  out += "\n[target]\nindicators = " + toml_string(to_string(c.target.indicators)) + "\nscale = " +
+         toml_string(c.target.scale == CostScale::relative ? "relative" : "absolute") +
          "\novershoot = " + number(v.overshoot) + "\nerror = " + number(v.error) +
          "\nrise_time = " + number(v.rise_time) + "\nsettling_time = " + number(v.settling_time) +
          "\n";

@@ -111,7 +111,9 @@ TEST(Safety, AnUnsafeExperimentIsRecordedAndNeverTheBest) {
     if (c.unsafe) {
       ++unsafe;
       EXPECT_FALSE(c.unsafe_reason.empty());
-      if (c.cycle > 0) EXPECT_FALSE(c.accepted) << "cycle " << c.cycle;
+      if (c.cycle > 0) {
+        EXPECT_FALSE(c.accepted) << "cycle " << c.cycle;
+      }
     }
   }
   EXPECT_GT(unsafe, 0);  // the test can fail: some experiment did break the bound
@@ -258,7 +260,9 @@ TEST(Abort, ASimulatedExperimentStopsAtABoundAndTheBestStays) {
   EXPECT_LT(r.best_gains.kp, 8.0);
   // The next experiment after an aborted one starts from the best safe gains.
   for (std::size_t i = 1; i + 1 < r.history.size(); ++i)
-    if (r.history[i].aborted) EXPECT_LT(r.history[i].next.kp, r.history[i].gains.kp);
+    if (r.history[i].aborted) {
+      EXPECT_LT(r.history[i].next.kp, r.history[i].gains.kp);
+    }
 }
 
 // 1/(s+1) under PI with Kp = Ki = 2 cancels the lag: the loop is 2/(s+2), y = 1 - exp(-2t),

@@ -480,7 +480,9 @@ TEST(Tuner, RobustnessCheckKeepsTheLearnedLoopsMsWithinTheLimit) {
         EXPECT_FALSE(c.too_sensitive);
         ++accepted;
       }
-    if (limit > 0.0) EXPECT_GE(accepted, 1);
+    if (limit > 0.0) {
+      EXPECT_GE(accepted, 1);
+    }
   }
   EXPECT_GT(ms_by_limit[0], 5.0);
   EXPECT_LE(ms_by_limit[1], 2.0);

@@ -10,6 +10,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "uslc/analysis/loop_margins.hpp"
 #include "uslc/analysis/loop_sensitivity.hpp"
 #include "uslc/methods/tuning_benchmark.hpp"
 #include "uslc/metrics/evaluation.hpp"
@@ -42,8 +43,7 @@ double model_cost(const BenchPlant& p, const Plant& plant, const TunerSettings& 
   if (r.diverged) return kInf;
   EvaluationOptions eo;
   eo.cost = t.cost;
-  const StepEvaluation e =
-      evaluate_response(r.sampled(), eo);
+  const StepEvaluation e = evaluate_response(r.sampled(), eo);
   return tuning_cost(e, t, r.duration - r.t0, r.amplitude);
 }
 
@@ -295,6 +295,25 @@ TEST(MethodNames, OneTableBothWays) {
   EXPECT_EQ(refinement_named("newton"), std::nullopt);
   EXPECT_EQ(to_string(LearningMethod::ziegler_nichols), "ziegler-nichols");
   EXPECT_EQ(to_string(CaseRefinement::least_squares), "least-squares");
+}
+
+// Every method starts from the batch's initial gains: each must give a stable loop on its plant
+// (scripts/ah-cases; the rule's Kp = 0.3/K, Ki = 2 Kp/T was not on ah-integrating and
+// ah-resonant-w1, and every method's first experiment there diverged).
+TEST(TuningBenchmark, EveryBatchCaseStartsStable) {
+  int cases = 0;
+  for (const auto& e :
+       std::filesystem::directory_iterator(std::filesystem::path(USLC_SOURCE_DIR) / "cases/ah")) {
+    if (e.path().extension() != ".toml") continue;
+    const TuningCase c = load_case(e.path());
+    ASSERT_TRUE(c.plant.transfer_function) << e.path();
+    EXPECT_TRUE(
+        loop_margins(parse_transfer_function(*c.plant.transfer_function), c.controller.gains)
+            .stable)
+        << c.name;
+    ++cases;
+  }
+  EXPECT_EQ(cases, 31);
 }
 
 }  // namespace

@@ -108,6 +108,55 @@ void run_all(std::vector<CaseRuns>& all, const std::vector<std::uint64_t>& seeds
       o.threads);
 }
 
+//! The run's JSON: the settings, a summary per method, and every plant's outcome.
+json result_json(const std::vector<CaseRuns>& all, const std::vector<NoiseOutcome>& outcomes,
+                 const std::vector<LearningMethod>& methods, const BenchTuningOptions& o,
+                 const std::vector<std::uint64_t>& seeds) {
+  json jplants = json::array(), jsummary = json::object();
+  for (std::size_t k = 0; k < all.size(); ++k)
+    jplants.push_back({{"name", all[k].tuning_case.name},
+                       {"method", to_string(all[k].method)},
+                       {"outcome", outcome_json(outcomes[k])}});
+  for (const LearningMethod m : methods) {
+    std::vector<const NoiseOutcome*> of;
+    std::vector<std::string> names;
+    for (std::size_t k = 0; k < all.size(); ++k)
+      if (all[k].method == m) of.push_back(&outcomes[k]), names.push_back(all[k].tuning_case.name);
+    const NoiseSummary s = summarise_noise(of);
+    jsummary[to_string(m)] = {{"plants", s.cases},
+                              {"median_ratio", finite_or_null(s.median_ratio)},
+                              {"geometric_mean_ratio", finite_or_null(s.geometric_mean_ratio)},
+                              {"worst_ratio", finite_or_null(s.worst_ratio)},
+                              {"worst_plant", names[s.worst_case]},
+                              {"median_experiments", s.median_experiments}};
+  }
+  return {{"settings", settings_json(o, seeds)}, {"summary", jsummary}, {"plants", jplants}};
+}
+
+//! A line per plant and method, then each method's summary.
+void print_result(const json& result, const std::vector<CaseRuns>& all,
+                  const std::vector<NoiseOutcome>& outcomes) {
+  std::cout << fmt::format("{:18s} {:10s} {:>10s} {:>6s} {:>8s} {:>8s} {:>6s}\n", "plant", "method",
+                           "clean J", "exp", "median", "worst", "exp");
+  for (std::size_t k = 0; k < all.size(); ++k) {
+    const NoiseOutcome& n = outcomes[k];
+    std::cout << fmt::format("{:18s} {:10s} {:>10.4g} {:>6d} {:>7.3g}x {:>7.3g}x {:>6g}\n",
+                             all[k].tuning_case.name, to_string(all[k].method), n.clean_cost,
+                             n.clean_experiments, n.median_ratio(), n.worst_ratio(),
+                             n.median_experiments());
+  }
+  const auto g = [](const json& v) {
+    return v.is_null() ? std::string("inf") : fmt::format("{:.3g}", v.get<double>());
+  };
+  for (const auto& [m, s] : result["summary"].items())
+    std::cout << fmt::format(
+        "{}: median ratio {} x, geometric mean {} x, worst {} x ({}), median experiments {:g} "
+        "({} plants, {} seeds, each plant's median over seeds)\n",
+        m, g(s["median_ratio"]), g(s["geometric_mean_ratio"]), g(s["worst_ratio"]),
+        s["worst_plant"].get<std::string>(), s["median_experiments"].get<double>(),
+        s["plants"].get<int>(), result["settings"]["noise_seeds"].size());
+}
+
 }  // namespace
 
 int bench_tuning_noise(const BenchTuningOptions& o) {
@@ -135,26 +184,7 @@ int bench_tuning_noise(const BenchTuningOptions& o) {
   for (const CaseRuns& c : all)
     outcomes.push_back(score_noise_runs(c.tuning_case, c.clean, c.noisy, seeds));
 
-  json jplants = json::array(), jsummary = json::object();
-  for (std::size_t k = 0; k < all.size(); ++k)
-    jplants.push_back({{"name", all[k].tuning_case.name},
-                       {"method", to_string(all[k].method)},
-                       {"outcome", outcome_json(outcomes[k])}});
-  for (const LearningMethod m : methods) {
-    std::vector<const NoiseOutcome*> of;
-    std::vector<std::string> names;
-    for (std::size_t k = 0; k < all.size(); ++k)
-      if (all[k].method == m) of.push_back(&outcomes[k]), names.push_back(all[k].tuning_case.name);
-    const NoiseSummary s = summarise_noise(of);
-    jsummary[to_string(m)] = {{"plants", s.cases},
-                              {"median_ratio", finite_or_null(s.median_ratio)},
-                              {"geometric_mean_ratio", finite_or_null(s.geometric_mean_ratio)},
-                              {"worst_ratio", finite_or_null(s.worst_ratio)},
-                              {"worst_plant", names[s.worst_case]},
-                              {"median_experiments", s.median_experiments}};
-  }
-  const json result = {
-      {"settings", settings_json(o, seeds)}, {"summary", jsummary}, {"plants", jplants}};
+  const json result = result_json(all, outcomes, methods, o, seeds);
   if (out) {
     write_file_atomically(out->path() / "bench-tuning-noise.json", result.dump(1) + "\n");
     throw_if_interrupted();
@@ -164,25 +194,7 @@ int bench_tuning_noise(const BenchTuningOptions& o) {
     std::cout << result.dump(2) << "\n";
     return 0;
   }
-  std::cout << fmt::format("{:18s} {:10s} {:>10s} {:>6s} {:>8s} {:>8s} {:>6s}\n", "plant", "method",
-                           "clean J", "exp", "median", "worst", "exp");
-  for (std::size_t k = 0; k < all.size(); ++k) {
-    const NoiseOutcome& n = outcomes[k];
-    std::cout << fmt::format("{:18s} {:10s} {:>10.4g} {:>6d} {:>7.3g}x {:>7.3g}x {:>6g}\n",
-                             all[k].tuning_case.name, to_string(all[k].method), n.clean_cost,
-                             n.clean_experiments, n.median_ratio(), n.worst_ratio(),
-                             n.median_experiments());
-  }
-  const auto g = [](const json& v) {
-    return v.is_null() ? std::string("inf") : fmt::format("{:.3g}", v.get<double>());
-  };
-  for (const auto& [m, s] : jsummary.items())
-    std::cout << fmt::format(
-        "{}: median ratio {} x, geometric mean {} x, worst {} x ({}), median experiments {:g} "
-        "({} plants, {} seeds, each plant's median over seeds)\n",
-        m, g(s["median_ratio"]), g(s["geometric_mean_ratio"]), g(s["worst_ratio"]),
-        s["worst_plant"].get<std::string>(), s["median_experiments"].get<double>(),
-        s["plants"].get<int>(), seeds.size());
+  print_result(result, all, outcomes);
   if (!o.out.empty()) std::cout << "wrote " << o.out << "/bench-tuning-noise.json\n";
   return 0;
 }

@@ -264,7 +264,9 @@ DenoisedSignal denoise(std::span<const double> y, const DenoiseOptions& options)
   // at 1 % noise), which makes a loop read tamer than it is; the maximum of quadratics at every
   // sample would read high instead (the largest of many noisy values). The quadratic spans at
   // most half the hump's rise: a hump is a parabola only near its top, and a wider fit tilts
-  // toward its slower side (+1.3 % of the step at 2.5 % overshoot; tests/test_noise.cpp). Only
+  // toward its slower side (+1.3 % of the step at 2.5 % overshoot; tests/test_noise.cpp); and
+  // at least the line's own width there: a narrower one shares the noise that made that sample
+  // the line's maximum (a sharp early peak on G1 read 9.4 % for 5.7 % at 3 % noise). Only
   // at a vertex inside the fit's window (a rising tail has none), and only there: the
   // quadratic's bulge past a monotone response's knee (DenoiseOptions::degree) has no peak.
   if (options.degree == 1)

@@ -134,18 +134,18 @@ expect_error "model proposals -1" "model-proposals" bench tuning --plants lags-n
 
 # --noise: uslc tunes clean and per noise seed with the case's own settings; each run's gains are
 # scored on the clean plant. The ratios are checked against uslc tune and uslc step run here.
-"$uslc" bench tuning --plants ah-resonant-w1,g2a --noise 0.01 --noise-seeds 2 --json \
+"$uslc" bench tuning --plants g2a --noise 0.01 --noise-seeds 2 --json \
   --out "$work/noise" > "$work/noise.json" 2> /dev/null
 check "bench tuning --noise exits 0" test $? -eq 0
 check "bench tuning --noise writes its JSON" cmp -s "$work/noise/bench-tuning-noise.json" <($py -c \
   'import json,sys; print(json.dumps(json.load(open(sys.argv[1])), indent=1))' "$work/noise.json")
-check "bench tuning --noise: a whole name selects one plant; ratios as tune and step give them" \
+check "bench tuning --noise: ratios as tune and step give them" \
   $py - "$work/noise.json" "$uslc" <<'PY'
 import json, statistics, subprocess, sys
 j, uslc = json.load(open(sys.argv[1])), sys.argv[2]
-assert [p["name"] for p in j["plants"]] == ["ah-resonant-w1", "g2a"], j["plants"]
+assert [p["name"] for p in j["plants"]] == ["g2a"], j["plants"]
 assert j["settings"]["noise_seeds"] == [1, 2] and j["settings"]["noise"] == 0.01
-o = j["plants"][1]["outcome"]
+o = j["plants"][0]["outcome"]
 def run(*a):
     p = subprocess.run([uslc, *a, "--json"], capture_output=True, text=True)
     assert p.returncode in (0, 3), (a, p.returncode, p.stderr)  # 3: not verified, still a result
@@ -165,10 +165,13 @@ for r in o["runs"]:
     assert abs(r["ratio"] - ratios[-1]) <= 1e-9 * ratios[-1], (r["ratio"], ratios[-1])
 assert abs(o["median_ratio"] - statistics.median(ratios)) <= 1e-9 * o["median_ratio"]
 s = j["summary"]["uslc"]
-meds = sorted(p["outcome"]["median_ratio"] for p in j["plants"])
-assert s["plants"] == 2 and abs(s["median_ratio"] - sum(meds) / 2) <= 1e-12 * s["median_ratio"], s
-assert s["worst_ratio"] == meds[-1], s
+assert s["plants"] == 1 and s["median_ratio"] == o["median_ratio"] == s["worst_ratio"], s
 PY
+# A whole name selects that plant alone (ah-resonant-w1, not -w10 too); a rule is one experiment.
+"$uslc" bench tuning --plants ah-resonant-w1,ah-lags --noise 0.01 --noise-seeds 1 --methods simc \
+  --json > "$work/names.json" 2> /dev/null
+check "bench tuning --plants: a whole name alone, a part every match" $py -c \
+  'import json,sys; n=[p["name"] for p in json.load(open(sys.argv[1]))["plants"]]; assert n == ["ah-lags-n1", "ah-lags-n2", "ah-lags-n3", "ah-lags-n4", "ah-lags-n8", "ah-resonant-w1"], n' "$work/names.json"
 "$uslc" bench tuning --plants g2a --quantum 0.01 --noise-seeds 3 --json > "$work/q.json" 2> /dev/null
 check "bench tuning --quantum: one run (nothing random)" $py -c \
   'import json,sys; j=json.load(open(sys.argv[1])); assert j["settings"]["noise_seeds"] == [1] and len(j["plants"][0]["outcome"]["runs"]) == 1' "$work/q.json"

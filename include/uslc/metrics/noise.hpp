@@ -45,6 +45,8 @@ struct DenoisedSignal {
 //! Narrow where the response moves (a peak, the rise), wide where it is flat (the settled tail,
 //! which also makes the end value a mean over it). The index is the coordinate: samples are
 //! taken as evenly spaced. Non-finite samples or sigma <= 0: y is returned unchanged.
+//! With degree 1, an overshoot beyond doubt (the peak above the end value by gamma standard
+//! errors of the difference) is read at the vertex of one local quadratic about that peak.
 DenoisedSignal denoise(std::span<const double> y, const DenoiseOptions& options);
 
 //! The quadratic a + b x + c x^2 (x = j - k, in samples) fitted about sample k of y on the

@@ -287,13 +287,7 @@ void print_result(const LoadedCase& loaded, const CaseRun& run, const TuneOption
   }
   print_summary(loaded.tuning_case.name, run.result);
   print_engineer_summary(run, margins);
-  if (probe)
-    std::cout << fmt::format(
-        "  first experiment: {} open-loop steps ({} plant, K={:.4g}{}, T={:.4g} s); experiments "
-        "in all {}\n",
-        probe->experiments, probe->integrating ? "integrating" : "self-regulating", probe->gain,
-        probe->integrating ? " 1/s" : "", probe->time_scale,
-        run.result.experiments + probe->experiments);
+  if (probe) std::cout << probe_line(*probe, run.result.experiments) << "\n";
   if (!o.out.empty()) std::cout << "  report: " << o.out << "/index.html\n";
 }
 

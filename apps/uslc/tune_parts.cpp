@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <iostream>
+#include <numbers>
 #include <stdexcept>
 
 #include "commands.hpp"
@@ -169,6 +170,10 @@ PlantCase derive_process_case(const PlantFlags& f, ProcessOptions peer) {
   OpenLoopProbe probe;
   try {
     probe = probe_open_loop(run, po);
+  } catch (const OpenLoopUnstable& e) {
+    throw UsageError("--plant-process: " + std::string(e.what()) +
+                     "; the plant protocol has no relay test yet: give a case file with "
+                     "stabilising gains");
   } catch (const std::runtime_error& e) {
     if (peer_failed) throw;
     throw UsageError("--plant-process: " + std::string(e.what()));
@@ -181,6 +186,21 @@ PlantCase derive_process_case(const PlantFlags& f, ProcessOptions peer) {
   return case_of_probe(f, std::move(probe), model->to_string(), "--plant-process",
                        "; [plant] is the model fitted to that step, for the report only: the "
                        "experiments run in the plant process");
+}
+
+std::string probe_line(const OpenLoopProbe& p, int tuning_experiments) {
+  const int all = tuning_experiments + p.experiments;
+  if (const auto& r = p.relay)
+    return fmt::format(
+        "  first experiments: {} open-loop steps (open-loop unstable plant), then {} relay tests "
+        "(|G|={:.4g}, phase {:.4g} deg at {:.4g} rad/s, T={:.4g} s); experiments in all {}",
+        p.experiments - r->experiments, r->experiments, std::abs(r->point),
+        std::arg(r->point) * 180.0 / std::numbers::pi, r->frequency, r->half_period(), all);
+  return fmt::format(
+      "  first experiment: {} open-loop steps ({} plant, K={:.4g}{}, T={:.4g} s); experiments in "
+      "all {}",
+      p.experiments, p.integrating ? "integrating" : "self-regulating", p.gain,
+      p.integrating ? " 1/s" : "", p.time_scale, all);
 }
 
 void print_engineer_summary(const CaseRun& run, const SummaryMargins& sm) {

@@ -46,6 +46,9 @@ PlantCase derive_plant_case(const PlantFlags& flags);
 //! as they are; what the probe refuses is a UsageError, as for --plant.
 PlantCase derive_process_case(const PlantFlags& flags, ProcessOptions peer);
 
+//! The line that says what the first experiments found, and the experiments in all.
+std::string probe_line(const OpenLoopProbe& probe, int tuning_experiments);
+
 //! The summary lines (4 significant digits): the learned gains in parallel and standard form,
 //! each named, then the margins and the model they are on (summary_margins,
 //! methods/summary_margins.hpp; `--json`'s summary: report/run_summary.hpp).

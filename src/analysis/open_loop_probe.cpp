@@ -76,6 +76,17 @@ ExperimentSettings window_settings(const OpenLoopProbeOptions& o, double window)
   return s;
 }
 
+OpenLoopUnstable unstable_plant(int experiments, double window, StepResponse last) {
+  return OpenLoopUnstable(
+      "the plant's open-loop step " +
+          std::string(last.diverged ? "diverged" : "grows ever faster") + " after " +
+          std::to_string(experiments) + " open-loop steps up to a window of " +
+          shown_number(window) +
+          " s: an open-loop unstable plant needs a closed-loop start (a relay test, or a case "
+          "file with stabilising initial gains)",
+      experiments, std::move(last));
+}
+
 }  // namespace
 
 void OpenLoopProbeOptions::validate() const {
@@ -92,13 +103,15 @@ OpenLoopProbe probe_open_loop(const OpenLoopRunner& run, const OpenLoopProbeOpti
   double window = o.first_window;
   Shape last = Shape::still;
   std::optional<OpenLoopProbe> ramp;  // a ramp seen on the last window, not yet confirmed
+  StepResponse r;
   for (int k = 1; k <= o.max_experiments; ++k, window *= 4.0) {
-    const StepResponse r = run(window_settings(o, window));
+    r = run(window_settings(o, window));
     if (r.aborted)
       throw std::runtime_error("the open-loop step crossed an output bound after " +
                                shown_number(r.t.empty() ? 0.0 : r.t.back()) +
                                " s, before it settled: lower the amplitude or widen the bounds");
     last = classify(r);
+    if (r.diverged) throw unstable_plant(k, window, std::move(r));  // longer ones diverge too
     if (last == Shape::ramp) {
       // A slow unstable pole looks like a ramp over a short tail (G2B's, at +0.022 rad/s, on
       // 1 s and 4 s); an integrator's ramp keeps its slope on the window the tuning runs,
@@ -129,10 +142,7 @@ OpenLoopProbe probe_open_loop(const OpenLoopRunner& run, const OpenLoopProbeOpti
   const std::string tried = " after " + std::to_string(o.max_experiments) +
                             " open-loop steps up to a window of " +
                             shown_number(window / 4.0) + " s";
-  if (last == Shape::accelerating)
-    throw std::runtime_error("the plant's open-loop step grows ever faster" + tried +
-                             ": an open-loop unstable plant needs a closed-loop start (a case "
-                             "file with stabilising initial gains)");
+  if (last == Shape::accelerating) throw unstable_plant(o.max_experiments, window / 4.0, std::move(r));
   if (last == Shape::still) throw std::runtime_error("the plant's output never moved" + tried);
   if (last == Shape::ramp)
     throw std::runtime_error("the plant's open-loop step ramped on the last window only" + tried +

@@ -1,5 +1,7 @@
 #include "uslc/experiment/step_experiment.hpp"
 
+#include "uslc/control/relay.hpp"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -302,12 +304,26 @@ class SampledLtiPlant {
   std::size_t newest_ = 0;
 };
 
+//! The controller of a sampled loop: the digital PID, or the relay of a relay test.
+class SampledController {
+ public:
+  SampledController(const PidSettings& pid, const ExperimentSettings& s)
+      : pid_(pid, s.sample_time), relay_(s.relay_amplitude, s.relay_hysteresis),
+        is_relay_(s.relay_amplitude > 0.0) {}
+  double update(double r, double y) { return is_relay_ ? relay_.update(r, y) : pid_.update(r, y); }
+
+ private:
+  DiscretePid pid_;
+  Relay relay_;
+  bool is_relay_;
+};
+
 void simulate_sampled_lti(const StateSpace& plant, const PidSettings& pid,
                           const ExperimentSettings& s, StepResponse& out) {
   const int samples = sample_count(s);
   SampledLtiPlant sampled(plant, s.sample_time, samples);
   const std::vector<double> w = output_additions(s, samples);
-  DiscretePid controller(pid, s.sample_time);
+  SampledController controller(pid, s);
   Recorder rec(s, samples, out);
   for (int k = 0; k < samples; ++k) {
     const double r = reference_at(s, k);
@@ -510,7 +526,7 @@ void simulate_nonlinear_sampled(std::unique_ptr<ContinuousPlant> plant,
   std::vector<double> x = plant->initial_state();
   const int samples = sample_count(s);
   const std::vector<double> w = output_additions(s, samples);
-  DiscretePid controller(pid, s.sample_time);
+  SampledController controller(pid, s);
   Recorder rec(s, samples, out);
   for (int k = 0; k < samples; ++k) {
     const double t = k * s.sample_time;
@@ -556,6 +572,11 @@ void ExperimentSettings::validate() const {
   require(!std::isnan(actuator_min) && !std::isnan(actuator_max) && actuator_min <= actuator_max,
           "actuator limits need min <= max");
   require(divergence_limit > 0.0, "divergence limit must be > 0");
+  require(std::isfinite(relay_amplitude) && relay_amplitude >= 0.0,
+          "relay amplitude must be finite and >= 0, got " + num(relay_amplitude));
+  require(std::isfinite(relay_hysteresis) && relay_hysteresis >= 0.0,
+          "relay hysteresis must be finite and >= 0, got " + num(relay_hysteresis));
+  require(!(open_loop && relay_amplitude > 0.0), "a relay test is a closed loop: not open_loop");
 }
 
 StateSpace closed_loop_state_space(const StateSpace& plant, const PidSettings& pid) {
@@ -603,14 +624,15 @@ void run_step_experiment(const Plant& plant, const PidSettings& pid, const Exper
     if (!s.open_loop && ss.d(0, 0) != 0.0)
       throw std::invalid_argument(
           "experiment: a closed loop needs a strictly proper plant (deg num < deg den)");
-    if (s.open_loop || s.mode == ControllerMode::discrete) return simulate_sampled_lti(ss, pid, s, out);
+    if (s.open_loop || s.mode == ControllerMode::discrete || s.relay_amplitude > 0.0)
+      return simulate_sampled_lti(ss, pid, s, out);
     if (ss.delay == 0.0 && !has_actuator_limits(s) && !has_pid_limits(pid) && s.quantum == 0.0)
       return simulate_exact_closed_loop(ss, pid, s, out);
     StateSpace undelayed = ss;
     undelayed.delay = 0.0;
     return simulate_ode_closed_loop(std::make_unique<LtiOdePlant>(undelayed), ss.delay, pid, s, out);
   }
-  if (s.open_loop || s.mode == ControllerMode::discrete)
+  if (s.open_loop || s.mode == ControllerMode::discrete || s.relay_amplitude > 0.0)
     return simulate_nonlinear_sampled(plant.make_nonlinear(), pid, s, out);
   simulate_ode_closed_loop(plant.make_nonlinear(), 0.0, pid, s, out);
 }
@@ -624,7 +646,8 @@ StepResponse run_step_experiment(const Plant& plant, const PidSettings& pid,
 
 std::optional<double> known_steady_state(const Plant& plant, const PidSettings& pid,
                                          const ExperimentSettings& s) {
-  if (!plant.is_lti() || s.mode != ControllerMode::continuous) return std::nullopt;
+  if (!plant.is_lti() || s.mode != ControllerMode::continuous || s.relay_amplitude > 0.0)
+    return std::nullopt;  // a relay test has no final value: it oscillates
   const double nan = std::numeric_limits<double>::quiet_NaN();
   if (s.open_loop) {
     const auto g = plant.dc_gain();

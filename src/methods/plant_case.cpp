@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
+#include <numbers>
 #include <stdexcept>
 
 #include "uslc/analysis/identification.hpp"
@@ -104,6 +106,63 @@ double open_loop_settling_time(const OpenLoopProbe& probe) {
   return std::isfinite(settle) ? settle : 0.0;
 }
 
+//! The start from the relay's point G(jw) = rho exp(j phi) (Åström and Hägglund's
+//! "modified Ziegler-Nichols"): the PID that moves that point to where the loop crosses over
+//! with 60 deg of phase margin, C(jw) G(jw) = exp(j (-180 + 60) deg), with Ti = 4 Td:
+//! arg C = theta = -120 deg - phi, |C| = 1/rho, so Kp = cos(theta)/rho and w Td = x with
+//! x - 1/(4x) = tan(theta). N = 20/T as the batch's rule. Its stability cannot be checked
+//! without a model of the unstable plant: the first closed-loop experiment shows it, within
+//! the safety bounds.
+constexpr double kRelayPhaseMargin = 60.0 * std::numbers::pi / 180.0;
+
+PidGains relay_start(const RelayProbe& relay, double time_scale) {
+  const double rho = std::abs(relay.point), phi = std::arg(relay.point), w = relay.frequency;
+  const double theta = -std::numbers::pi + kRelayPhaseMargin - phi;
+  const double tan_theta = std::tan(theta);
+  const double x = 0.5 * (tan_theta + std::sqrt(tan_theta * tan_theta + 1.0));
+  const double kp = std::cos(theta) / rho, td = x / w;
+  return {kp, kp / (4.0 * td), kp * td, 20.0 / time_scale};
+}
+
+
+//! The targets, window and limits of the rule on time scale t under `spec`.
+void set_relative_targets(TuningCase& c, double t, TuningSpec spec) {
+  c.experiment.sample_time = 15.0 * t / 1500.0;
+  c.target.indicators = IndicatorSet::paper;
+  c.target.scale = CostScale::relative;
+  const SpecLimits limits = spec_limits(spec);
+  c.target.values = {limits.max_overshoot, 0.01, 1.5 * t, 1.0 * t};
+  c.learning.max_sensitivity = limits.max_sensitivity;
+  c.learning.overshoot_limit = limits.max_overshoot;
+}
+
+//! An open-loop unstable plant's case: the relay's start, a window of 15 T. Its time scale T is
+//! half the relay's period, pi/w: where the phase is -120 deg, w T is 2.2 to 3.5 on a
+//! delay-dominant lag, a lag-dominant one and a double lag (e^-s/(0.1s+1), e^-0.1s/(s+1),
+//! 1/(s+1)^2, against their residence times), so pi/w is the batch's T within a factor 1.5.
+TuningCase case_for_unstable_plant(const std::string& transfer_function, const RelayProbe& relay,
+                                   TuningSpec spec, double amplitude) {
+  const double t = relay.half_period();
+  if (!std::isfinite(t) || !(t > 0.0) || !std::isfinite(std::abs(relay.point)) ||
+      !(std::abs(relay.point) > 0.0))
+    throw std::invalid_argument("the relay test gave no usable point (w = " +
+                                number(relay.frequency) + " rad/s)");
+  TuningCase c;
+  c.source = "--plant";
+  c.name = "plant";
+  c.description = "open-loop unstable plant probed by a relay test: |G(jw)| = " +
+                  number(std::abs(relay.point)) + ", phase " +
+                  number(std::arg(relay.point) * 180.0 / std::numbers::pi) + " deg at w = " +
+                  number(relay.frequency) + " rad/s, T = " + number(t) + " s; spec " +
+                  std::string(to_string(spec));
+  c.plant.transfer_function = transfer_function;
+  c.controller.gains = relay_start(relay, t);
+  c.experiment.amplitude = amplitude;
+  c.experiment.duration = 15.0 * t;
+  set_relative_targets(c, t, spec);
+  return c;
+}
+
 }  // namespace
 
 std::optional<TransferFunction> probe_model(const OpenLoopProbe& probe) {
@@ -117,6 +176,7 @@ std::optional<TransferFunction> probe_model(const OpenLoopProbe& probe) {
 
 TuningCase case_for_plant(const std::string& transfer_function, const OpenLoopProbe& probe,
                           TuningSpec spec, double amplitude) {
+  if (probe.relay) return case_for_unstable_plant(transfer_function, *probe.relay, spec, amplitude);
   const double k = probe.gain, t = probe.time_scale;
   if (!std::isfinite(k) || !std::isfinite(t) || !(t > 0.0) || k == 0.0)
     throw std::invalid_argument("the open-loop step gave no usable gain and time scale (K = " +
@@ -140,13 +200,7 @@ TuningCase case_for_plant(const std::string& transfer_function, const OpenLoopPr
   c.controller.gains = safe_start(probe, {kp, ki, 0.1 * kp * t, 20.0 / t});
   c.experiment.amplitude = amplitude;
   c.experiment.duration = std::max(15.0 * t, open_loop_settling_time(probe));
-  c.experiment.sample_time = 15.0 * t / 1500.0;
-  c.target.indicators = IndicatorSet::paper;
-  c.target.scale = CostScale::relative;
-  const SpecLimits limits = spec_limits(spec);
-  c.target.values = {limits.max_overshoot, 0.01, 1.5 * t, 1.0 * t};
-  c.learning.max_sensitivity = limits.max_sensitivity;
-  c.learning.overshoot_limit = limits.max_overshoot;
+  set_relative_targets(c, t, spec);
   return c;
 }
 
@@ -188,15 +242,26 @@ std::string case_toml(const TuningCase& c) {
 OpenLoopProbe probe_transfer_function(const TransferFunction& tf, double amplitude,
                                       const SafetyLimits& limits) {
   const Plant plant(tf);
+  const auto run = [&](const ExperimentSettings& s) {
+    StepResponse r = run_step_experiment(plant, PidSettings{}, s);
+    abort_at_bound(r, limits, plant, PidSettings{}, s);
+    return r;
+  };
   OpenLoopProbeOptions o;
   o.amplitude = amplitude;
-  return probe_open_loop(
-      [&](const ExperimentSettings& s) {
-        StepResponse r = run_step_experiment(plant, PidSettings{}, s);
-        abort_at_bound(r, limits, plant, PidSettings{}, s);
-        return r;
-      },
-      o);
+  try {
+    return probe_open_loop(run, o);
+  } catch (const OpenLoopUnstable& unstable) {
+    RelayProbeOptions ro;
+    ro.amplitude = std::abs(amplitude);
+    OpenLoopProbe p;
+    p.gain = p.time_scale = std::numeric_limits<double>::quiet_NaN();
+    p.relay = probe_relay(run, ro);
+    p.experiments = unstable.experiments + p.relay->experiments;
+    p.window = unstable.response.duration;
+    p.response = unstable.response;
+    return p;
+  }
 }
 
 }  // namespace uslc

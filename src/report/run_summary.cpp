@@ -1,5 +1,7 @@
 #include "uslc/report/run_summary.hpp"
 
+#include <numbers>
+
 #include <cmath>
 #include <limits>
 
@@ -32,8 +34,18 @@ nlohmann::json summary_json(const TuningResult& result, const SummaryMargins& sm
 }
 
 nlohmann::json probe_json(const OpenLoopProbe& p) {
-  return {{"integrating", p.integrating}, {"gain", p.gain}, {"time_scale", p.time_scale},
-          {"experiments", p.experiments}, {"window", p.window}};
+  nlohmann::json j = {{"integrating", p.integrating}, {"gain", p.gain},
+                      {"time_scale", p.time_scale}, {"experiments", p.experiments},
+                      {"window", p.window}, {"relay", nullptr}};
+  if (const auto& r = p.relay)  // an open-loop unstable plant: gain and time_scale are null
+    j["relay"] = {{"frequency", r->frequency},
+                  {"magnitude", std::abs(r->point)},
+                  {"phase_deg", std::arg(r->point) * 180.0 / std::numbers::pi},
+                  {"relay_amplitude", r->relay_amplitude},
+                  {"hysteresis", r->hysteresis},
+                  {"output_amplitude", r->output_amplitude},
+                  {"experiments", r->experiments}};
+  return j;
 }
 
 nlohmann::json run_json(const TuningResult& result, const SummaryMargins& margins,

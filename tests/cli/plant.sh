@@ -123,6 +123,23 @@ p = json.load(open(sys.argv[1]))["probe"]
 assert p["integrating"] and abs(p["gain"] - 1) < 1e-2, p
 PY
 
+# An open-loop unstable plant (G2B's nominal): its open-loop steps diverge, a relay test gives
+# the start, and the learned loop is verified within the spec.
+g2b='(0.8*s^2+9.40*s+1.04)/(s^4+25.01*s^3+159.8*s^2+17.17*s-0.46)'
+"$uslc" tune --plant "$g2b" --json --quiet > "$work/g2b.json" 2> "$work/err"
+check "unstable plant: tuned (exit 0 or 3)" test $? -le 3
+check "unstable plant: relay probe, verified loop within the spec" $py - "$work/g2b.json" <<'PY'
+import json, sys
+j = json.load(open(sys.argv[1]))
+p = j["probe"]
+assert p["gain"] is None and p["relay"] is not None, p
+assert abs(p["relay"]["phase_deg"] + 120) <= 15, p
+assert j["verified"], j["verification"]
+s = j["summary"]
+assert s["overshoot"] <= 5 and s["margins"]["stable"] and s["margins"]["ms"] <= 1.6, s
+assert j["experiments_with_probe"] == j["experiments"] + p["experiments"]
+PY
+
 # Refusals: one line, exit 2, saying why.
 refused() {  # NAME PATTERN ARGS...: exit 2 and stderr matching PATTERN
   local name=$1 pattern=$2
@@ -132,7 +149,7 @@ refused() {  # NAME PATTERN ARGS...: exit 2 and stderr matching PATTERN
   check "$name: exit 2" test $rc -eq 2
   check "$name: says why" grep -q -- "$pattern" "$work/err"
 }
-refused "unstable plant" "open-loop unstable plant needs a closed-loop start" tune --plant '1/(s-1)'
+refused "a plant no relay can hold" "cannot hold the plant about its operating point" tune --plant '-1/(s-1)'
 refused "negative gain" "negate the plant's input or output" tune --plant '-1/(s+1)'
 refused "--plant with a case file" "not both" tune cases/g1-paper.toml --plant "$lag"
 refused "--u-min > --u-max" "must be below --u-max" tune --plant "$lag" --u-min 2 --u-max 1

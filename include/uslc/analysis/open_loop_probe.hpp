@@ -12,7 +12,10 @@
 //! probed this way, and is refused.
 
 #include <functional>
+#include <optional>
+#include <stdexcept>
 
+#include "uslc/analysis/relay_probe.hpp"
 #include "uslc/experiment/step_experiment.hpp"
 
 namespace uslc {
@@ -27,6 +30,19 @@ struct OpenLoopProbe {
   int experiments = 0;  //!< open-loop steps run
   double window = 0.0;  //!< the last step's window [s]
   StepResponse response;  //!< the step gain and time scale were read from
+  //! Set for an open-loop unstable plant: the relay test that gave its closed-loop start
+  //! (analysis/relay_probe.hpp); gain and time_scale are then NaN, the open-loop steps that
+  //! showed the instability counted in `experiments`, and `response` the last of them.
+  std::optional<RelayProbe> relay;
+};
+
+//! What probe_open_loop throws for a response that grows ever faster: the plant is open-loop
+//! unstable, and a closed-loop start (a relay test) is its way in.
+struct OpenLoopUnstable : std::runtime_error {
+  OpenLoopUnstable(const std::string& what, int experiments_run, StepResponse last)
+      : std::runtime_error(what), experiments(experiments_run), response(std::move(last)) {}
+  int experiments;
+  StepResponse response;
 };
 
 struct OpenLoopProbeOptions {
@@ -50,6 +66,7 @@ using OpenLoopRunner = std::function<StepResponse(const ExperimentSettings&)>;
 //! resolve the response). Throws std::runtime_error saying why when no window up to the last
 //! shows either: the response diverged or grows ever faster (open-loop unstable), or it never
 //! moved; and when a step was stopped at an output bound (`aborted`: the runner's bounds).
+//! OpenLoopUnstable (a runtime_error) where the steps grew ever faster or diverged.
 OpenLoopProbe probe_open_loop(const OpenLoopRunner& run, const OpenLoopProbeOptions& options);
 
 }  // namespace uslc

@@ -24,6 +24,11 @@ struct ExperimentSettings {
   double sample_time = 0.01;    //!< [s]
   ControllerMode mode = ControllerMode::continuous;
   bool open_loop = false;       //!< the plant alone, driven by the input step (step_info(G))
+  //! > 0: a relay-feedback test (control/relay.hpp) in place of the PID: a relay of this
+  //! amplitude [input units] about u = 0, sampled, closing the loop on the reference step
+  //! (amplitude may be 0: an oscillation about the operating point). Not with open_loop.
+  double relay_amplitude = 0.0;
+  double relay_hysteresis = 0.0;  //!< the relay's hysteresis h [output units], >= 0
   double noise_std = 0.0;       //!< measurement noise, Gaussian, held over each sample
   std::uint64_t noise_seed = 0; //!< seed of the noise sequence
   //! > 0: the noise is coloured, first-order low-pass with this time constant [s] and the same

@@ -6,7 +6,9 @@
 //!   window 15 T, 1500 samples; paper indicators, relative cost scale; error 1 %, first reach of
 //!   y* within 1.5 T, of 95 % within T; sluggish initial gains Kp = 0.3/K, Ki = 2 Kp/T,
 //!   Kd = 0.1 Kp T, N = 20/T;
-//! and the spec sets the overshoot target and the Ms limit.
+//! and the spec sets the overshoot target and the Ms limit. An open-loop unstable plant, probed
+//! by a relay test instead (analysis/relay_probe.hpp), gets T = pi/w, w the relay's frequency,
+//! and its start from the relay's point (a PID crossing over there with 60 deg phase margin).
 
 #include <optional>
 #include <string>
@@ -48,8 +50,10 @@ std::optional<TransferFunction> probe_model(const OpenLoopProbe& probe);
 //! defaults, it writes those `uslc tune --plant`'s flags set: [controller] mode, u_min, u_max.
 std::string case_toml(const TuningCase& tuning_case);
 
-//! The open-loop probe of a transfer function, simulated: steps of `amplitude` on its input.
-//! Throws std::runtime_error for what the probe refuses (open-loop unstable, never moved).
+//! The open-loop probe of a transfer function, simulated: steps of `amplitude` on its input;
+//! where they show it open-loop unstable, a relay test of that amplitude gives the closed-loop
+//! start instead (OpenLoopProbe::relay). Throws std::runtime_error for what the probes refuse
+//! (never moved, a relay that cannot hold the plant).
 //! Output bounds (limits.y_min, y_max) stop a step where it crosses them, as a rig told them
 //! would (abort_at_bound), and the probe then refuses.
 OpenLoopProbe probe_transfer_function(const TransferFunction& plant, double amplitude = 1.0,

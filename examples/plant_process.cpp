@@ -139,6 +139,10 @@ json answer(const uslc::Plant& plant, const json& request, int protocol, bool li
                ? uslc::ControllerMode::discrete
                : uslc::ControllerMode::continuous;
   e.open_loop = s.value("open_loop", false);
+  if (const auto relay = s.find("relay"); relay != s.end() && relay->is_object()) {
+    e.relay_amplitude = number(*relay, "amplitude", 0.0);
+    e.relay_hysteresis = number(*relay, "hysteresis", 0.0);
+  }
   e.noise_std = number(s, "noise_std", 0.0);
   e.noise_seed = s.value("noise_seed", std::uint64_t{0});
   e.disturbance = number(s, "disturbance", 0.0);
@@ -191,7 +195,9 @@ int main(int argc, char** argv) {
       // Version 2 when uslc offers it ("max_protocol"); a version 1 uslc gets version 1.
       const int offered = request.value("max_protocol", request.value("protocol", 1));
       spoken = o.protocol == 2 && offered < 2 ? 1 : o.protocol;
-      send({{"type", "hello"}, {"protocol", spoken}, {"name", o.name}});
+      json hello = {{"type", "hello"}, {"protocol", spoken}, {"name", o.name}};
+      if (spoken >= 2) hello["experiments"] = {"closed_loop", "open_loop", "relay"};
+      send(hello);
     } else if (type == "bye") {
       if (const auto g = request.find("gains"); g != request.end()) {
         std::cerr << "uslc_plant_process: bye: leaving the plant on " << g->dump() << '\n';

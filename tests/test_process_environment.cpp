@@ -392,6 +392,34 @@ TEST(ProcessEnvironment, AnAbortThatCrossedNoBoundIsALie) {
   EXPECT_FALSE(process.running());
 }
 
+// A relay test runs in a peer whose hello offers it, and equals the simulation's; the request
+// carries "relay" (and only this request); a version 1 peer offers none and is refused it.
+TEST(ProcessEnvironment, RelayTestEqualsTheSimulationWhereThePeerOffersIt) {
+  REQUIRE_PEER();
+  const PidSettings pid;
+  const ExperimentSettings closed = g1_settings();
+  ExperimentSettings relay = closed;
+  relay.amplitude = 0.0;
+  relay.relay_amplitude = 0.5;
+  relay.relay_hysteresis = 0.01;
+  relay.duration = 5.0;
+  relay.sample_time = 0.0025;
+  relay.divergence_limit = 10.0;
+  ProcessEnvironment process(peer_options(), pid, closed);
+  ASSERT_TRUE(process.runs_relay_tests());
+  const StepResponse a = process.run_relay_test(0.5, 0.01, 5.0, 0.0025, 10.0);
+  uslc::SimulatedEnvironment simulated(uslc::Plant(uslc::parse_transfer_function(kG1)), pid, relay);
+  expect_same_response(a, simulated.run(pid.gains));
+  EXPECT_EQ(last_request(process)["settings"]["relay"]["hysteresis"].get<double>(), 0.01);
+  process.run({90, 3, 1, 100});
+  EXPECT_FALSE(last_request(process)["settings"].contains("relay"));
+  EXPECT_THROW(process.run_relay_test(0.0, 0.01, 5.0, 0.0025, 10.0), std::invalid_argument);
+  ProcessEnvironment old(peer_options({"--protocol", "1"}), pid, closed);
+  EXPECT_FALSE(old.runs_relay_tests());
+  EXPECT_THROW(old.run_relay_test(0.5, 0.01, 5.0, 0.0025, 10.0), std::invalid_argument);
+  EXPECT_EQ(old.experiments(), 0);
+}
+
 TEST(ProcessEnvironment, OpenLoopStepEqualsTheSimulationAndStopsAtABound) {
   REQUIRE_PEER();
   const PidSettings pid;

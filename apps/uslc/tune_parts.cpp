@@ -129,6 +129,26 @@ PlantCase case_of_probe(const PlantFlags& f, OpenLoopProbe probe, const std::str
   return out;
 }
 
+//! An open-loop unstable plant process: its relay tests, if its hello offers them.
+OpenLoopProbe relay_probe_process(ProcessEnvironment& env, const OpenLoopUnstable& unstable,
+                                  double amplitude, bool& peer_failed) {
+  if (!env.runs_relay_tests())
+    throw std::runtime_error(std::string(unstable.what()) +
+                     "; the plant process runs no relay tests (its hello names no \"relay\" "
+                     "among its \"experiments\", docs/PROTOCOL.md): give a case file with "
+                     "stabilising gains");
+  const RelayRunner run = [&](const ExperimentSettings& s) {
+    try {
+      return env.run_relay_test(s.relay_amplitude, s.relay_hysteresis, s.duration,
+                                s.sample_time, s.divergence_limit);
+    } catch (...) {
+      peer_failed = true;
+      throw;
+    }
+  };
+  return probe_unstable_plant(unstable, run, amplitude);
+}
+
 }  // namespace
 
 PlantCase derive_plant_case(const PlantFlags& f) {
@@ -169,11 +189,11 @@ PlantCase derive_process_case(const PlantFlags& f, ProcessOptions peer) {
   po.amplitude = a;
   OpenLoopProbe probe;
   try {
-    probe = probe_open_loop(run, po);
-  } catch (const OpenLoopUnstable& e) {
-    throw UsageError("--plant-process: " + std::string(e.what()) +
-                     "; the plant protocol has no relay test yet: give a case file with "
-                     "stabilising gains");
+    try {
+      probe = probe_open_loop(run, po);
+    } catch (const OpenLoopUnstable& e) {
+      probe = relay_probe_process(env, e, a, peer_failed);
+    }
   } catch (const std::runtime_error& e) {
     if (peer_failed) throw;
     throw UsageError("--plant-process: " + std::string(e.what()));

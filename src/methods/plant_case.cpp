@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <complex>
 #include <cstdio>
 #include <limits>
 #include <numbers>
@@ -166,6 +167,15 @@ TuningCase case_for_unstable_plant(const std::string& transfer_function, const R
 }  // namespace
 
 std::optional<TransferFunction> probe_model(const OpenLoopProbe& probe) {
+  if (probe.relay) {
+    // b/(s - a) through the relay's point: 1/G(jw) = (jw - a)/b, so b = w / Im(1/G) and
+    // a = -b Re(1/G); a > 0 (unstable) for any phase in (-180, -90) deg.
+    const std::complex<double> inverse = 1.0 / probe.relay->point;
+    const double w = probe.relay->frequency;
+    if (!(inverse.imag() > 0.0) || !std::isfinite(inverse.real())) return std::nullopt;
+    const double b = w / inverse.imag(), a = -b * inverse.real();
+    return TransferFunction::from_coefficients({b}, {1.0, -a});
+  }
   const StepResponse* responses[] = {&probe.response};
   IdentificationOptions o;
   o.time_scale = probe.time_scale;
@@ -252,16 +262,21 @@ OpenLoopProbe probe_transfer_function(const TransferFunction& tf, double amplitu
   try {
     return probe_open_loop(run, o);
   } catch (const OpenLoopUnstable& unstable) {
-    RelayProbeOptions ro;
-    ro.amplitude = std::abs(amplitude);
-    OpenLoopProbe p;
-    p.gain = p.time_scale = std::numeric_limits<double>::quiet_NaN();
-    p.relay = probe_relay(run, ro);
-    p.experiments = unstable.experiments + p.relay->experiments;
-    p.window = unstable.response.duration;
-    p.response = unstable.response;
-    return p;
+    return probe_unstable_plant(unstable, run, amplitude);
   }
+}
+
+OpenLoopProbe probe_unstable_plant(const OpenLoopUnstable& unstable, const RelayRunner& run,
+                                   double amplitude) {
+  RelayProbeOptions ro;
+  ro.amplitude = std::abs(amplitude);
+  OpenLoopProbe p;
+  p.gain = p.time_scale = std::numeric_limits<double>::quiet_NaN();
+  p.relay = probe_relay(run, ro);
+  p.experiments = unstable.experiments + p.relay->experiments;
+  p.window = unstable.response.duration;
+  p.response = unstable.response;
+  return p;
 }
 
 }  // namespace uslc

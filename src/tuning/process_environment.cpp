@@ -171,6 +171,7 @@ struct ProcessEnvironment::Peer {
   std::vector<std::string> lines;
   Clock::time_point start = Clock::now();
   std::string name;
+  bool relay = false;  //!< the hello's "experiments" name "relay" (protocol 2)
   int protocol = kPlantProtocolMinVersion;  // what the peer's hello chose
   std::string failure;  // set once the peer is gone for good
   PidGains safe_gains;  // what the last word (bye) leaves the plant on
@@ -560,6 +561,13 @@ struct ProcessEnvironment::Peer {
       if (!n->is_string()) bad_reply(what, "\"name\" is not a string", reply);
       name = n->get<std::string>();
     }
+    // Protocol 2's optional experiment types: only a peer that names "relay" gets relay tests
+    // (one that does not know them would run a PID step with the request's gains instead).
+    const auto types = reply.find("experiments");
+    if (types != reply.end()) {
+      if (!types->is_array()) bad_reply(what, "\"experiments\" is not an array", reply);
+      for (const json& t : *types) relay = relay || (protocol >= 2 && t == "relay");
+    }
     if (protocol < 2 && options.warn)
       options.warn(prefix() + " speaks protocol 1: it cannot stop an experiment at a safety bound; "
                    "one that runs past a bound is marked unsafe afterwards");
@@ -614,7 +622,7 @@ json abort_bounds(const SafetyLimits& l) {
 
 json experiment_request(int id, const PidGains& gains, const ExperimentSettings& s,
                         const PidSettings& c) {
-  return {
+  json request = {
       {"type", "experiment"},
       {"id", id},
       {"gains", {{"kp", gains.kp}, {"ki", gains.ki}, {"kd", gains.kd}, {"n", gains.n}}},
@@ -640,6 +648,11 @@ json experiment_request(int id, const PidGains& gains, const ExperimentSettings&
         {"setpoint_weight_d", c.setpoint_weight_d},
         {"anti_windup", anti_windup_name(c.anti_windup)},
         {"tracking_gain", c.tracking_gain}}}};
+  // Only in a relay test's request: every other request stays as it was.
+  if (s.relay_amplitude > 0.0)
+    request["settings"]["relay"] = {{"amplitude", s.relay_amplitude},
+                                    {"hysteresis", s.relay_hysteresis}};
+  return request;
 }
 
 StepResponse ProcessEnvironment::run(const PidGains& gains) {
@@ -687,6 +700,38 @@ StepResponse ProcessEnvironment::run(const PidGains& gains) {
                 quote(line));
   }
 }
+
+StepResponse ProcessEnvironment::run_relay_test(double relay_amplitude, double hysteresis,
+                                               double duration, double sample_time,
+                                               double divergence_limit) {
+  if (!peer_->relay)
+    throw std::invalid_argument(peer_->prefix() + " runs no relay tests (its hello names no "
+                                "\"relay\" among its \"experiments\")");
+  ExperimentSettings test = settings_;
+  test.open_loop = false;
+  test.amplitude = 0.0;
+  test.relay_amplitude = relay_amplitude;
+  test.relay_hysteresis = hysteresis;
+  test.duration = duration;
+  test.sample_time = sample_time;
+  test.divergence_limit = divergence_limit;
+  test.validate();
+  if (!(relay_amplitude > 0.0))
+    throw std::invalid_argument("relay test: the relay amplitude must be > 0, got " +
+                                shown_number(relay_amplitude));
+  const ExperimentSettings kept = settings_;
+  settings_ = test;
+  try {
+    StepResponse r = run(controller_.gains);  // the gains go along, unused: the request's shape
+    settings_ = kept;
+    return r;
+  } catch (...) {
+    settings_ = kept;
+    throw;
+  }
+}
+
+bool ProcessEnvironment::runs_relay_tests() const { return peer_->relay; }
 
 StepResponse ProcessEnvironment::run_window(const PidGains& gains, double duration) {
   const double kept = settings_.duration;

@@ -113,9 +113,21 @@ check "process probe: a crash in the tune keeps both transcripts and the case" t
 "$uslc" tune --plant-process "$plant" --resume "$work/tune-crash" > /dev/null 2> "$work/resume.err"
 check "process probe: --resume without the case: exit 2" test $? -eq 2
 check "process probe: --resume names the case to give" grep -q "case.toml" "$work/resume.err"
-"$uslc" tune --plant-process "$plant --plant 1/(s-1)" --quiet > /dev/null 2> "$work/unstable.err"
-check "process probe: an open-loop unstable plant is refused (exit 2)" test $? -eq 2
-check "process probe: says why" grep -q "open-loop unstable plant needs a closed-loop start" "$work/unstable.err"
+# An open-loop unstable plant: the relay tests run in the peer (its hello names "relay"), and
+# give exactly --plant's run; a protocol 1 peer offers none, and the plant is refused.
+g2b='(0.8*s^2+9.40*s+1.04)/(s^4+25.01*s^3+159.8*s^2+17.17*s-0.46)'
+"$uslc" tune --plant-process "$plant --plant $g2b" --json --quiet > "$work/g2b-process.json" 2> /dev/null
+check "process probe: an open-loop unstable plant is tuned by relay tests in the peer" test $? -le 3
+"$uslc" tune --plant "$g2b" --json --quiet > "$work/g2b-plant.json" 2> /dev/null
+check "process probe: its relay tests and tune are --plant's" $py - "$work/g2b-process.json" "$work/g2b-plant.json" <<'PY'
+import json, sys
+a, b = (json.load(open(f)) for f in sys.argv[1:3])
+assert a["probe"]["relay"] is not None and a["probe"] == b["probe"], (a["probe"], b["probe"])
+assert a["best"]["gains"] == b["best"]["gains"] and a["experiments"] == b["experiments"]
+PY
+"$uslc" tune --plant-process "$plant --plant 1/(s-1) --protocol 1" --quiet > /dev/null 2> "$work/unstable.err"
+check "process probe: an unstable plant behind a peer without relay tests is refused (exit 2)" test $? -eq 2
+check "process probe: says why" grep -q "open-loop unstable plant needs a closed-loop start.*runs no relay tests" "$work/unstable.err"
 "$uslc" tune --plant-process "$plant --plant 1/s" --y-max 2 --amplitude 0.5 --quiet > /dev/null 2> "$work/bound.err"
 check "process probe: the peer stops a step at --y-max, and the probe refuses (exit 2)" test $? -eq 2
 check "process probe: says where" grep -q "crossed an output bound after 4.016 s" "$work/bound.err"

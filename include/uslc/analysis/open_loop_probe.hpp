@@ -9,7 +9,7 @@
 //! amplitude bounds the input exactly, and the time scale comes from an integral of the
 //! response (robust to noise) rather than from a period. A relay needs the sign and a
 //! hysteresis chosen for the noise first. Its limit: an open-loop unstable plant cannot be
-//! probed this way, and is refused.
+//! probed this way (OpenLoopUnstable); a relay test gives its start (analysis/relay_probe.hpp).
 
 #include <functional>
 #include <optional>

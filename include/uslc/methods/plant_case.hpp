@@ -42,7 +42,8 @@ TuningCase case_for_plant(const std::string& transfer_function, const OpenLoopPr
 
 //! The low-order model fitted to the probe's own step (identify_model): what the derived start
 //! is checked on, and the [plant] of a case derived from a plant process (the report's nominal
-//! model; the experiments run in the process). nullopt without a usable step or fit.
+//! model; the experiments run in the process). nullopt without a usable step or fit. Of a
+//! relay-probed plant (probe.relay), the first-order b/(s - a) through the relay's point.
 std::optional<TransferFunction> probe_model(const OpenLoopProbe& probe);
 
 //! The case as a TOML case file (docs/CASES.md) that parse_case reads back to the same case:
@@ -58,5 +59,10 @@ std::string case_toml(const TuningCase& tuning_case);
 //! would (abort_at_bound), and the probe then refuses.
 OpenLoopProbe probe_transfer_function(const TransferFunction& plant, double amplitude = 1.0,
                                       const SafetyLimits& limits = {});
+
+//! The probe of a plant the open-loop steps showed unstable (`unstable`, what they threw): relay
+//! tests of `amplitude` (probe_relay) run by `run`, counted with those steps.
+OpenLoopProbe probe_unstable_plant(const OpenLoopUnstable& unstable, const RelayRunner& run,
+                                   double amplitude);
 
 }  // namespace uslc

@@ -126,6 +126,15 @@ class ProcessEnvironment : public Environment {
   //! std::invalid_argument for an amplitude that is zero or not finite, a duration not after t0
   //! or a sample time not finite or < 0.
   StepResponse run_open_loop_step(double amplitude, double duration, double sample_time = 0.0);
+  //! A relay test (docs/PROTOCOL.md, "The relay test"): an experiment request whose settings
+  //! carry "relay": {"amplitude", "hysteresis"}, the reference at 0, over `duration` sampled at
+  //! `sample_time`, cut where |y| > divergence_limit; with the bounds set, under protocol 2.
+  //! Counts as an experiment. Throws std::invalid_argument for a peer that runs no relay tests
+  //! (runs_relay_tests) or settings ExperimentSettings::validate refuses.
+  StepResponse run_relay_test(double relay_amplitude, double hysteresis, double duration,
+                              double sample_time, double divergence_limit);
+  //! The peer's hello names "relay" among its "experiments" (protocol 2 only).
+  bool runs_relay_tests() const;
   //! Protocol 2: later requests carry these bounds and the peer stops there (the reply says
   //! "aborted"). Protocol 1: ignored; the tuner marks an experiment past a bound unsafe.
   void set_abort_limits(const SafetyLimits& limits) override { abort_limits_ = limits; }

@@ -96,6 +96,28 @@ TEST(RelayProbe, ReadsThePlantsFrequencyResponse) {
   }
 }
 
+// Under white measurement noise up to a third of G2B's oscillation at the target (std 1e-4 to
+// 3e-3 against an amplitude near 0.01), the hysteresis stays above 3 noise stds, so the plant
+// and not the noise switches the relay, and the point is read within 2 % and 1 deg. (Below
+// that floor the relay chatters on the noise: a 1e-4 noise once gave a "point" 47 x too large.)
+TEST(RelayProbe, ReadsThroughMeasurementNoise) {
+  const Plant plant(parse_transfer_function(kG2B));
+  for (const double noise : {1e-4, 1e-3, 3e-3}) {
+    const RelayRunner run = [&](const ExperimentSettings& settings) {
+      ExperimentSettings s = settings;
+      s.noise_std = noise;
+      s.noise_seed = 5;
+      return run_step_experiment(plant, PidSettings{}, s);
+    };
+    const RelayProbe p = probe_relay(run, {});
+    const std::complex<double> truth = response_at(parse_transfer_function(kG2B), p.frequency);
+    EXPECT_NEAR(std::abs(p.point) / std::abs(truth), 1.0, 0.02) << noise;
+    EXPECT_NEAR(std::arg(p.point / truth) * 180.0 / std::numbers::pi, 0.0, 1.0) << noise;
+    EXPECT_NEAR(std::arg(p.point) * 180.0 / std::numbers::pi, -120.0, 15.0) << noise;
+    EXPECT_GE(p.hysteresis, 3.0 * noise) << noise;
+  }
+}
+
 // Where the plant's phase peaks short of -120 deg ((s+1)/(s^2 (s+5)) reaches -138 deg at
 // most), the probe takes the test nearest it.
 TEST(RelayProbe, TakesTheNearestPointWhereThePhasePeaksShortOfTheTarget) {
@@ -110,10 +132,12 @@ TEST(RelayProbe, TakesTheNearestPointWhereThePhasePeaksShortOfTheTarget) {
 
 // A relay cannot hold a plant of the wrong sign (lost at once), nor one that needs phase lead
 // to be held (1/(s^2 - 0.01): -180 deg at every frequency; its chatter holds, every test with a
-// hysteresis is lost): refused, saying why.
+// hysteresis is lost); and a plant whose phase peaks far short of the target (1/((s-1)(s+2)):
+// -160 deg) gives no point a start can be made from: refused, saying why.
 TEST(RelayProbe, RefusesWhatTheRelayCannotHold) {
   for (const auto& [tf, why] : {std::pair{"-1/(s-1)", "cannot hold the plant"},
-                                std::pair{"1/(s^2-0.01)", "no steady oscillation"}}) {
+                                std::pair{"1/(s^2-0.01)", "no steady oscillation"},
+                                std::pair{"1/((s-1)*(s+2))", "nor within twice that"}}) {
     try {
       probe_relay(simulated(tf), {});
       ADD_FAILURE() << tf << " accepted";

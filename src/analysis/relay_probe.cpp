@@ -4,10 +4,12 @@
 #include <cmath>
 #include <numbers>
 #include <optional>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "uslc/metrics/noise.hpp"
 #include "uslc/support/shown_input.hpp"
 
 namespace uslc {
@@ -17,6 +19,7 @@ constexpr double kDegree = std::numbers::pi / 180.0;
 constexpr int kPeriods = 4;            // whole periods read, at least
 constexpr int kSamplesPerPeriod = 16;  // at least
 constexpr double kPeriodsPerWindow = 24.0;
+constexpr double kNoiseBand = 3.0;  // the hysteresis, at least, in noise stds
 
 //! The whole periods of the window's second half: between its first and last upward switch.
 struct Cycle {
@@ -69,7 +72,7 @@ ExperimentSettings test_settings(const RelayProbeOptions& o, double hysteresis, 
 
 //! The search for h. From h = 0 (or half the chatter's amplitude) up, which moves the
 //! oscillation down the plant's frequency response: by the factor the last two tests' phases
-//! extrapolate to the target (at least 4, at most 32), until the phase crosses the target or a
+//! extrapolate to the target (at least 4, at most 16), until the phase crosses the target or a
 //! test cannot be held; then the geometric mean of the bracket. The phase need not be monotonic
 //! in h (it falls from -90 deg with h on 1/(s-1), rises from -180 deg on G2B), only continuous;
 //! where its error grows again before any crossing, the plant's phase peaks short of the target
@@ -89,7 +92,7 @@ class HysteresisSearch {
     double factor = 4.0;
     if (h > 0.0 && last_h_ > 0.0 && error != last_error_) {
       const double steps = -error / (error - last_error_) * std::log(h / last_h_);
-      if (std::isfinite(steps)) factor = std::clamp(std::exp(steps), 4.0, 32.0);
+      if (std::isfinite(steps)) factor = std::clamp(std::exp(steps), 4.0, 16.0);
     }
     if (h > 0.0) last_h_ = h, last_error_ = error;
     near_ = h;
@@ -107,8 +110,9 @@ class HysteresisSearch {
     return next(h);
   }
   bool bracketed() const { return far_ > 0.0; }
-  //! Nothing more to learn: the bracket closed, the phase peaked, or two tests were lost.
-  bool done() const { return peaked_ || lost_ >= 2 || (bracketed() && far_ <= 1.05 * near_); }
+  //! Nothing more to learn: the bracket closed, the phase peaked, or three tests were lost (on
+  //! 1/(s-1) the target lies at h = 0.55 d, the relay loses the plant beyond 0.64 d).
+  bool done() const { return peaked_ || lost_ >= 3 || (bracketed() && far_ <= 1.05 * near_); }
 
  private:
   //! From below the bracket 4 h; within it, its geometric mean.
@@ -183,7 +187,9 @@ RelayProbe probe_relay(const RelayRunner& run, const RelayProbeOptions& o) {
     const std::complex<double> g = plant_point(r, *c, w, s.sample_time);
     const double error = std::arg(g) / kDegree - o.target_phase_deg;
     double next = 0.0;
-    if (c->period >= kSamplesPerPeriod * s.sample_time) {
+    // Below kNoiseBand noise stds, noise and not the plant decides when the relay switches.
+    const double noise_floor = kNoiseBand * estimate_noise_std(std::span(r.y).subspan(c->first));
+    if (c->period >= kSamplesPerPeriod * s.sample_time && h >= noise_floor) {
       held = std::max(held, c->amplitude);
       RelayProbe p{w, g, o.amplitude, h, c->amplitude, k, r};
       if (!best || std::abs(error) < std::abs(std::arg(best->point) / kDegree - o.target_phase_deg))
@@ -191,7 +197,7 @@ RelayProbe probe_relay(const RelayRunner& run, const RelayProbeOptions& o) {
       if (std::abs(error) <= o.phase_tolerance_deg) return with_tests(std::move(*best), k);
       next = search.resolved(h, error, c->amplitude);
     } else {
-      next = search.unresolved(h, c->amplitude);
+      next = std::max(search.unresolved(h, c->amplitude), (4.0 / 3.0) * noise_floor);
     }
     last = "the last test's phase was " + shown_number(error + o.target_phase_deg) + " deg at " +
            shown_number(w) + " rad/s";
@@ -199,13 +205,14 @@ RelayProbe probe_relay(const RelayRunner& run, const RelayProbeOptions& o) {
     window = kPeriodsPerWindow * c->period * (h > 0.0 ? std::sqrt(next / h) : 4.0);
     h = next;
   }
-  if (best && std::abs(std::arg(best->point) / kDegree + 135.0) <= 40.0)
+  // Twice the tolerance at most: further off, one point makes a poor start (on 1/((s-1)(s+2)),
+  // whose phase peaks at -160 deg, the start from -162 deg had Ms 10).
+  if (best &&
+      std::abs(std::arg(best->point) / kDegree - o.target_phase_deg) <= 2.0 * o.phase_tolerance_deg)
     return with_tests(std::move(*best), k - 1);
   throw std::runtime_error("the relay test found no steady oscillation with a phase within " +
                            shown_number(o.phase_tolerance_deg) + " deg of " +
-                           shown_number(o.target_phase_deg) +
-                           " deg, nor one within -175 to "
-                           "-95 deg, in " +
+                           shown_number(o.target_phase_deg) + " deg, nor within twice that, in " +
                            std::to_string(k - 1) + " tests (" + last + ")");
 }
 

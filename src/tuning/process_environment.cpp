@@ -719,10 +719,17 @@ StepResponse ProcessEnvironment::run_relay_test(double relay_amplitude, double h
   if (!(relay_amplitude > 0.0))
     throw std::invalid_argument("relay test: the relay amplitude must be > 0, got " +
                                 shown_number(relay_amplitude));
+  return run_under(test, controller_.gains);  // the gains go along, unused: the request's shape
+}
+
+bool ProcessEnvironment::runs_relay_tests() const { return peer_->relay; }
+
+StepResponse ProcessEnvironment::run_under(const ExperimentSettings& settings,
+                                           const PidGains& gains) {
   const ExperimentSettings kept = settings_;
-  settings_ = test;
+  settings_ = settings;
   try {
-    StepResponse r = run(controller_.gains);  // the gains go along, unused: the request's shape
+    StepResponse r = run(gains);
     settings_ = kept;
     return r;
   } catch (...) {
@@ -731,19 +738,10 @@ StepResponse ProcessEnvironment::run_relay_test(double relay_amplitude, double h
   }
 }
 
-bool ProcessEnvironment::runs_relay_tests() const { return peer_->relay; }
-
 StepResponse ProcessEnvironment::run_window(const PidGains& gains, double duration) {
-  const double kept = settings_.duration;
-  settings_.duration = duration;
-  try {
-    StepResponse r = run(gains);
-    settings_.duration = kept;
-    return r;
-  } catch (...) {
-    settings_.duration = kept;
-    throw;
-  }
+  ExperimentSettings longer = settings_;
+  longer.duration = duration;
+  return run_under(longer, gains);
 }
 
 StepResponse ProcessEnvironment::run_open_loop_step(double amplitude, double duration,
@@ -757,19 +755,12 @@ StepResponse ProcessEnvironment::run_open_loop_step(double amplitude, double dur
   if (!std::isfinite(sample_time) || sample_time < 0.0)
     throw std::invalid_argument("open-loop step: the sample time must be finite and >= 0, got " +
                                 shown_number(sample_time));
-  const ExperimentSettings kept = settings_;
-  settings_.open_loop = true;
-  settings_.amplitude = amplitude;
-  settings_.duration = duration;
-  if (sample_time > 0.0) settings_.sample_time = sample_time;
-  try {
-    StepResponse r = run(controller_.gains);  // the gains go along, unused: the request's shape
-    settings_ = kept;
-    return r;
-  } catch (...) {
-    settings_ = kept;
-    throw;
-  }
+  ExperimentSettings step = settings_;
+  step.open_loop = true;
+  step.amplitude = amplitude;
+  step.duration = duration;
+  if (sample_time > 0.0) step.sample_time = sample_time;
+  return run_under(step, controller_.gains);  // the gains go along, unused: the request's shape
 }
 
 ExperimentReply parse_experiment_reply(std::string_view line, int id, const ExperimentSettings& s,

@@ -47,7 +47,10 @@ struct RelayProbeOptions {
 using RelayRunner = std::function<StepResponse(const ExperimentSettings&)>;
 
 //! Relay tests until one oscillates steadily (at least 4 whole periods in the window's second
-//! half, at least 16 samples a period) with its phase within the tolerance. G(jw) is the ratio
+//! half, at least 16 samples a period, a hysteresis of at least 3 noise stds of its y,
+//! estimate_noise_std: below it the noise switches the relay) with its phase within the
+//! tolerance; where the search ends without one (the phase peaks short of the target, or the
+//! tests are lost), the test nearest the target if within twice the tolerance. G(jw) is the ratio
 //! of the first harmonics of y and u over the whole periods read, divided by the hold's
 //! (1 - exp(-jw ts)) / (jw ts), so it is the continuous plant's. Throws std::runtime_error
 //! saying why when a test is stopped at a bound or diverges (the relay cannot hold the plant:

@@ -161,6 +161,8 @@ class ProcessEnvironment : public Environment {
 
  private:
   struct Peer;
+  //! run(gains) under `settings`, the environment's own settings kept whatever happens.
+  StepResponse run_under(const ExperimentSettings& settings, const PidGains& gains);
   ProcessOptions options_;
   PidSettings controller_;
   ExperimentSettings settings_;

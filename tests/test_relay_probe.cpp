@@ -13,6 +13,7 @@
 #include "uslc/analysis/loop_margins.hpp"
 #include "uslc/analysis/relay_probe.hpp"
 #include "uslc/control/relay.hpp"
+#include "uslc/methods/case_runner.hpp"
 #include "uslc/methods/plant_case.hpp"
 #include "uslc/plant/plant.hpp"
 
@@ -166,6 +167,22 @@ TEST(RelayProbe, TheDerivedStartStabilisesTheTruePlant) {
     EXPECT_DOUBLE_EQ(c.experiment.duration, 15.0 * probe.relay->half_period()) << tf;
     EXPECT_DOUBLE_EQ(c.target.values.rise_time, 1.5 * probe.relay->half_period()) << tf;
   }
+}
+
+// 1/(s-1) tuned from its relay start: every fit of the identification is stable, so the fit
+// calls the learned loop unstable; the plant held that loop on the learning window, which
+// refutes the fit there (SafetyFilter::refuted_at), so the learned loop is verified on the
+// plant and is stable there within the spec.
+TEST(RelayProbe, AnUnstablePlantsLearnedLoopIsVerifiedWhereThePlantRefutesTheFit) {
+  const std::string tf = "1/(s-1)";
+  const TransferFunction plant = parse_transfer_function(tf);
+  const TuningCase c = case_for_plant(tf, probe_transfer_function(plant), TuningSpec::balanced);
+  const CaseRun run = run_case(c);
+  ASSERT_TRUE(run.result.verification.verified) << run.result.verification.reason;
+  const LoopMargins m = loop_margins(plant, run.result.best_gains);
+  EXPECT_TRUE(m.stable);
+  EXPECT_LE(m.ms, 1.6);
+  EXPECT_LE(run.result.verification.evaluation.standard.overshoot, 5.0);
 }
 
 }  // namespace

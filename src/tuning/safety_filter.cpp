@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <stdexcept>
 
 #include "uslc/analysis/loop_margins.hpp"
@@ -246,6 +247,27 @@ FilterVerdict SafetyFilter::check(const PidGains& safe, const PidGains& gains,
 bool SafetyFilter::unstable_on_fit(const PidGains& gains) {
   if (stale_) refit(), reference_.reset();
   return fit_ && !closed_loop_stable(fit_->model, gains);
+}
+
+bool SafetyFilter::refuted_at(const PidGains& gains, const StepResponse& observed,
+                              const ExperimentSettings& experiment) {
+  if (stale_) refit(), reference_.reset();
+  if (!fit_ || observed.diverged || observed.y.empty()) return false;
+  ExperimentSettings window = experiment;
+  window.duration = observed.duration;
+  controller_.gains = gains;
+  try {
+    run_step_experiment(Plant(fit_->model), controller_, model_experiment(window, fit_->model),
+                        buffer_);
+  } catch (const std::invalid_argument&) {
+    return false;  // a model the simulator refuses says nothing
+  }
+  const auto [lo, hi] = std::minmax_element(observed.y.begin(), observed.y.end());
+  const double step = std::abs(observed.amplitude);
+  if (buffer_.diverged) return true;
+  return std::any_of(buffer_.y.begin(), buffer_.y.end(), [&](double y) {
+    return !std::isfinite(y) || y < *lo - step || y > *hi + step;
+  });
 }
 
 SafetyFilter::Outcome SafetyFilter::filter(const PidGains& safe, const PidGains& candidate,

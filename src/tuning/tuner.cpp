@@ -392,9 +392,13 @@ TuningResult tune(Environment& env, const Predictor& policy, LabelSpace labels,
   result.experiments = static_cast<int>(result.history.size());
   if (filter) result.filter_predictions = filter->predictions();
   result.window = learning.duration - learning.t0;
-  take_best(result, episode ? episode->best_response : committed_response, env, s);
-  // Not on a plant: a best the identified model calls unstable would diverge on the long window.
-  if (s.verification.enabled && filter && filter->unstable_on_fit(result.best_gains)) {
+  const std::size_t best_record = episode ? episode->best_response : committed_response;
+  take_best(result, best_record, env, s);
+  // Not on a plant: a best the identified model calls unstable would diverge on the long window,
+  // unless the plant itself refuted the model there.
+  const bool refuted = best_record < result.responses.size() &&
+                       filter && filter->refuted_at(result.best_gains, result.responses[best_record], learning);
+  if (s.verification.enabled && filter && filter->unstable_on_fit(result.best_gains) && !refuted) {
     result.verification.ran = true;
     result.verification.gains = result.best_gains;
     result.verification.reason = "not run: the identified model calls the loop unstable";

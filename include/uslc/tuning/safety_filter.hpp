@@ -98,6 +98,13 @@ class SafetyFilter {
 
   //! The fit calls these gains' closed loop unstable (false without a fit).
   bool unstable_on_fit(const PidGains& gains);
+  //! The plant refutes the fit at these gains: their own response on the plant (`observed`, run
+  //! under `experiment` over its own window) did not diverge, and the fit's simulation of it
+  //! leaves the band the observed output spanned, widened by the step, within that window. (An
+  //! open-loop unstable plant: the identification has no unstable structure, and a stable fit
+  //! of its closed-loop data may call a loop unstable that the plant held.)
+  bool refuted_at(const PidGains& gains, const StepResponse& observed,
+                  const ExperimentSettings& experiment);
 
   bool trusted() const {
     return set_ && set_->determined && fit_ && fit_->rms_error <= s_.max_fit_error &&

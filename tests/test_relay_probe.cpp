@@ -169,6 +169,30 @@ TEST(RelayProbe, TheDerivedStartStabilisesTheTruePlant) {
   }
 }
 
+// Output bounds stop G2B's open-loop steps (the 4th, at 27.6 s, |y| = 2) while its slope still
+// grows beyond a ramp's: taken for unstable, the relay tests follow, as without the bounds. An
+// integrator's ramp into the same bound, or a lag's concave rise, is refused as a step too
+// large for the bounds.
+TEST(RelayProbe, AStepThatGrowsEverFasterIntoABoundLeadsToTheRelay) {
+  SafetyLimits bounds;
+  bounds.y_min = -2.0, bounds.y_max = 2.0;
+  const OpenLoopProbe p = probe_transfer_function(parse_transfer_function(kG2B), 1.0, bounds);
+  ASSERT_TRUE(p.relay);
+  EXPECT_EQ(p.experiments - p.relay->experiments, 4);
+  EXPECT_NEAR(std::arg(p.relay->point) * 180.0 / std::numbers::pi, -120.0, 15.0);
+  for (const std::string tf : {"1/s", "2/(s+1)^4"}) {
+    SafetyLimits low;
+    low.y_max = 0.35;
+    try {
+      probe_transfer_function(parse_transfer_function(tf), 0.3, low);
+      ADD_FAILURE() << tf << " accepted";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("crossed an output bound"), std::string::npos)
+          << e.what();
+    }
+  }
+}
+
 // 1/(s-1) tuned from its relay start: every fit of the identification is stable, so the fit
 // calls the learned loop unstable; the plant held that loop on the learning window, which
 // refutes the fit there (SafetyFilter::refuted_at), so the learned loop is verified on the

@@ -23,6 +23,16 @@ double slope(const StepResponse& r, std::size_t from, std::size_t to) {
   return (n * sty - st * sy) / (n * stt - st * st);
 }
 
+//! The slope over the last 15 % of the samples is over `factor` x that over the 15 % before, in
+//! the same direction (whatever `diverged` says: an integrator stopped at a bound is marked so).
+bool grows_ever_faster(const StepResponse& r, double factor = 1.5) {
+  const std::size_t n = r.y.size();
+  if (n < 20) return false;
+  const std::size_t tail = n - (3 * n) / 10, middle = (tail + n) / 2;
+  const double s1 = slope(r, tail, middle), s2 = slope(r, middle, n);
+  return s1 * s2 > 0.0 && std::abs(s2) > factor * std::abs(s1);
+}
+
 Shape classify(const StepResponse& r) {
   const std::size_t n = r.y.size();
   if (r.diverged) return Shape::accelerating;
@@ -36,7 +46,7 @@ Shape classify(const StepResponse& r) {
   if (end != 0.0 && spread <= 0.02 * std::abs(end)) return Shape::settled;
   const double s1 = slope(r, tail, middle), s2 = slope(r, middle, n);
   if (s1 * s2 > 0.0 && std::abs(s2 - s1) <= 0.02 * std::abs(s2)) return Shape::ramp;
-  if (s1 * s2 > 0.0 && std::abs(s2) > 1.5 * std::abs(s1)) return Shape::accelerating;
+  if (grows_ever_faster(r)) return Shape::accelerating;
   return Shape::too_short;
 }
 
@@ -77,14 +87,15 @@ ExperimentSettings window_settings(const OpenLoopProbeOptions& o, double window)
 }
 
 OpenLoopUnstable unstable_plant(int experiments, double window, StepResponse last) {
-  return OpenLoopUnstable(
-      "the plant's open-loop step " +
-          std::string(last.diverged ? "diverged" : "grows ever faster") + " after " +
-          std::to_string(experiments) + " open-loop steps up to a window of " +
-          shown_number(window) +
-          " s: an open-loop unstable plant needs a closed-loop start (a relay test, or a case "
-          "file with stabilising initial gains)",
-      experiments, std::move(last));
+  const std::string how = last.aborted ? "grew ever faster into an output bound after " +
+                                             shown_number(last.t.empty() ? 0.0 : last.t.back()) + " s"
+                          : last.diverged ? "diverged"
+                                          : "grows ever faster";
+  return OpenLoopUnstable("the plant's open-loop step " + how + " (" + std::to_string(experiments) +
+                              " open-loop steps up to a window of " + shown_number(window) +
+                              " s): an open-loop unstable plant needs a closed-loop start (a relay "
+                              "test, or a case file with stabilising initial gains)",
+                          experiments, std::move(last));
 }
 
 }  // namespace
@@ -106,6 +117,10 @@ OpenLoopProbe probe_open_loop(const OpenLoopRunner& run, const OpenLoopProbeOpti
   StepResponse r;
   for (int k = 1; k <= o.max_experiments; ++k, window *= 4.0) {
     r = run(window_settings(o, window));
+    // Into a bound with its slope still growing beyond a ramp's 2 % (G2B's slow pole: 9 % over
+    // the last 15 % of 27.6 s): taken for unstable, and a relay test, which holds a plant about
+    // 0 by feedback, is its way in; else the step was too large for the bounds.
+    if (r.aborted && grows_ever_faster(r, 1.05)) throw unstable_plant(k, window, std::move(r));
     if (r.aborted)
       throw std::runtime_error("the open-loop step crossed an output bound after " +
                                shown_number(r.t.empty() ? 0.0 : r.t.back()) +

@@ -3,6 +3,7 @@
 //! open-loop experiment and a spec, methods/plant_case.hpp) and the summary an engineer types
 //! into a drive or PLC (the gains in both forms, the verified indicators, the margins).
 
+#include <cmath>
 #include <optional>
 #include <string>
 
@@ -45,6 +46,18 @@ PlantCase derive_plant_case(const PlantFlags& flags);
 //! report's nominal model only: the tune runs in the process too. The peer's failures propagate
 //! as they are; what the probe refuses is a UsageError, as for --plant.
 PlantCase derive_process_case(const PlantFlags& flags, ProcessOptions peer);
+
+//! The learned loop against the limits of the spec (`--spec` and the flags that change it):
+//! verified, the verified standard overshoot within learning.overshoot_limit, and Ms (on the
+//! summary's model, else estimated from the verified response) within learning.max_sensitivity.
+struct SpecCheck {
+  bool met = false;
+  std::string why;  //!< what missed, "" when met
+  double overshoot_percent = NAN, max_overshoot_percent = NAN;
+  double ms = NAN, max_sensitivity = NAN;
+};
+SpecCheck check_spec(const CaseRun& run, const SummaryMargins& margins);
+std::string spec_line(const SpecCheck& check);  //!< "  spec: met (...)" or "  spec: MISSED: ..."
 
 //! The line that says what the first experiments found, and the experiments in all.
 std::string probe_line(const OpenLoopProbe& probe, int tuning_experiments);

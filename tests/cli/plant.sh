@@ -138,7 +138,11 @@ assert j["verified"], j["verification"]
 s = j["summary"]
 assert s["overshoot"] <= 5 and s["margins"]["stable"] and s["margins"]["ms"] <= 1.6, s
 assert j["experiments_with_probe"] == j["experiments"] + p["experiments"]
+assert j["spec"]["met"] and j["spec"]["why"] == "" and j["spec"]["max_sensitivity"] == 1.6, j["spec"]
 PY
+# The spec's verdict says what missed: a plant whose learned loop overshoots past the spec's 5 %.
+"$uslc" tune --plant '(s+1)/(s^2*(s+5))' > "$work/missed.txt" 2> /dev/null
+check "spec missed: the summary says what" grep -q "^  spec: MISSED: overshoot [0-9.]* % > 5 %" "$work/missed.txt"
 
 # Refusals: one line, exit 2, saying why.
 refused() {  # NAME PATTERN ARGS...: exit 2 and stderr matching PATTERN

@@ -85,7 +85,7 @@ TEST(Relay, SettingsAreChecked) {
 // G2B (relative degree 2: its phase rises from -180 deg with h) and on 1/(s-1) (relative degree
 // 1: it falls from -90 deg) and a delayed unstable lag.
 TEST(RelayProbe, ReadsThePlantsFrequencyResponse) {
-  for (const std::string tf :
+  for (const std::string& tf :
        {std::string(kG2B), std::string("1/(s-1)"), std::string("exp(-0.1*s)/(s-1)")}) {
     const RelayProbe p = probe_relay(simulated(tf), {});
     const std::complex<double> truth = response_at(parse_transfer_function(tf), p.frequency);

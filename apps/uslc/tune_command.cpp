@@ -280,23 +280,16 @@ void print_result(const LoadedCase& loaded, const CaseRun& run, const TuneOption
   const SummaryMargins margins = summary_margins(run);
   const std::optional<OpenLoopProbe> probe =
       loaded.plant_case ? std::optional<OpenLoopProbe>(loaded.plant_case->probe) : std::nullopt;
+  const std::optional<ProbedCase> probed =
+      probe ? std::optional<ProbedCase>(ProbedCase{*probe, run.tuning_case.learning}) : std::nullopt;
   if (o.json) {
-    nlohmann::json j = run_json(run.result, margins, probe ? &*probe : nullptr, run.replayed_cycles);
-    if (probe) {  // --plant and --plant-process: the spec's verdict
-      const SpecCheck c = check_spec(run, margins);
-      j["spec"] = {{"met", c.met},
-                   {"why", c.why},
-                   {"overshoot", c.overshoot_percent},
-                   {"max_overshoot", c.max_overshoot_percent},
-                   {"ms", c.ms},
-                   {"max_sensitivity", c.max_sensitivity}};
-    }
-    std::cout << j.dump(2) << "\n";
+    std::cout << run_json(run.result, margins, probed ? &*probed : nullptr, run.replayed_cycles).dump(2)
+              << "\n";
     return;
   }
   print_summary(loaded.tuning_case.name, run.result);
   print_engineer_summary(run, margins);
-  if (probe) std::cout << spec_line(check_spec(run, margins)) << "\n";
+  if (probe) std::cout << spec_line(check_spec(run.result, margins, run.tuning_case.learning)) << "\n";
   if (probe) std::cout << probe_line(*probe, run.result.experiments) << "\n";
   if (!o.out.empty()) std::cout << "  report: " << o.out << "/index.html\n";
 }

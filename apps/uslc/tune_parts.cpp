@@ -3,13 +3,11 @@
 #include "tune_parts.hpp"
 
 #include <fmt/format.h>
-#include <fmt/ranges.h>
 
 #include <cmath>
 #include <iostream>
 #include <numbers>
 #include <stdexcept>
-#include <vector>
 
 #include "commands.hpp"
 #include "uslc/control/pid_forms.hpp"
@@ -208,28 +206,6 @@ PlantCase derive_process_case(const PlantFlags& f, ProcessOptions peer) {
   return case_of_probe(f, std::move(probe), model->to_string(), "--plant-process",
                        "; [plant] is the model fitted to that step, for the report only: the "
                        "experiments run in the plant process");
-}
-
-SpecCheck check_spec(const CaseRun& run, const SummaryMargins& sm) {
-  const auto& l = run.tuning_case.learning;
-  const Verification& v = run.result.verification;
-  SpecCheck c;
-  c.max_overshoot_percent = 100.0 * l.overshoot_limit;
-  c.max_sensitivity = l.max_sensitivity;
-  c.overshoot_percent = v.verified ? v.evaluation.standard.overshoot : NAN;
-  if (sm.margins && sm.margins->stable) c.ms = sm.margins->ms;
-  else if (v.verified && v.evaluation.sensitivity) c.ms = v.evaluation.sensitivity->peak;
-  std::vector<std::string> misses;
-  if (!v.verified) misses.push_back("not verified");
-  if (v.verified && !(c.overshoot_percent <= c.max_overshoot_percent))
-    misses.push_back(fmt::format("overshoot {:.4g} % > {:.4g} %", c.overshoot_percent,
-                                 c.max_overshoot_percent));
-  if (c.max_sensitivity > 0.0 && !(c.ms <= c.max_sensitivity))
-    misses.push_back(std::isnan(c.ms) ? std::string("Ms unknown")
-                                      : fmt::format("Ms {:.4g} > {:.4g}", c.ms, c.max_sensitivity));
-  c.met = misses.empty();
-  c.why = fmt::format("{}", fmt::join(misses, ", "));
-  return c;
 }
 
 std::string spec_line(const SpecCheck& c) {

@@ -3,7 +3,6 @@
 //! open-loop experiment and a spec, methods/plant_case.hpp) and the summary an engineer types
 //! into a drive or PLC (the gains in both forms, the verified indicators, the margins).
 
-#include <cmath>
 #include <optional>
 #include <string>
 
@@ -11,6 +10,7 @@
 #include "uslc/analysis/open_loop_probe.hpp"
 #include "uslc/methods/case_runner.hpp"
 #include "uslc/methods/summary_margins.hpp"
+#include "uslc/report/run_summary.hpp"
 #include "uslc/tuning/process_environment.hpp"
 
 namespace uslc::cli {
@@ -47,17 +47,8 @@ PlantCase derive_plant_case(const PlantFlags& flags);
 //! as they are; what the probe refuses is a UsageError, as for --plant.
 PlantCase derive_process_case(const PlantFlags& flags, ProcessOptions peer);
 
-//! The learned loop against the limits of the spec (`--spec` and the flags that change it):
-//! verified, the verified standard overshoot within learning.overshoot_limit, and Ms (on the
-//! summary's model, else estimated from the verified response) within learning.max_sensitivity.
-struct SpecCheck {
-  bool met = false;
-  std::string why;  //!< what missed, "" when met
-  double overshoot_percent = NAN, max_overshoot_percent = NAN;
-  double ms = NAN, max_sensitivity = NAN;
-};
-SpecCheck check_spec(const CaseRun& run, const SummaryMargins& margins);
-std::string spec_line(const SpecCheck& check);  //!< "  spec: met (...)" or "  spec: MISSED: ..."
+//! "  spec: met (...)" or "  spec: MISSED: ..." (report/run_summary.hpp, check_spec).
+std::string spec_line(const SpecCheck& check);
 
 //! The line that says what the first experiments found, and the experiments in all.
 std::string probe_line(const OpenLoopProbe& probe, int tuning_experiments);

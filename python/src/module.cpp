@@ -186,8 +186,10 @@ struct TuneOptions {
 
 //! What `uslc tune --json` prints (report/run_summary.hpp), and the responses.
 py::dict result_dict(TuningResult&& result, const SummaryMargins& margins,
-                     const std::optional<OpenLoopProbe>& probe) {
-  py::dict d = to_python(run_json(result, margins, probe ? &*probe : nullptr));
+                     const std::optional<OpenLoopProbe>& probe, const CaseLearning& limits) {
+  const std::optional<ProbedCase> probed =
+      probe ? std::optional<ProbedCase>(ProbedCase{*probe, limits}) : std::nullopt;
+  py::dict d = to_python(run_json(result, margins, probed ? &*probed : nullptr));
   py::list responses;
   for (StepResponse& x : result.responses) {
     py::dict r;
@@ -241,7 +243,7 @@ py::dict tune_case(const TuningCase& tc, const TuneOptions& o) {
     if (!errors.failed()) throw;
   }
   errors.rethrow();  // the Python exception that ended the tune, if any
-  return result_dict(std::move(*result), margins, o.probe);
+  return result_dict(std::move(*result), margins, o.probe, tc.learning);
 }
 
 std::string label_space_name(const Policy& p) { return std::string(to_string(p.label_space())); }

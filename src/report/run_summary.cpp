@@ -1,9 +1,9 @@
 #include "uslc/report/run_summary.hpp"
 
-#include <numbers>
-
 #include <cmath>
+#include <cstdio>
 #include <limits>
+#include <numbers>
 
 #include "uslc/control/pid_forms.hpp"
 #include "uslc/report/json.hpp"
@@ -48,13 +48,52 @@ nlohmann::json probe_json(const OpenLoopProbe& p) {
   return j;
 }
 
+namespace {
+
+std::string g4(double v) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.4g", v);
+  return buffer;
+}
+
+}  // namespace
+
+SpecCheck check_spec(const TuningResult& result, const SummaryMargins& sm,
+                     const CaseLearning& limits) {
+  const Verification& v = result.verification;
+  SpecCheck c;
+  c.max_overshoot_percent = 100.0 * limits.overshoot_limit;
+  c.max_sensitivity = limits.max_sensitivity;
+  c.overshoot_percent = v.verified ? v.evaluation.standard.overshoot : NAN;
+  if (sm.margins && sm.margins->stable)
+    c.ms = sm.margins->ms;
+  else if (v.verified && v.evaluation.sensitivity)
+    c.ms = v.evaluation.sensitivity->peak;
+  const auto miss = [&c](const std::string& what) { c.why += (c.why.empty() ? "" : ", ") + what; };
+  if (!v.verified) miss("not verified");
+  if (v.verified && !(c.overshoot_percent <= c.max_overshoot_percent))
+    miss("overshoot " + g4(c.overshoot_percent) + " % > " + g4(c.max_overshoot_percent) + " %");
+  if (c.max_sensitivity > 0.0 && !(c.ms <= c.max_sensitivity))
+    miss(std::isnan(c.ms) ? std::string("Ms unknown")
+                          : "Ms " + g4(c.ms) + " > " + g4(c.max_sensitivity));
+  c.met = c.why.empty();
+  return c;
+}
+
 nlohmann::json run_json(const TuningResult& result, const SummaryMargins& margins,
-                        const OpenLoopProbe* probe, int replayed_cycles) {
+                        const ProbedCase* probed, int replayed_cycles) {
   nlohmann::json j = tuning_json(result, replayed_cycles);
   j["summary"] = summary_json(result, margins);
-  if (probe) {
-    j["probe"] = probe_json(*probe);
-    j["experiments_with_probe"] = result.experiments + probe->experiments;
+  if (probed) {
+    j["probe"] = probe_json(probed->probe);
+    j["experiments_with_probe"] = result.experiments + probed->probe.experiments;
+    const SpecCheck c = check_spec(result, margins, probed->limits);
+    j["spec"] = {{"met", c.met},  // NaN goes out as null
+                 {"why", c.why},
+                 {"overshoot", c.overshoot_percent},
+                 {"max_overshoot", c.max_overshoot_percent},
+                 {"ms", c.ms},
+                 {"max_sensitivity", c.max_sensitivity}};
   }
   return j;
 }

@@ -37,6 +37,7 @@ def test_a_transfer_function_alone_tunes_as_tune_plant():
     for key in ("ms", "gain_margin", "phase_margin", "gain_crossover", "phase_crossover"):
         assert s["margins"][key] > 0, key
     assert s["verified"] and 1.0 <= s["ms_estimate"] < 2.0
+    assert result.json["spec"]["met"] and result.json["spec"]["max_sensitivity"] == 1.6
     # A case from case_for_plant tuned on its own carries its probe too.
     assert uslc.case_for_plant(DELAYED).tune().json == full
 
@@ -46,8 +47,8 @@ def test_the_derived_case_refuses_what_does_not_fit():
         uslc.case_for_plant(DELAYED, spec="quick")
     with pytest.raises(ValueError, match="amplitude"):
         uslc.case_for_plant(DELAYED, amplitude=0.0)
-    with pytest.raises(uslc.Error, match="unstable"):
-        uslc.case_for_plant("1/(s-1)")
+    with pytest.raises(uslc.Error, match="cannot hold the plant"):
+        uslc.case_for_plant("-1/(s-1)")  # open-loop unstable, and of a sign no relay holds
     with pytest.raises(ValueError, match="takes no other table"):
         uslc.tune(DELAYED, learning={"cycles": 3})
     with pytest.raises(ValueError, match="spec and amplitude"):

@@ -5,8 +5,12 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cmath>
+#include <string>
+
 #include "uslc/analysis/open_loop_probe.hpp"
 #include "uslc/methods/summary_margins.hpp"
+#include "uslc/tuning/case_file.hpp"
 
 namespace uslc {
 
@@ -19,9 +23,30 @@ nlohmann::json summary_json(const TuningResult& result, const SummaryMargins& ma
 //! {"integrating", "gain", "time_scale", "experiments", "window"}
 nlohmann::json probe_json(const OpenLoopProbe& probe);
 
-//! tuning_json(result, replayed_cycles) with "summary" and, given a probe, "probe" and
-//! "experiments_with_probe" (the run's and the probe's).
+//! The learned loop against the limits of a spec (`uslc tune --plant --spec`, the flags that
+//! change it; a case's [learning] overshoot_limit and max_sensitivity): verified, the verified
+//! standard overshoot within the limit, and Ms (on the summary's model, else estimated from the
+//! verified response) within its limit.
+struct SpecCheck {
+  bool met = false;
+  std::string why;  //!< what missed, "" when met
+  double overshoot_percent = NAN, max_overshoot_percent = NAN;
+  double ms = NAN, max_sensitivity = NAN;
+};
+SpecCheck check_spec(const TuningResult& result, const SummaryMargins& margins,
+                     const CaseLearning& limits);
+
+//! A case derived from a probe (`--plant`, `--plant-process`, uslc.case_for_plant): the probe
+//! and the limits its spec set.
+struct ProbedCase {
+  const OpenLoopProbe& probe;
+  const CaseLearning& limits;
+};
+
+//! tuning_json(result, replayed_cycles) with "summary" and, for a probed case, "probe",
+//! "experiments_with_probe" (the run's and the probe's) and "spec" (check_spec: "met", "why",
+//! "overshoot", "max_overshoot" [%], "ms", "max_sensitivity").
 nlohmann::json run_json(const TuningResult& result, const SummaryMargins& margins,
-                        const OpenLoopProbe* probe = nullptr, int replayed_cycles = 0);
+                        const ProbedCase* probed = nullptr, int replayed_cycles = 0);
 
 }  // namespace uslc
